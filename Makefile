@@ -1,0 +1,39 @@
+# Quickstart: `make demo` (install + run the main job on the embedded demo), `make test`.
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
+VENV   ?= .venv
+BIN    := $(VENV)/bin
+
+.PHONY: demo test install install-test lint typecheck clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+
+# Runtime install: library + CLI + Java (for the COCO caption metrics).
+$(VENV)/.installed: $(BIN)/python pyproject.toml setup.py
+	./scripts/ensure-java.sh
+	$(BIN)/pip install -q -e .
+	touch $@
+
+# Test install adds the model back-ends (CPU torch, pinned) and the test tools.
+$(VENV)/.installed-test: $(VENV)/.installed
+	$(BIN)/pip install -q -e '.[models,test,dev]'
+	touch $@
+
+install: $(VENV)/.installed
+install-test: $(VENV)/.installed-test
+
+demo: install
+	$(BIN)/vheval run
+
+test: install-test
+	$(BIN)/python -m pytest -q
+
+lint: install-test
+	$(BIN)/ruff check vheval cli tests
+
+typecheck: install-test
+	$(BIN)/mypy vheval cli
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache

@@ -1,0 +1,1 @@
+"""vheval's command line: a thin Typer layer over the library (installed as ``vheval_cli``)."""
