@@ -1,0 +1,31 @@
+"""Fixtures shared by every test area."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_VH = (REPO / ".." / "shared" / "virtualhome").resolve()
+PROGRAM_ARCHIVE = SHARED_VH / "programs_processed_precond_nograb_morepreconds_scene1.tar.xz"
+
+
+@pytest.fixture(scope="session")
+def repo_root() -> Path:
+    """The repository root."""
+    return REPO
+
+
+@pytest.fixture(scope="session")
+def shared_vh() -> Path:
+    """The shared VirtualHome data folder (``../shared/virtualhome``); skips when absent."""
+    if not SHARED_VH.is_dir():
+        pytest.skip(f"shared VirtualHome data not found at {SHARED_VH}")
+    return SHARED_VH
+
+
+@pytest.fixture(scope="session")
+def program_archive(shared_vh: Path) -> Path:
+    """The 518-program scene-1 archive (.tar.xz), read in place."""
+    return PROGRAM_ARCHIVE
