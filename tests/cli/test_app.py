@@ -1,0 +1,99 @@
+"""The root app: version, help, the error boundary, doctor."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+import typer
+from typer.testing import CliRunner
+
+from vheval import __version__
+from vheval.errors import ConfigError, DataError
+from vheval_cli._common import VhevalGroup
+from vheval_cli.app import app
+
+runner = CliRunner()
+
+
+def test_version() -> None:
+    result = runner.invoke(app, ["--version"])
+    assert result.exit_code == 0
+    assert result.stdout.strip() == f"vheval {__version__}"
+
+
+def test_help_lists_command_groups() -> None:
+    result = runner.invoke(app, ["--help"])
+    assert result.exit_code == 0
+    for group in ("data", "bench", "doctor"):
+        assert group in result.stdout
+
+
+def test_help_does_not_import_heavy_backends() -> None:
+    code = (
+        "import sys\n"
+        "from typer.testing import CliRunner\n"
+        "from vheval_cli.app import app\n"
+        "r = CliRunner().invoke(app, ['--help'])\n"
+        "assert r.exit_code == 0, r.output\n"
+        "print(sorted(m for m in ('torch', 'transformers') if m in sys.modules))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def _boom_app(exc: Exception) -> typer.Typer:
+    demo = typer.Typer(cls=VhevalGroup)
+
+    @demo.command()
+    def boom() -> None:
+        raise exc
+
+    @demo.command()
+    def other() -> None:
+        """A second command so that typer keeps sub-command parsing."""
+
+    return demo
+
+
+@pytest.mark.parametrize(
+    ("exc", "code"),
+    [(DataError("bad JSON", path="g.json", line=3, hint="fix the file"), 1),
+     (ConfigError("unknown key 'x'", hint="remove it"), 2)],
+)
+def test_library_errors_become_one_paragraph_and_exit_code(exc: Exception, code: int) -> None:
+    result = runner.invoke(_boom_app(exc), ["boom"])
+    assert result.exit_code == code
+    assert "Traceback" not in result.output
+    assert str(exc).splitlines()[0].split(": ")[-1] in result.output
+    assert "fix" in result.output
+
+
+def test_data_error_names_file_and_line() -> None:
+    err = DataError("expected an object", path="a/b.json", line=7, hint="re-export")
+    assert str(err).startswith("a/b.json:7: expected an object")
+    assert err.path == "a/b.json" and err.line == 7
+
+
+def test_doctor_json_reports_every_check() -> None:
+    result = runner.invoke(app, ["doctor", "--json"])
+    checks = json.loads(result.stdout)
+    names = {c["name"] for c in checks}
+    assert {"java", "pycocoevalcap", "SPICE (CoreNLP 3.6.0)", "torch", "transformers",
+            "data root", "cache dir"} <= names
+    for c in checks:
+        assert c["status"] in {"ok", "missing", "optional"}
+        if c["status"] != "ok":
+            assert c["fix"], f"{c['name']} has no fix command"
+    assert result.exit_code == (1 if any(c["status"] == "missing" for c in checks) else 0)
+
+
+def test_doctor_reports_missing_java(monkeypatch: pytest.MonkeyPatch) -> None:
+    import vheval.doctor as doctor
+
+    monkeypatch.setattr(doctor.shutil, "which", lambda name: None)
+    java = next(c for c in doctor.diagnose() if c.name == "java")
+    assert java.status == "missing"
+    assert "default-jre-headless" in java.fix
