@@ -1,0 +1,324 @@
+"""``RunConfig``: every setting of one ``vheval run``, validated before any work starts.
+
+A config comes from defaults, then a TOML file (``--config run.toml``), then command-line flags,
+each overriding the previous one. Everything that changes results is part of
+:meth:`RunConfig.identity`, whose hash names the run directory and guards resume.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+from typing import Any, Literal
+
+from vheval.errors import ConfigError
+
+__all__ = ["RunConfig", "Mode", "SplitChoice", "VIEWS", "DEFAULT_METRICS"]
+
+Mode = Literal["open", "closed"]
+SplitChoice = Literal["in-distribution", "novel", "all"]
+Device = Literal["cpu", "cuda"]
+
+MODES: tuple[str, ...] = ("open", "closed")
+SPLITS: tuple[str, ...] = ("in-distribution", "novel", "all")
+DEVICES: tuple[str, ...] = ("cpu", "cuda")
+VIEWS: tuple[str, ...] = ("auto", "first-person", "front-person")
+DEFAULT_METRICS: tuple[str, ...] = (
+    "Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "METEOR", "ROUGE_L", "CIDEr", "SPICE",
+)
+_METRIC_ALIASES = {"bleu": ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4")}
+
+#: fields that do not change what a run computes (kept out of the identity hash)
+_NON_IDENTITY = frozenset({"output", "cache", "name", "limit", "batch_size", "progress"})
+
+
+@dataclass(frozen=True, slots=True)
+class RunConfig:
+    """The settings of one run (the ``vheval run`` flags; a TOML file may hold the same keys)."""
+
+    benchmark: str = "demo"
+    """Benchmark name (``demo``, ``vh7``) passed to ``vheval.data.load_benchmark``."""
+    data: Path | None = None
+    """Data root (dir/zip/tar); None = ``$VHEVAL_DATA`` or the embedded demo."""
+    envs: tuple[str, ...] | None = None
+    """Environment ids to run (``("env1", "env2")``); None = all of the benchmark's."""
+    split: SplitChoice = "all"
+    """Which episodes: in-distribution, novel or all."""
+    sum: str = "oracle"
+    """SUM spec: a registry name or ``name=CHECKPOINT_DIR``."""
+    apm: str = "retrieval"
+    """APM spec: a registry name or ``name=CHECKPOINT_DIR``."""
+    mode: Mode = "open"
+    """Rollout mode: open loop (one observation, whole program) or closed loop (step by step)."""
+    view: str = "auto"
+    """Camera view rendered for the SUM (``auto``, ``first-person``, ``front-person``)."""
+    seeds: tuple[int, ...] = (0,)
+    """Seeds; each (episode, seed) pair is one record. Sampling adapters use the seed."""
+    batch_size: int = 16
+    """Episodes per model call."""
+    num_beams: int = 1
+    """Beam width for the neural adapters (1 = greedy)."""
+    device: Device = "cpu"
+    """Torch device for neural adapters."""
+    limit: int | None = None
+    """Run only the first N selected episodes (quick checks)."""
+    output: Path | None = None
+    """Run directory; None = ``runs/<auto-name>`` (deterministic, so a rerun resumes)."""
+    cache: bool = True
+    """Use the SQLite cache of model outputs."""
+    objective: str = "il"
+    """Label: training objective of the APM (``il``, ``reinforce``, ``none``)."""
+    regime: str = "fine-tuned"
+    """Label: ``fine-tuned`` or ``zero-shot``."""
+    name: str | None = None
+    """Run name shown in reports; None = the run directory's name."""
+    observations: Path | None = None
+    """Pre-rendered observations manifest (JSONL ``episode_id, step, view, image``)."""
+    max_steps: int = 30
+    """Closed loop: most actions per episode."""
+    max_output_chars: int = 16384
+    """Model outputs longer than this are truncated (recorded) before parsing."""
+    semantics: str = "vh-dataset"
+    """Interpreter semantics profile."""
+    metrics: tuple[str, ...] = DEFAULT_METRICS
+    """Text metrics written to scores.json (SPICE is null when unavailable)."""
+    allow_pickle: bool = False
+    """Allow non-safetensors checkpoints."""
+    trust_remote_code: bool = False
+    """Allow checkpoints that ship their own code."""
+    save_observations: bool = True
+    """Write the initial observation of each episode as a PNG into the run directory."""
+    progress: bool = True
+    """Show a progress bar (never part of the identity)."""
+
+    def __post_init__(self) -> None:
+        _check_choice("split", self.split, SPLITS)
+        _check_choice("mode", self.mode, MODES)
+        _check_choice("device", self.device, DEVICES)
+        _check_choice("view", self.view, VIEWS)
+        for key in ("batch_size", "num_beams", "max_steps", "max_output_chars"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"{key} must be a positive integer, got {value!r}")
+        if self.limit is not None and (isinstance(self.limit, bool) or self.limit < 1):
+            raise ConfigError(f"limit must be a positive integer, got {self.limit!r}")
+        if not self.seeds:
+            raise ConfigError("seeds must name at least one seed, got an empty list")
+        if len(set(self.seeds)) != len(self.seeds):
+            raise ConfigError(f"seeds must be distinct, got {list(self.seeds)}")
+        if self.envs is not None and not self.envs:
+            raise ConfigError("envs must name at least one environment, got an empty list")
+        for key in ("sum", "apm"):
+            spec = getattr(self, key)
+            if not isinstance(spec, str) or not spec.strip() or spec.startswith("="):
+                raise ConfigError(f"--{key} must be a model name or NAME=PATH, got {spec!r}")
+        if not self.metrics:
+            raise ConfigError("metrics must name at least one metric")
+        unknown = [m for m in self.metrics if m not in DEFAULT_METRICS]
+        if unknown:
+            raise ConfigError(
+                f"unknown metric(s) {', '.join(unknown)}",
+                hint=f"choose from {', '.join(DEFAULT_METRICS)} (or Bleu for all four)",
+            )
+
+    # -- construction -------------------------------------------------------------------------
+
+    @classmethod
+    def from_mapping(cls, raw: Mapping[str, Any], *, source: str = "flags") -> RunConfig:
+        """Build a config from loose values (TOML table or CLI strings), coercing each field.
+
+        Raises:
+            ConfigError: an unknown key (named, with ``source``) or a value of the wrong type.
+        """
+        known = {f.name: f for f in fields(cls)}
+        values: dict[str, Any] = {}
+        for key, value in raw.items():
+            name = key.replace("-", "_")
+            if name == "no_cache":
+                name, value = "cache", not value
+            if name not in known:
+                raise ConfigError(
+                    f"unknown setting {key!r} in {source}",
+                    hint=f"known settings: {', '.join(sorted(known))}",
+                )
+            if value is None:
+                continue
+            try:
+                values[name] = _coerce(name, value)
+            except (TypeError, ValueError) as exc:
+                raise ConfigError(f"setting {key!r} in {source}: {exc}") from None
+        return cls(**values)
+
+    @classmethod
+    def from_toml(cls, path: str | Path, **overrides: Any) -> RunConfig:
+        """Read a TOML config; ``overrides`` (flags; ``None`` = not given) win over the file.
+
+        Keys are the field names (``batch_size`` or ``batch-size``), at the top level or in a
+        ``[run]`` table.
+
+        Raises:
+            ConfigError: the file is missing or not TOML, or holds an unknown key or bad value.
+        """
+        file = Path(path).expanduser()
+        try:
+            doc = tomllib.loads(file.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ConfigError(f"config file {file} does not exist") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"config file {file} cannot be read: {exc}") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"config file {file} is not valid TOML: {exc}") from None
+        table = doc.get("run", doc) if set(doc) <= {"run"} else doc
+        if not isinstance(table, dict):
+            raise ConfigError(f"config file {file}: [run] must be a table")
+        base = _relative_paths(dict(table), file.parent)
+        merged = {**base, **{k: v for k, v in overrides.items() if v is not None}}
+        # unknown flag names are programming errors of the caller; unknown file keys are user
+        # errors: check the file's keys first so the message names the file
+        cls.from_mapping(base, source=str(file))
+        return cls.from_mapping(merged, source=f"{file} and flags")
+
+    # -- identity -----------------------------------------------------------------------------
+
+    def identity(self) -> dict[str, Any]:
+        """The settings that change results (JSON-ready): used for the run hash and resume."""
+        out = {}
+        for key, value in asdict(self).items():
+            if key in _NON_IDENTITY:
+                continue
+            out[key] = _jsonable(value)
+        return out
+
+    def config_hash(self) -> str:
+        """Stable 12-hex digest of :meth:`identity`."""
+        blob = json.dumps(self.identity(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(blob.encode()).hexdigest()[:12]
+
+    def to_json(self) -> dict[str, Any]:
+        """All settings, JSON-ready (for the manifest)."""
+        return {k: _jsonable(v) for k, v in asdict(self).items()}
+
+    def auto_name(self) -> str:
+        """Deterministic directory name: ``<benchmark>-<sum>-<apm>-<mode>-<hash>``."""
+        parts = [self.benchmark, _slug(self.sum), _slug(self.apm), self.mode, self.config_hash()[:8]]
+        return "-".join(p for p in parts if p)
+
+    def run_dir(self) -> Path:
+        """Where this run writes: ``output`` or ``runs/<auto_name()>``."""
+        return self.output if self.output is not None else Path("runs") / self.auto_name()
+
+
+# -- helpers ----------------------------------------------------------------------------------
+
+
+def _check_choice(key: str, value: object, choices: tuple[str, ...]) -> None:
+    if value not in choices:
+        raise ConfigError(f"{key} must be one of {', '.join(choices)}, got {value!r}")
+
+
+def _split_list(value: Any) -> list[Any]:
+    if isinstance(value, str):
+        return [v.strip() for v in value.split(",") if v.strip()]
+    if isinstance(value, (list, tuple)):
+        return list(value)
+    if isinstance(value, int) and not isinstance(value, bool):
+        return [value]
+    raise TypeError(f"expected a list or a comma-separated string, got {value!r}")
+
+
+def _env_id(value: Any) -> str:
+    text = str(value).strip()
+    if re.fullmatch(r"\d+", text):
+        return f"env{int(text)}"
+    return text
+
+
+def _int(value: Any, what: str) -> int:
+    if isinstance(value, bool):
+        raise TypeError(f"expected {what}, got {value!r}")
+    if isinstance(value, int):
+        return value
+    if isinstance(value, str) and re.fullmatch(r"\s*-?\d+\s*", value):
+        return int(value)
+    raise TypeError(f"expected {what}, got {value!r}")
+
+
+def _bool(value: Any) -> bool:
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, str) and value.lower() in {"true", "false", "1", "0", "yes", "no"}:
+        return value.lower() in {"true", "1", "yes"}
+    raise TypeError(f"expected true or false, got {value!r}")
+
+
+def _metrics(value: Any) -> tuple[str, ...]:
+    out: list[str] = []
+    for item in _split_list(value):
+        name = str(item)
+        expanded = _METRIC_ALIASES.get(name.lower())
+        if expanded:
+            out.extend(m for m in expanded if m not in out)
+            continue
+        match = next((m for m in DEFAULT_METRICS if m.lower() == name.lower()), name)
+        if match not in out:
+            out.append(match)
+    return tuple(out)
+
+
+_INT_FIELDS = {"batch_size", "num_beams", "max_steps", "max_output_chars"}
+_BOOL_FIELDS = {"cache", "allow_pickle", "trust_remote_code", "save_observations", "progress"}
+_PATH_FIELDS = {"data", "output", "observations"}
+
+
+def _coerce(name: str, value: Any) -> Any:
+    if name in _PATH_FIELDS:
+        if not isinstance(value, (str, Path)):
+            raise TypeError(f"expected a path, got {value!r}")
+        return Path(value).expanduser()
+    if name in _INT_FIELDS:
+        return _int(value, "a positive integer")
+    if name == "limit":
+        return _int(value, "a positive integer")
+    if name in _BOOL_FIELDS:
+        return _bool(value)
+    if name == "seeds":
+        return tuple(_int(v, "integer seeds") for v in _split_list(value))
+    if name == "envs":
+        items = _split_list(value)
+        if [str(v).strip().lower() for v in items] == ["all"]:
+            return None
+        return tuple(dict.fromkeys(_env_id(v) for v in items))
+    if name == "metrics":
+        return _metrics(value)
+    if not isinstance(value, str):
+        raise TypeError(f"expected a string, got {value!r}")
+    return value.strip()
+
+
+def _relative_paths(table: dict[str, Any], base: Path) -> dict[str, Any]:
+    """Input paths in a TOML file are relative to the file's folder (configs travel with data);
+    ``output`` stays relative to the working directory, like the flag."""
+    for key in list(table):
+        if key.replace("-", "_") in {"data", "observations"} and isinstance(table[key], str):
+            path = Path(table[key]).expanduser()
+            table[key] = path if path.is_absolute() else base / path
+    return table
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, tuple):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def _slug(spec: str) -> str:
+    name, _, path = spec.partition("=")
+    text = name if not path else f"{name}_{Path(path).name}"
+    return re.sub(r"[^A-Za-z0-9_.]+", "_", text).strip("_")[:40]

@@ -1,0 +1,204 @@
+"""The run directory: ``manifest.json``, append-only ``records.jsonl``, ``scores.json``.
+
+Records are appended one line at a time and fsync'd, so a killed run loses at most the line being
+written. Reopening a directory reads the finished ``(episode_id, seed)`` pairs back, cutting a torn
+last line, so a rerun of the same command skips them. A lock file keeps two processes from writing
+one directory at once.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import logging
+import os
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+from vheval.errors import ConfigError, DataError
+
+__all__ = ["RunDir", "RecordKey", "read_records", "write_json_atomic", "SCHEMA_VERSION"]
+
+SCHEMA_VERSION = 1
+RecordKey = tuple[str, int]
+_log = logging.getLogger(__name__)
+
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    """Write JSON through a temp file + rename, so readers never see half a file."""
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        json.dump(obj, fh, indent=2, ensure_ascii=False, sort_keys=False)
+        fh.write("\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def read_records(path: Path, *, repair: bool = False) -> list[dict[str, Any]]:
+    """Parse ``records.jsonl``; a torn or corrupt *last* line is dropped (cut when ``repair``).
+
+    Raises:
+        DataError: a line other than the last is not a JSON object (named with its number).
+    """
+    if not path.exists():
+        return []
+    data = path.read_bytes()
+    # every record is written as one ``line + "\n"``: bytes after the last newline are torn
+    body_end = data.rfind(b"\n") + 1
+    lines = data[:body_end].split(b"\n")[:-1]
+    keep_end = body_end
+    records: list[dict[str, Any]] = []
+    offset = 0
+    for number, raw in enumerate(lines, start=1):
+        obj = _parse_line(raw) if raw.strip() else {}
+        if obj is None:
+            if number == len(lines):  # a corrupt last line: drop it like a torn one
+                keep_end = offset
+                break
+            raise DataError(
+                "not a JSON object (records.jsonl lines are written by vheval run)",
+                path=path, line=number,
+                hint="restore the file or start the run in a new --output directory",
+            )
+        if obj:
+            records.append(obj)
+        offset += len(raw) + 1
+    if keep_end < len(data):
+        _log.warning("%s: dropping a torn last record (%d bytes)", path, len(data) - keep_end)
+        if repair:
+            with open(path, "r+b") as fh:
+                fh.truncate(keep_end)
+                fh.flush()
+                os.fsync(fh.fileno())
+    return records
+
+
+def _parse_line(raw: bytes) -> dict[str, Any] | None:
+    try:
+        obj = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError):
+        return None
+    return obj if isinstance(obj, dict) else None
+
+
+class RunDir:
+    """An open, locked run directory.
+
+    Args:
+        path: the directory (created).
+        config_hash: the run's identity hash; a directory holding another run's records is refused.
+
+    Raises:
+        ConfigError: another process holds the directory, or it holds a different run.
+    """
+
+    def __init__(self, path: Path, config_hash: str) -> None:
+        self.path = path
+        self.config_hash = config_hash
+        try:
+            path.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ConfigError(f"cannot create the run directory {path}: {exc}") from None
+        self._lock: IO[str] | None = open(path / ".lock", "w")
+        try:
+            fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            self._lock.close()
+            self._lock = None
+            raise ConfigError(
+                f"another vheval run is writing {path}",
+                hint="wait for it to finish, or choose another --output directory",
+            ) from None
+        self._check_identity()
+        self._records: IO[bytes] | None = None
+
+    @property
+    def manifest_path(self) -> Path:
+        return self.path / "manifest.json"
+
+    @property
+    def records_path(self) -> Path:
+        return self.path / "records.jsonl"
+
+    @property
+    def scores_path(self) -> Path:
+        return self.path / "scores.json"
+
+    @property
+    def observations_dir(self) -> Path:
+        return self.path / "observations"
+
+    def _check_identity(self) -> None:
+        old = self.read_manifest()
+        if old is None:
+            if self.records_path.exists() and self.records_path.stat().st_size > 0:
+                raise ConfigError(
+                    f"{self.path} holds records.jsonl without a manifest.json; "
+                    "it cannot be resumed safely",
+                    hint="choose another --output directory or delete that one",
+                )
+            return
+        if old.get("config_hash") != self.config_hash:
+            raise ConfigError(
+                f"{self.path} holds a run with different settings "
+                f"(config hash {old.get('config_hash')} vs {self.config_hash})",
+                hint="use another --output directory, or delete that one to start over",
+            )
+
+    def read_manifest(self) -> dict[str, Any] | None:
+        if not self.manifest_path.exists():
+            return None
+        try:
+            obj = json.loads(self.manifest_path.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(
+                f"{self.manifest_path} is not valid JSON: {exc}",
+                hint="choose another --output directory or delete that one",
+            ) from None
+        return obj if isinstance(obj, dict) else None
+
+    def finished(self) -> dict[RecordKey, dict[str, Any]]:
+        """Records already written, by ``(episode_id, seed)`` (first one wins); repairs the tail."""
+        out: dict[RecordKey, dict[str, Any]] = {}
+        for rec in read_records(self.records_path, repair=True):
+            key = (str(rec.get("episode_id")), int(rec.get("seed", 0)))
+            if key in out:
+                _log.warning("duplicate record for %s in %s ignored", key, self.records_path)
+                continue
+            out[key] = rec
+        return out
+
+    def append(self, record: dict[str, Any]) -> None:
+        """Append one record as one line and fsync it (durable before the next episode)."""
+        if self._records is None:
+            self._records = open(self.records_path, "ab")
+        line = json.dumps(record, ensure_ascii=False, separators=(",", ":")).encode("utf-8")
+        self._records.write(line + b"\n")
+        self._records.flush()
+        os.fsync(self._records.fileno())
+
+    def write_manifest(self, manifest: dict[str, Any]) -> None:
+        write_json_atomic(self.manifest_path, manifest)
+
+    def write_scores(self, scores: dict[str, Any]) -> None:
+        write_json_atomic(self.scores_path, scores)
+
+    def close(self) -> None:
+        if self._records is not None:
+            self._records.close()
+            self._records = None
+        if self._lock is not None:
+            fcntl.flock(self._lock.fileno(), fcntl.LOCK_UN)
+            self._lock.close()
+            self._lock = None
+
+    def __enter__(self) -> RunDir:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __iter__(self) -> Iterator[dict[str, Any]]:
+        return iter(self.finished().values())
