@@ -1,0 +1,174 @@
+"""Finding checkpoint folders offline, refusing unsafe weights, and digesting them.
+
+A checkpoint is either a local folder (``--apm bart=PATH``) or a Hugging Face model id resolved
+from the local cache only (``local_files_only``): nothing is downloaded while evaluating. Every
+failure happens here, before any model is built, as an :class:`AdapterError` that names the
+checkpoint and the two ways to provide it.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+from vheval.errors import AdapterError
+
+__all__ = ["DEFAULT_CHECKPOINTS", "Checkpoint", "resolve_checkpoint", "checkpoint_digest"]
+
+#: public default checkpoints (``--sum blip`` / ``--apm bart`` without ``=PATH``)
+DEFAULT_CHECKPOINTS: dict[str, str] = {
+    "blip": "Salesforce/blip-image-captioning-base",
+    "git": "microsoft/git-base-coco",
+    "vision-encoder-decoder": "nlpconnect/vit-gpt2-image-captioning",
+    "bart": "facebook/bart-base",
+    "t5": "google-t5/t5-small",
+    "bert": "google-bert/bert-base-uncased",
+    "roberta": "FacebookAI/roberta-base",
+}
+
+_SAFE = ("model.safetensors", "model.safetensors.index.json")
+_PICKLE = ("pytorch_model.bin", "pytorch_model.bin.index.json")
+
+
+@dataclass(frozen=True, slots=True)
+class Checkpoint:
+    """A checkpoint folder that exists locally and holds acceptable weights."""
+
+    source: str
+    """What the user asked for: a model id or the folder as given."""
+    path: Path
+    """The local folder (a Hugging Face cache snapshot or the user's folder)."""
+    safetensors: bool
+    """True when the weights are safetensors (False only with ``allow_pickle``)."""
+    digest: str
+    """``sha256:<hex>`` over config and weight files (see :func:`checkpoint_digest`)."""
+
+
+def _how_to_provide(adapter: str, source: str, role: str) -> str:
+    return (
+        f"either put {source!r} into the local Hugging Face cache on a machine with network "
+        f"(`hf download {source}`, then copy ~/.cache/huggingface or set HF_HOME), or pass a "
+        f"local checkpoint folder: `--{role} {adapter}=PATH` (e.g. one written by `vheval train`)"
+    )
+
+
+def _weight_files(folder: Path, allow_pickle: bool) -> tuple[list[Path], bool]:
+    safe = sorted(folder.glob("*.safetensors"))
+    if safe:
+        return safe, True
+    pickled = sorted(folder.glob("pytorch_model*.bin"))
+    if pickled and allow_pickle:
+        return pickled, False
+    return pickled, False if pickled else True
+
+
+def resolve_checkpoint(
+    adapter: str,
+    source: str | None,
+    *,
+    role: str,
+    allow_pickle: bool = False,
+    cache_dir: str | Path | None = None,
+) -> Checkpoint:
+    """Locate ``source`` (folder or cached model id; ``None`` = the adapter's default) offline.
+
+    Args:
+        adapter: registry name (``blip``, ``bart``...), used for the default and in messages.
+        source: a local folder, a Hugging Face id, or ``None``.
+        role: ``sum`` or ``apm`` (the CLI flag named in messages).
+        allow_pickle: accept ``pytorch_model.bin`` weights (arbitrary code on load).
+        cache_dir: Hugging Face hub cache to look in (default: ``HF_HUB_CACHE`` / ``HF_HOME``).
+
+    Raises:
+        AdapterError: no default, folder or cache entry missing, no weights, or pickle-only
+            weights without ``allow_pickle``.
+    """
+    if source is None:
+        if adapter not in DEFAULT_CHECKPOINTS:
+            raise AdapterError(
+                f"{role.upper()} adapter {adapter!r} has no default checkpoint",
+                hint=f"pass one: `--{role} {adapter}=PATH` (a folder) or `--{role} {adapter}=org/name`",
+            )
+        source = DEFAULT_CHECKPOINTS[adapter]
+    folder = Path(source).expanduser()
+    if folder.is_dir():
+        local = folder.resolve()
+    elif folder.exists():
+        raise AdapterError(f"checkpoint {source!r} is a file; expected a checkpoint folder")
+    elif source.startswith((".", "/", "~")) or source.count("/") > 1:
+        raise AdapterError(
+            f"checkpoint folder {source!r} does not exist",
+            hint=_how_to_provide(adapter, source, role),
+        )
+    else:
+        local = _from_hf_cache(adapter, source, role, cache_dir)
+    if not (local / "config.json").is_file():
+        raise AdapterError(
+            f"checkpoint {source!r} ({local}) has no config.json",
+            hint=_how_to_provide(adapter, source, role),
+        )
+    weights, safe = _weight_files(local, allow_pickle)
+    if not weights:
+        raise AdapterError(
+            f"checkpoint {source!r} ({local}) holds no weights (expected {_SAFE[0]})",
+            hint=_how_to_provide(adapter, source, role),
+        )
+    if not safe and not allow_pickle:
+        raise AdapterError(
+            f"checkpoint {source!r} has only pickle weights ({weights[0].name}), which can run "
+            "arbitrary code when loaded",
+            hint="convert it to safetensors, or pass --allow-pickle if you trust its origin",
+        )
+    return Checkpoint(source, local, safe, checkpoint_digest(local, weights))
+
+
+def _from_hf_cache(adapter: str, repo_id: str, role: str, cache_dir: str | Path | None) -> Path:
+    try:
+        from huggingface_hub import snapshot_download
+        from huggingface_hub.errors import HFValidationError, LocalEntryNotFoundError
+    except ImportError as exc:
+        raise AdapterError(
+            f"cannot look up {repo_id!r}: huggingface_hub is not installed",
+            hint="pip install 'vheval[models]'",
+        ) from exc
+    try:
+        return Path(snapshot_download(repo_id, local_files_only=True, cache_dir=cache_dir))
+    except (LocalEntryNotFoundError, HFValidationError, OSError) as exc:
+        raise AdapterError(
+            f"checkpoint {repo_id!r} for {role.upper()} {adapter!r} is not in the local Hugging "
+            "Face cache and vheval never downloads while evaluating",
+            hint=_how_to_provide(adapter, repo_id, role),
+        ) from exc
+
+
+_DIGESTS: dict[tuple[str, int, int], str] = {}
+
+
+def _file_sha(path: Path) -> str:
+    stat = path.stat()
+    key = (str(path), stat.st_size, stat.st_mtime_ns)
+    if key not in _DIGESTS:
+        sha = hashlib.sha256()
+        with path.open("rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                sha.update(chunk)
+        _DIGESTS[key] = sha.hexdigest()
+    return _DIGESTS[key]
+
+
+def checkpoint_digest(folder: Path, weights: list[Path] | None = None) -> str:
+    """``sha256:<hex>`` over config.json, generation_config.json and the weight files.
+
+    Two folders with the same config and weights digest equal whatever their paths; a file's
+    hash is memoised per (path, size, mtime) so repeated builds do not rehash gigabytes.
+    """
+    if weights is None:
+        weights, _ = _weight_files(folder, allow_pickle=True)
+    sha = hashlib.sha256()
+    for name in ("config.json", "generation_config.json"):
+        if (folder / name).is_file():
+            sha.update(name.encode() + b"\0" + _file_sha(folder / name).encode())
+    for path in sorted(weights):
+        sha.update(path.name.encode() + b"\0" + _file_sha(path).encode())
+    return "sha256:" + sha.hexdigest()

@@ -1,0 +1,68 @@
+"""The ``gold`` APM: returns each episode's gold program (a sanity check: must be 100% executable).
+
+``fit`` remembers every episode it is given (calls accumulate), so the pipeline passes it the
+episodes it evaluates. In ``next_step`` mode it returns gold line ``len(history)``, then ``[END]``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from vheval.errors import AdapterError
+
+from .types import END_TOKEN, ActionRequest, Decoding
+
+if TYPE_CHECKING:
+    from vheval.data.episode import Episode
+
+__all__ = ["GoldPredictor", "program_lines", "build"]
+
+
+def program_lines(text: str) -> list[str]:
+    """The non-empty, stripped lines of a program text."""
+    return [line.strip() for line in text.splitlines() if line.strip()]
+
+
+@dataclass(slots=True)
+class GoldPredictor:
+    """ActionPredictor that looks the gold program up by episode id."""
+
+    programs: dict[str, str] = field(default_factory=dict)
+    name: str = "gold"
+    decoding: Decoding = field(default_factory=Decoding)
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "args": {}, "checkpoint_digest": "gold-v1", "decoding": None}
+
+    def fit(self, episodes: Sequence[Episode]) -> None:
+        for ep in episodes:
+            self.programs[ep.id] = ep.program_text
+
+    def predict(self, requests: Sequence[ActionRequest]) -> list[str]:
+        out = []
+        for req in requests:
+            text = self.programs.get(req.episode_id)
+            if text is None:
+                raise AdapterError(
+                    f"the gold APM has no program for episode {req.episode_id!r}",
+                    hint="call fit() with the episodes being evaluated before predict()",
+                )
+            if req.mode == "program":
+                out.append("\n".join(program_lines(text)))
+            else:
+                lines = program_lines(text)
+                k = len(req.history)
+                out.append(lines[k] if k < len(lines) else END_TOKEN)
+        return out
+
+
+def build(
+    arg: str | None, *, device: str = "cpu", allow_pickle: bool = False,
+    trust_remote_code: bool = False, decoding: Decoding | None = None,
+) -> GoldPredictor:
+    """``--apm gold`` (takes no argument)."""
+    if arg is not None:
+        raise AdapterError(f"the gold APM takes no argument, got gold={arg!r}")
+    return GoldPredictor()

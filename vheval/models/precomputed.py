@@ -1,0 +1,101 @@
+"""The ``precomputed`` SUM: summaries read from a JSONL file (``--sum precomputed=PATH``).
+
+One object per line: ``{"episode_id": str, "step": int, "summary": str}``, optionally with
+``"view"`` (then it only answers observations of that view; lines without ``view`` answer all).
+The file is read and validated when the adapter is built, before any work.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vheval.errors import AdapterError, DataError
+
+from .types import Decoding, Observation
+
+__all__ = ["PrecomputedSummarizer", "load_summaries", "build"]
+
+Key = tuple[str, int, str | None]
+
+
+def load_summaries(path: Path) -> dict[Key, str]:
+    """Read ``path`` into ``{(episode_id, step, view|None): summary}``.
+
+    Raises:
+        DataError: unreadable file, bad JSON, missing/ill-typed fields, duplicate keys (with line).
+    """
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataError(f"cannot read precomputed summaries: {exc}", path=path) from exc
+    table: dict[Key, str] = {}
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise DataError(f"not JSON: {exc.msg}", path=path, line=lineno) from exc
+        if not isinstance(rec, dict):
+            raise DataError("expected a JSON object per line", path=path, line=lineno)
+        ep, step, summary, view = (rec.get(k) for k in ("episode_id", "step", "summary", "view"))
+        if not isinstance(ep, str) or not isinstance(summary, str):
+            raise DataError('need string fields "episode_id" and "summary"', path=path, line=lineno)
+        if not isinstance(step, int) or isinstance(step, bool) or step < 0:
+            raise DataError(f'"step" must be an integer >= 0, got {step!r}', path=path, line=lineno)
+        if view is not None and not isinstance(view, str):
+            raise DataError(f'"view" must be a string, got {view!r}', path=path, line=lineno)
+        key = (ep, step, view)
+        if key in table:
+            raise DataError(f"duplicate summary for {key}", path=path, line=lineno)
+        table[key] = summary
+    return table
+
+
+@dataclass(slots=True)
+class PrecomputedSummarizer:
+    """Looks summaries up by (episode, step[, view])."""
+
+    path: Path
+    table: dict[Key, str]
+    digest: str
+    name: str = "precomputed"
+    decoding: Decoding = field(default_factory=Decoding)
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "args": {"path": str(self.path)},
+                "checkpoint_digest": self.digest, "decoding": None}
+
+    def summarize(self, observations: Sequence[Observation]) -> list[str]:
+        out = []
+        for obs in observations:
+            found = self.table.get((obs.episode_id, obs.step, obs.view))
+            if found is None:
+                found = self.table.get((obs.episode_id, obs.step, None))
+            if found is None:
+                raise AdapterError(
+                    f"{self.path} has no summary for episode {obs.episode_id!r} step {obs.step} "
+                    f"(view {obs.view!r})"
+                )
+            out.append(found)
+        return out
+
+
+def build(
+    arg: str | None, *, device: str = "cpu", allow_pickle: bool = False,
+    trust_remote_code: bool = False, decoding: Decoding | None = None,
+) -> PrecomputedSummarizer:
+    """``--sum precomputed=PATH``."""
+    if arg is None:
+        raise AdapterError("the precomputed summarizer needs a file", hint="--sum precomputed=PATH.jsonl")
+    path = Path(arg).expanduser()
+    if not path.is_file():
+        raise AdapterError(f"precomputed summaries file {str(path)!r} does not exist")
+    table = load_summaries(path)
+    digest = "sha256:" + hashlib.sha256(path.read_bytes()).hexdigest()
+    return PrecomputedSummarizer(path, table, digest)
