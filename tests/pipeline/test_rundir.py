@@ -59,7 +59,6 @@ def test_other_settings_are_refused(tmp_path: Path) -> None:
 
 
 def test_one_writer_per_directory(tmp_path: Path) -> None:
-    with RunDir(tmp_path / "r", "h"):
-        with pytest.raises(ConfigError, match="another vheval run"):
-            RunDir(tmp_path / "r", "h")
+    with RunDir(tmp_path / "r", "h"), pytest.raises(ConfigError, match="another vheval run"):
+        RunDir(tmp_path / "r", "h")
     RunDir(tmp_path / "r", "h").close()  # released

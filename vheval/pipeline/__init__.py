@@ -1,7 +1,22 @@
-"""Running episodes end to end: rollouts, the model-output cache, run directories, resume."""
+"""Running episodes end to end: rollouts, the model-output cache, run directories, resume.
+
+Design notes: docs/design/pipeline.md.
+"""
 
 from vheval.pipeline.cache import CACHE_VERSION, OutputCache
 from vheval.pipeline.config import RunConfig
-from vheval.pipeline.rundir import RunDir
+from vheval.pipeline.progress import summary_table
+from vheval.pipeline.rundir import RunDir, read_records
+from vheval.pipeline.runner import RunResult, prepare, run
 
-__all__ = ["CACHE_VERSION", "OutputCache", "RunConfig", "RunDir"]
+__all__ = [
+    "CACHE_VERSION",
+    "OutputCache",
+    "RunConfig",
+    "RunDir",
+    "RunResult",
+    "prepare",
+    "read_records",
+    "run",
+    "summary_table",
+]

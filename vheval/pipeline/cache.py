@@ -15,7 +15,7 @@ import sqlite3
 import time
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Self
 
 from vheval.errors import ConfigError
 
@@ -137,7 +137,7 @@ class OutputCache:
             self._conn.close()
             self._conn = None
 
-    def __enter__(self) -> OutputCache:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -18,7 +18,7 @@ from typing import Any, Literal
 
 from vheval.errors import ConfigError
 
-__all__ = ["RunConfig", "Mode", "SplitChoice", "VIEWS", "DEFAULT_METRICS"]
+__all__ = ["DEFAULT_METRICS", "VIEWS", "Mode", "RunConfig", "SplitChoice"]
 
 Mode = Literal["open", "closed"]
 SplitChoice = Literal["in-distribution", "novel", "all"]

@@ -14,11 +14,11 @@ import logging
 import os
 from collections.abc import Iterator
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Self
 
 from vheval.errors import ConfigError, DataError
 
-__all__ = ["RunDir", "RecordKey", "read_records", "write_json_atomic", "SCHEMA_VERSION"]
+__all__ = ["SCHEMA_VERSION", "RecordKey", "RunDir", "read_records", "write_json_atomic"]
 
 SCHEMA_VERSION = 1
 RecordKey = tuple[str, int]
@@ -101,7 +101,7 @@ class RunDir:
             path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ConfigError(f"cannot create the run directory {path}: {exc}") from None
-        self._lock: IO[str] | None = open(path / ".lock", "w")
+        self._lock: IO[str] | None = open(path / ".lock", "w")  # noqa: SIM115 - held until close()
         try:
             fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -173,7 +173,7 @@ class RunDir:
     def append(self, record: dict[str, Any]) -> None:
         """Append one record as one line and fsync it (durable before the next episode)."""
         if self._records is None:
-            self._records = open(self.records_path, "ab")
+            self._records = open(self.records_path, "ab")  # noqa: SIM115 - held until close()
         line = json.dumps(record, ensure_ascii=False, separators=(",", ":")).encode("utf-8")
         self._records.write(line + b"\n")
         self._records.flush()
@@ -194,7 +194,7 @@ class RunDir:
             self._lock.close()
             self._lock = None
 
-    def __enter__(self) -> RunDir:
+    def __enter__(self) -> Self:
         return self
 
     def __exit__(self, *exc: object) -> None:

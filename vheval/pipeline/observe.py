@@ -1,0 +1,189 @@
+"""Where observations come from: the schematic renderer, or a manifest of pre-rendered images.
+
+Each source gives a cheap *key* for an observation (what the image depends on) before producing
+it, so a cached summary never needs the image rendered or read. Producing an observation may
+fail (missing or corrupt image): that is :class:`ObservationFailure`, recorded on the episode.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+from vheval.errors import DataError
+from vheval.pipeline.cache import stable_hash
+from vheval.pipeline.calls import InputFailure
+
+__all__ = [
+    "ObservationFailure",
+    "ObservationSource",
+    "PrerenderedObservations",
+    "RenderedObservations",
+    "graph_hash",
+]
+
+
+class ObservationFailure(InputFailure):
+    """An observation could not be produced for one episode step (not a user error: recorded).
+
+    Args:
+        category: ``observation:missing``, ``observation:corrupt`` or ``observation:render``.
+        message: what happened (path and reason).
+    """
+
+    def __init__(self, category: str, message: str) -> None:
+        super().__init__(category, message)
+        self.message = message
+
+
+def graph_hash(graph: Mapping[str, Any]) -> str:
+    """Content hash of a state graph (canonical JSON)."""
+    return stable_hash(graph)
+
+
+class ObservationSource(Protocol):
+    """Produces the image the SUM sees at ``(episode, step)``."""
+
+    def key(self, episode_id: str, step: int, view: str, state_hash: str, env_id: str) -> str:
+        """What the image depends on, without producing it."""
+        ...
+
+    def image(
+        self, episode_id: str, step: int, view: str, graph: dict[str, Any], env_id: str
+    ) -> tuple[Any, str | None]:
+        """``(PIL image, source path or None)``; raises :class:`ObservationFailure`."""
+        ...
+
+
+@dataclass(slots=True)
+class RenderedObservations:
+    """The schematic renderer (``vheval.env.render``) over each environment's geometry."""
+
+    geometry: Mapping[str, dict[str, Any] | None]
+    """env id -> geometry graph (bounding boxes) or None (the renderer lays rooms out itself)."""
+    size: tuple[int, int] = (384, 384)
+    """Image size in pixels."""
+
+    def _version(self) -> str:
+        from vheval.env import render as render_mod
+
+        return str(getattr(render_mod, "RENDER_VERSION", "1"))
+
+    def key(self, episode_id: str, step: int, view: str, state_hash: str, env_id: str) -> str:
+        geo = self.geometry.get(env_id)
+        return stable_hash({
+            "source": "render",
+            "version": self._version(),
+            "view": view,
+            "size": list(self.size),
+            "state": state_hash,
+            "geometry": None if geo is None else _geometry_hash(env_id, geo),
+        })
+
+    def image(
+        self, episode_id: str, step: int, view: str, graph: dict[str, Any], env_id: str
+    ) -> tuple[Any, str | None]:
+        from vheval.env.render import render
+
+        try:
+            img = render(graph, view=view, geometry=self.geometry.get(env_id), size=self.size)
+        except Exception as exc:
+            raise ObservationFailure(
+                "observation:render", f"rendering {episode_id} step {step} failed: {exc!r}"
+            ) from exc
+        return img, None
+
+
+_GEO_HASHES: dict[tuple[str, int], str] = {}
+
+
+def _geometry_hash(env_id: str, geo: dict[str, Any]) -> str:
+    key = (env_id, id(geo))
+    if key not in _GEO_HASHES:
+        _GEO_HASHES[key] = stable_hash(geo)
+    return _GEO_HASHES[key]
+
+
+class PrerenderedObservations:
+    """Users' own renders, listed in a JSONL manifest: ``{"episode_id", "step", "view", "image"}``.
+
+    ``image`` is a path relative to the manifest's folder (or absolute). A manifest line that is
+    not such an object stops the run before work starts; a missing or unreadable image fails only
+    its episode.
+
+    Raises:
+        DataError: the manifest is missing or a line is malformed (named with its number).
+    """
+
+    def __init__(self, manifest: Path) -> None:
+        self.manifest = manifest
+        self.entries: dict[tuple[str, int, str], Path] = {}
+        self._hashes: dict[Path, str] = {}
+        try:
+            text = manifest.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise DataError("observations manifest not found", path=manifest) from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise DataError(f"observations manifest cannot be read: {exc}", path=manifest) from None
+        for number, line in enumerate(text.splitlines(), start=1):
+            if not line.strip():
+                continue
+            try:
+                obj = json.loads(line)
+            except json.JSONDecodeError as exc:
+                raise DataError(f"not JSON: {exc.msg}", path=manifest, line=number) from None
+            if not isinstance(obj, dict) or not {"episode_id", "image"} <= set(obj):
+                raise DataError(
+                    'expected {"episode_id", "step", "view", "image"}', path=manifest, line=number
+                )
+            step, view, image = obj.get("step", 0), obj.get("view", "auto"), obj["image"]
+            if isinstance(step, bool) or not isinstance(step, int) or not isinstance(image, str):
+                raise DataError("step must be an integer and image a path", path=manifest,
+                                line=number)
+            path = Path(image).expanduser()
+            self.entries[(str(obj["episode_id"]), step, str(view))] = (
+                path if path.is_absolute() else manifest.parent / path
+            )
+
+    def _path(self, episode_id: str, step: int, view: str) -> Path:
+        path = self.entries.get((episode_id, step, view))
+        if path is None:
+            raise ObservationFailure(
+                "observation:missing",
+                f"{self.manifest} lists no {view!r} image for {episode_id} step {step}",
+            )
+        return path
+
+    def key(self, episode_id: str, step: int, view: str, state_hash: str, env_id: str) -> str:
+        try:
+            path = self._path(episode_id, step, view)
+            digest = self._hashes.get(path)
+            if digest is None:
+                digest = hashlib.sha256(path.read_bytes()).hexdigest()
+                self._hashes[path] = digest
+        except ObservationFailure:
+            digest = "missing"
+        except OSError:
+            digest = "unreadable"
+        return stable_hash({"source": "file", "image": digest, "view": view, "state": state_hash})
+
+    def image(
+        self, episode_id: str, step: int, view: str, graph: dict[str, Any], env_id: str
+    ) -> tuple[Any, str | None]:
+        from PIL import Image, UnidentifiedImageError
+
+        path = self._path(episode_id, step, view)
+        if not path.is_file():
+            raise ObservationFailure("observation:missing", f"image {path} does not exist")
+        try:
+            with Image.open(path) as img:
+                img.load()
+                return img.convert("RGB"), str(path)
+        except (UnidentifiedImageError, OSError, ValueError, SyntaxError) as exc:
+            raise ObservationFailure(
+                "observation:corrupt", f"image {path} cannot be decoded: {exc}"
+            ) from exc

@@ -1,0 +1,100 @@
+"""The run's progress bar (episodes/s, ETA) and its end-of-run summary table (rich)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, Self
+
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    ProgressColumn,
+    Task,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+from rich.table import Table
+from rich.text import Text
+
+__all__ = ["RunProgress", "summary_table"]
+
+
+class _RateColumn(ProgressColumn):
+    """Episodes per second over the run so far."""
+
+    def render(self, task: Task) -> Text:
+        speed = task.finished_speed or task.speed
+        return Text("-- ep/s" if speed is None else f"{speed:.1f} ep/s", style="cyan")
+
+
+class RunProgress:
+    """A progress bar on stderr; a no-op when disabled (tests, ``--no-progress``, pipes)."""
+
+    def __init__(self, total: int, *, enabled: bool, description: str = "episodes") -> None:
+        self.enabled = enabled and total > 0
+        self._progress: Progress | None = None
+        self._task: Any = None
+        if self.enabled:
+            self._progress = Progress(
+                TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+                _RateColumn(), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(),
+                console=Console(stderr=True), transient=False,
+            )
+            self._task = self._progress.add_task(description, total=total)
+
+    def __enter__(self) -> Self:
+        if self._progress is not None:
+            self._progress.start()
+        return self
+
+    def advance(self, n: int = 1) -> None:
+        if self._progress is not None:
+            self._progress.advance(self._task, n)
+
+    def __exit__(self, *exc: object) -> None:
+        if self._progress is not None:
+            self._progress.stop()
+
+
+def _pct(value: Any) -> str:
+    return "n/a" if value is None else f"{100 * float(value):.1f}"
+
+
+def summary_table(scores: Mapping[str, Any], *, title: str = "") -> Table:
+    """Per-environment table (seed-averaged, split ``all``): BLEU-4, ROUGE-L, CIDEr, METEOR of the
+    program, caption CIDEr, execution rate, executability, success (all x100)."""
+    rows = scores.get("rows", [])
+    columns = [
+        ("program", "Bleu_4", "BLEU-4"), ("program", "ROUGE_L", "ROUGE-L"),
+        ("program", "METEOR", "METEOR"), ("program", "CIDEr", "CIDEr"),
+        ("caption", "CIDEr", "SUM CIDEr"), ("execution", "exec_rate", "Exec rate"),
+        ("execution", "executable", "Executable"), ("execution", "success", "Success"),
+    ]
+    acc: dict[tuple[str, str, str], list[float | None]] = {}
+    ns: dict[str, int] = {}
+    for row in rows:
+        if row["split"] != "all":
+            continue
+        acc.setdefault((row["env"], row["target"], row["metric"]), []).append(row["value"])
+        ns[row["env"]] = row["n"]
+    envs = sorted({env for env, _, _ in acc if env != "all"},
+                  key=lambda e: (len(e), e)) + ["all"]
+    table = Table(title=title or None, show_lines=False)
+    table.add_column("env")
+    table.add_column("n", justify="right")
+    for target, metric, label in columns:
+        if any((e, target, metric) in acc for e in envs):
+            table.add_column(label, justify="right")
+    for env in envs:
+        cells = [env if env != "all" else "[bold]all[/]", str(ns.get(env, 0))]
+        for target, metric, _ in columns:
+            if not any((e, target, metric) in acc for e in envs):
+                continue
+            values = acc.get((env, target, metric), [])
+            known = [v for v in values if v is not None]
+            cells.append(_pct(sum(known) / len(known)) if known else "n/a")
+        table.add_row(*cells)
+    return table

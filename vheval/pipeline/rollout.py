@@ -1,0 +1,385 @@
+"""Open- and closed-loop rollouts of a batch of episodes, producing ``records.jsonl`` lines.
+
+Both modes share one shape: observe -> summarise (SUM) -> predict (APM) -> execute. Model calls go
+through :mod:`vheval.pipeline.calls` (cached, guarded, capped), so one bad model output or adapter
+exception fails only its episode, with ``failure_stage`` saying where:
+
+- ``summary``: no summary (observation missing/corrupt, SUM raised or returned non-text);
+- ``action``: no usable action (APM raised, empty or unparsable output, unknown verb, arity);
+- ``execution``: a well-formed step failed in the environment (hallucinated object, affordance,
+  precondition...);
+- ``None``: every step executed.
+
+See docs/design/pipeline.md for the record schema.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vheval.data.episode import Episode
+from vheval.models.types import ActionPredictor, ActionRequest, Observation, SceneSummarizer
+from vheval.pipeline.cache import OutputCache, cache_key, stable_hash
+from vheval.pipeline.calls import Outcome, cached_batch
+from vheval.pipeline.observe import ObservationSource, graph_hash
+from vheval.pipeline.rundir import SCHEMA_VERSION
+
+__all__ = ["ACTION_ERRORS", "EpisodeInput", "Models", "failure_stage", "rollout_closed", "rollout_open"]
+
+#: error categories meaning "the APM gave no usable action" (vs the environment rejecting it)
+ACTION_ERRORS = frozenset(
+    {"parse_error", "unknown_action", "wrong_arity", "empty_output", "adapter_error:action"}
+)
+_END = re.compile(r"^\s*\[\s*end\s*\]", re.IGNORECASE)
+
+
+@dataclass(slots=True)
+class Models:
+    """The SUM and APM of a run with everything needed to key their outputs."""
+
+    summarizer: SceneSummarizer
+    predictor: ActionPredictor
+    cache: OutputCache
+    source: ObservationSource
+    view: str
+    cap: int
+    """Most characters kept from a model output."""
+    sum_id: dict[str, Any] = field(default_factory=dict)
+    apm_id: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        self.sum_id = _identity(self.summarizer)
+        self.apm_id = _identity(self.predictor)
+
+
+def _identity(model: Any) -> dict[str, Any]:
+    described = dict(model.describe())
+    decoding = getattr(model, "decoding", None)
+    to_dict = getattr(decoding, "to_dict", None)
+    dec = to_dict() if callable(to_dict) else None
+    return {"describe": described, "decoding": dec}
+
+
+@dataclass(slots=True)
+class EpisodeInput:
+    """One (episode, seed) to roll out, with its loaded initial state and goal."""
+
+    episode: Episode
+    seed: int
+    graph: dict[str, Any]
+    """Initial state (never mutated)."""
+    goal: Any
+    """``vheval.env.Goal`` or None."""
+    gold: Any
+    """The parsed gold program."""
+    reference_summary: str
+    """What a perfect SUM would say about the initial observation (caption target)."""
+    state_hash: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.state_hash:
+            self.state_hash = graph_hash(self.graph)
+
+
+# -- model calls -------------------------------------------------------------------------------
+
+
+def _summaries(
+    models: Models, items: Sequence[tuple[EpisodeInput, int, dict[str, Any], str]]
+) -> list[Outcome]:
+    """SUM outputs for ``(input, step, state graph, state hash)`` items."""
+    keys = []
+    for inp, step, _graph, shash in items:
+        obs_key = models.source.key(inp.episode.id, step, models.view, shash, inp.episode.env_id)
+        keys.append(cache_key(kind="sum", adapter=models.sum_id["describe"],
+                              decoding=models.sum_id["decoding"], input_hash=obs_key))
+
+    def make(i: int) -> Observation:
+        inp, step, graph, _ = items[i]
+        image, path = models.source.image(inp.episode.id, step, models.view, graph,
+                                          inp.episode.env_id)
+        return Observation(inp.episode.id, step, models.view, image, path, graph)
+
+    out = cached_batch(models.summarizer.summarize, keys, make, models.cache,
+                       cap=models.cap, adapter=models.summarizer.name)
+    return [o if o.text is not None or o.category != "adapter_error"
+            else Outcome(None, o.error, o.truncated, "adapter_error:summary") for o in out]
+
+
+def _actions(models: Models, requests: Sequence[tuple[ActionRequest, str]]) -> list[Outcome]:
+    """APM outputs for ``(request, state hash)`` pairs."""
+    keys = []
+    for req, shash in requests:
+        payload = {
+            "episode_id": req.episode_id, "env_id": req.env_id, "task_title": req.task_title,
+            "description": req.description, "summary": req.summary, "history": list(req.history),
+            "mode": req.mode, "state": shash,
+        }
+        keys.append(cache_key(kind="apm", adapter=models.apm_id["describe"],
+                              decoding=models.apm_id["decoding"], input_hash=stable_hash(payload)))
+    out = cached_batch(models.predictor.predict, keys, lambda i: requests[i][0], models.cache,
+                       cap=models.cap, adapter=models.predictor.name)
+    return [o if o.text is not None
+            else Outcome(None, o.error, o.truncated, "adapter_error:action") for o in out]
+
+
+def _request(inp: EpisodeInput, summary: str, history: tuple[str, ...], mode: str,
+             graph: dict[str, Any]) -> ActionRequest:
+    ep = inp.episode
+    return ActionRequest(ep.id, ep.env_id, ep.task_title, ep.description, summary, history,
+                         mode, graph)  # type: ignore[arg-type]
+
+
+# -- records -----------------------------------------------------------------------------------
+
+
+def failure_stage(category: str | None, executable: bool) -> str | None:
+    """Which stage an episode failed at, from its error category (see the module docstring)."""
+    if executable and category is None:
+        return None
+    if category is None:
+        return "execution"
+    if category.startswith("observation:") or category == "adapter_error:summary":
+        return "summary"
+    if category in ACTION_ERRORS:
+        return "action"
+    return "execution"
+
+
+def _base_record(inp: EpisodeInput, mode: str) -> dict[str, Any]:
+    from vheval.program import format_program
+
+    ep = inp.episode
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "episode_id": ep.id,
+        "env_id": ep.env_id,
+        "seed": inp.seed,
+        "split": ep.split,
+        "task_title": ep.task_title,
+        "mode": mode,
+        "summary": None,
+        "reference_summary": inp.reference_summary,
+        "predicted_program": "",
+        "gold_program": format_program(inp.gold).rstrip("\n"),
+        "steps": [],
+        "executable": False,
+        "first_failed_step": None,
+        "exec_rate": 0.0,
+        "success": None if inp.goal is None else False,
+        "gcr": None if inp.goal is None else 0.0,
+        "error_category": None,
+        "error": None,
+        "failure_stage": None,
+        "observation": None,
+        "output_truncated": False,
+    }
+
+
+def _fail(rec: dict[str, Any], outcome: Outcome) -> dict[str, Any]:
+    rec["error_category"] = outcome.category or "adapter_error"
+    rec["error"] = outcome.error
+    rec["failure_stage"] = failure_stage(rec["error_category"], False)
+    return rec
+
+
+def _step_json(index: int, text: str, sr: Any) -> dict[str, Any]:
+    return {
+        "index": index,
+        "text": text,
+        "ok": bool(sr.ok),
+        "error_category": sr.error_category,
+        "error": sr.error,
+    }
+
+
+# -- open loop ---------------------------------------------------------------------------------
+
+
+def rollout_open(
+    models: Models,
+    batch: Sequence[EpisodeInput],
+    *,
+    semantics: str,
+    save_observation: Callable[[EpisodeInput, int, dict[str, Any]], str | None] | None = None,
+) -> list[dict[str, Any]]:
+    """One observation of the initial state -> one summary -> a whole program -> execute."""
+    from vheval.env import execute
+    from vheval.program import format_step, parse_program
+
+    records = [_base_record(inp, "open") for inp in batch]
+    if save_observation is not None:
+        for inp, rec in zip(batch, records, strict=True):
+            rec["observation"] = save_observation(inp, 0, inp.graph)
+    sums = _summaries(models, [(inp, 0, inp.graph, inp.state_hash) for inp in batch])
+    todo: list[int] = []
+    for i, outcome in enumerate(sums):
+        if outcome.text is None:
+            _fail(records[i], outcome)
+        else:
+            records[i]["summary"] = outcome.text
+            records[i]["output_truncated"] |= outcome.truncated
+            todo.append(i)
+    reqs = [(_request(batch[i], sums[i].text or "", (), "program", batch[i].graph),
+             batch[i].state_hash) for i in todo]
+    acts = _actions(models, reqs)
+    for i, outcome in zip(todo, acts, strict=True):
+        rec, inp = records[i], batch[i]
+        if outcome.text is None:
+            _fail(rec, outcome)
+            continue
+        rec["predicted_program"] = outcome.text
+        rec["output_truncated"] |= outcome.truncated
+        program = parse_program(outcome.text)
+        result = execute(program, inp.graph, semantics=semantics, goal=inp.goal, gold=inp.gold)
+        texts = [format_step(s) for s in program.steps]
+        rec["steps"] = [
+            _step_json(k, texts[k] if k < len(texts) else "", sr)
+            for k, sr in enumerate(result.steps)
+        ]
+        category = result.error_category
+        if not outcome.text.strip():
+            category = "empty_output"
+        elif not result.executable and category is None and not program.steps:
+            category = "parse_error"
+        rec.update({
+            "executable": bool(result.executable),
+            "first_failed_step": result.first_failed_step,
+            "exec_rate": float(result.exec_rate),
+            "success": result.success,
+            "gcr": result.gcr,
+            "error_category": None if result.executable else category,
+            "error": result.error,
+        })
+        rec["failure_stage"] = failure_stage(rec["error_category"], rec["executable"])
+    return records
+
+
+# -- closed loop -------------------------------------------------------------------------------
+
+
+@dataclass(slots=True)
+class _Live:
+    inp: EpisodeInput
+    record: dict[str, Any]
+    sim: Any
+    history: list[str] = field(default_factory=list)
+    done: bool = False
+
+
+def rollout_closed(
+    models: Models,
+    batch: Sequence[EpisodeInput],
+    *,
+    semantics: str,
+    max_steps: int,
+    save_observation: Callable[[EpisodeInput, int, dict[str, Any]], str | None] | None = None,
+) -> list[dict[str, Any]]:
+    """Step by step: observe the current state, summarise, predict the next action, execute it.
+
+    An episode stops at its first failure, at ``[END]`` (or an empty output), after
+    ``max_steps`` actions, or as soon as its goal holds. All live episodes advance in lockstep so
+    every model call is batched.
+    """
+    from vheval.env import Simulator
+    from vheval.program import format_step, parse_program
+
+    live = [_Live(inp, _base_record(inp, "closed"),
+                  Simulator(inp.graph, semantics=semantics)) for inp in batch]
+    for lv in live:
+        lv.record["executable"] = True
+        if save_observation is not None:
+            lv.record["observation"] = save_observation(lv.inp, 0, lv.inp.graph)
+    for t in range(max_steps):
+        active = [lv for lv in live if not lv.done]
+        if not active:
+            break
+        states = []
+        for lv in active:
+            graph = lv.inp.graph if t == 0 else lv.sim.graph_dict()
+            states.append((lv.inp, t, graph, lv.inp.state_hash if t == 0 else graph_hash(graph)))
+        sums = _summaries(models, states)
+        asking: list[tuple[_Live, str, dict[str, Any], str]] = []
+        for lv, (_, _, graph, shash), outcome in zip(active, states, sums, strict=True):
+            if outcome.text is None:
+                _stop_failed(lv, outcome.category or "adapter_error:summary", outcome.error, t,
+                             summary=None)
+                continue
+            if t == 0:
+                lv.record["summary"] = outcome.text
+            lv.record["output_truncated"] |= outcome.truncated
+            asking.append((lv, outcome.text, graph, shash))
+        reqs = [(_request(lv.inp, summary, tuple(lv.history), "next_step", graph), shash)
+                for lv, summary, graph, shash in asking]
+        acts = _actions(models, reqs)
+        for (lv, summary, _graph, _), outcome in zip(asking, acts, strict=True):
+            if outcome.text is None:
+                _stop_failed(lv, outcome.category or "adapter_error:action", outcome.error, t,
+                             summary=summary)
+                continue
+            lv.record["output_truncated"] |= outcome.truncated
+            text = outcome.text
+            if not text.strip() or _END.match(text):
+                lv.done = True
+                continue
+            program = parse_program(text)
+            if not program.steps:
+                problem = program.first_fatal
+                category = problem.category if problem is not None else "parse_error"
+                reason = problem.reason if problem is not None else "no step in the output"
+                _stop_failed(lv, category, reason, t, summary=summary, text=text[:200])
+                continue
+            step = program.steps[0]
+            line = format_step(step)
+            sr = lv.sim.step(step)
+            entry = _step_json(t, line, sr)
+            entry["summary"] = summary
+            lv.record["steps"].append(entry)
+            if not sr.ok:
+                _stop_failed(lv, sr.error_category or "execution_error", sr.error, t,
+                             summary=summary, logged=True)
+                continue
+            lv.history.append(line)
+            if lv.inp.goal is not None:
+                success, _gcr = lv.sim.goal_status(lv.inp.goal)
+                if success:
+                    lv.done = True
+    records = []
+    for lv in live:
+        rec = lv.record
+        n_steps = len(rec["steps"])
+        n_ok = sum(1 for s in rec["steps"] if s["ok"])
+        rec["predicted_program"] = "\n".join(s["text"] for s in rec["steps"])
+        rec["exec_rate"] = n_ok / n_steps if n_steps else 0.0
+        if rec["error_category"] is None and n_steps == 0:
+            rec["executable"] = False
+            rec["error_category"] = "empty_output"
+        if lv.inp.goal is not None:
+            success, gcr = lv.sim.goal_status(lv.inp.goal)
+            rec["success"], rec["gcr"] = bool(success), gcr
+        rec["failure_stage"] = failure_stage(rec["error_category"], rec["executable"])
+        records.append(rec)
+    return records
+
+
+def _stop_failed(lv: _Live, category: str, error: str | None, t: int, *, summary: str | None,
+                 text: str = "", logged: bool = False) -> None:
+    rec = lv.record
+    if not logged:
+        rec["steps"].append({"index": t, "text": text, "ok": False, "error_category": category,
+                             "error": error, "summary": summary})
+    rec["executable"] = False
+    rec["first_failed_step"] = t
+    rec["error_category"] = category
+    rec["error"] = error
+    lv.done = True
+
+
+def observation_path(run_dir: Path, episode_id: str, step: int) -> Path:
+    """Where a saved observation goes inside the run directory."""
+    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", episode_id).strip("_") or "episode"
+    return run_dir / "observations" / f"{safe}-{step}.png"

@@ -1,0 +1,331 @@
+"""``run(config)``: the main job. Validate everything, roll out, append records, score, resume.
+
+Order matters: every check that can fail on user input (config, benchmark, envs, model specs and
+checkpoints, observation manifest, run-directory identity) happens in :func:`prepare`, before any
+episode is run. After that, failures are per episode and recorded. See docs/design/pipeline.md.
+"""
+
+from __future__ import annotations
+
+import itertools
+import logging
+import time
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vheval.data.episode import Episode
+from vheval.errors import ConfigError, VhevalError
+from vheval.pipeline.cache import OutputCache
+from vheval.pipeline.config import RunConfig
+from vheval.pipeline.manifest import (
+    data_hash,
+    describe_models,
+    git_commit,
+    now_iso,
+    package_versions,
+)
+from vheval.pipeline.observe import ObservationSource, PrerenderedObservations, RenderedObservations
+from vheval.pipeline.progress import RunProgress
+from vheval.pipeline.rollout import (
+    EpisodeInput,
+    Models,
+    observation_path,
+    rollout_closed,
+    rollout_open,
+)
+from vheval.pipeline.rundir import SCHEMA_VERSION, RunDir
+from vheval.pipeline.scoring import score_records
+
+__all__ = ["Plan", "RunResult", "cache_path", "episode_inputs", "prepare", "run"]
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True, slots=True)
+class RunResult:
+    """What a finished run produced."""
+
+    run_dir: Path
+    """The run directory (manifest.json, records.jsonl, scores.json)."""
+    scores: dict[str, Any]
+    """The scores.json document."""
+    n_records: int
+    """Records scored (one per selected (episode, seed))."""
+    n_new: int
+    """Records produced by this invocation (the rest were resumed)."""
+    cache_hits: int
+    """Model outputs served from the cache."""
+    cache_misses: int
+    """Model outputs computed."""
+    rollout_s: float
+    """Seconds spent rolling out episodes (excludes loading and scoring)."""
+    elapsed_s: float
+    """Seconds for the whole call."""
+
+
+@dataclass(slots=True)
+class Plan:
+    """Everything a run needs, checked: the selection, the models, the observation source."""
+
+    config: RunConfig
+    benchmark: Any
+    episodes: list[Episode]
+    train: list[Episode]
+    models: Models
+    geometry: dict[str, dict[str, Any] | None] = field(default_factory=dict)
+
+
+def cache_path() -> Path:
+    """The shared model-output cache file (``vheval.paths.cache_dir()/outputs.sqlite``)."""
+    from vheval.paths import cache_dir
+
+    return cache_dir() / "outputs.sqlite"
+
+
+def _select(config: RunConfig, benchmark: Any) -> list[Episode]:
+    episodes = list(benchmark.episodes)
+    known = sorted({ep.env_id for ep in episodes} | set(getattr(benchmark, "envs", {}) or {}))
+    if config.envs is not None:
+        unknown = [e for e in config.envs if e not in known]
+        if unknown:
+            raise ConfigError(
+                f"benchmark {config.benchmark!r} has no environment {', '.join(unknown)}",
+                hint=f"choose from {', '.join(known)} (as --envs 1,2 or env1,env2)",
+            )
+        wanted = set(config.envs)
+        episodes = [ep for ep in episodes if ep.env_id in wanted]
+    if config.split != "all":
+        episodes = [ep for ep in episodes if ep.split == config.split]
+    if config.limit is not None:
+        episodes = episodes[: config.limit]
+    if not episodes:
+        raise ConfigError(
+            f"no episode of benchmark {config.benchmark!r} matches envs={config.envs or 'all'} "
+            f"split={config.split}",
+        )
+    return episodes
+
+
+def training_episodes(benchmark: Any, selected: Sequence[Episode]) -> list[Episode]:
+    """The episodes a fitting APM (retrieval) may learn from: the benchmark's training split."""
+    train = getattr(benchmark, "train", None)
+    if train is not None:
+        return list(train)
+    marked = [ep for ep in benchmark.episodes if (ep.meta or {}).get("role") == "train"]
+    if marked:
+        return marked
+    return [ep for ep in benchmark.episodes if ep.split == "in-distribution"]
+
+
+def _fit(predictor: Any, train: Sequence[Episode], evaluated: Sequence[Episode]) -> None:
+    """Fit the APM: on the training split, or on the evaluated episodes for adapters that declare
+    ``fit_on = "eval"`` (``gold`` looks programs up by episode id)."""
+    target = getattr(predictor, "fit_on", None) or ("eval" if predictor.name == "gold" else "train")
+    predictor.fit(list(evaluated) if target == "eval" else list(train))
+
+
+def _decoding(config: RunConfig) -> Any:
+    from vheval.models.types import Decoding
+
+    return Decoding.beam(config.num_beams)
+
+
+def prepare(config: RunConfig, *, cache: OutputCache | None = None) -> Plan:
+    """Load and check everything (benchmark, selection, models, observations, cache).
+
+    Raises:
+        ConfigError, DataError, AdapterError: before any episode runs.
+    """
+    from vheval.data import load_benchmark, load_graph
+    from vheval.models import build_predictor, build_summarizer
+
+    benchmark = load_benchmark(config.benchmark, data=config.data)
+    episodes = _select(config, benchmark)
+    decoding = _decoding(config)
+    kwargs = {"device": config.device, "allow_pickle": config.allow_pickle,
+              "trust_remote_code": config.trust_remote_code, "decoding": decoding}
+    summarizer = build_summarizer(config.sum, **kwargs)
+    predictor = build_predictor(config.apm, **kwargs)
+    train = training_episodes(benchmark, episodes)
+    _fit(predictor, train, episodes)
+    geometry: dict[str, dict[str, Any] | None] = {}
+    source: ObservationSource
+    if config.observations is not None:
+        source = PrerenderedObservations(config.observations)
+    else:
+        for env_id, info in (getattr(benchmark, "envs", {}) or {}).items():
+            geo = getattr(info, "geometry", None)
+            geometry[env_id] = load_graph(geo) if geo is not None else None
+        source = RenderedObservations(geometry)
+    if cache is None:
+        cache = OutputCache(cache_path(), enabled=config.cache)
+    models = Models(summarizer, predictor, cache, source, config.view, config.max_output_chars)
+    return Plan(config, benchmark, episodes, train, models, geometry)
+
+
+def episode_inputs(episodes: Sequence[Episode], seed: int) -> Iterator[EpisodeInput]:
+    """Load each episode's initial graph, goal and gold program (goal errors -> no goal)."""
+    from vheval.data import load_graph
+    from vheval.env import Goal
+    from vheval.models.oracle import oracle_summary
+    from vheval.program import parse_program
+
+    for ep in episodes:
+        graph = load_graph(ep.graph)
+        goal = None
+        try:
+            if ep.goal:
+                goal = Goal.from_eai(ep.goal)
+            elif ep.final_graph is not None:
+                goal = Goal.from_graphs(graph, load_graph(ep.final_graph))
+        except VhevalError as exc:
+            _log.warning("episode %s: goal unusable (%s); success is not scored", ep.id, exc)
+        yield EpisodeInput(ep, seed, graph, goal, parse_program(ep.program_text),
+                           reference_summary(ep, graph, oracle_summary))
+
+
+def reference_summary(ep: Episode, graph: dict[str, Any], oracle: Any) -> str:
+    """The caption target: the benchmark's reference summary, else the oracle text of the
+    initial state (what a perfect SUM would say)."""
+    meta = ep.meta or {}
+    for key in ("reference_summary", "summary"):
+        if isinstance(meta.get(key), str) and meta[key].strip():
+            return str(meta[key])
+    refs = meta.get("reference_summaries")
+    if isinstance(refs, (list, tuple)) and refs and isinstance(refs[0], str):
+        return refs[0]
+    return str(oracle(graph))
+
+
+def _saver(plan: Plan, run_dir: Path) -> Any:
+    if not plan.config.save_observations:
+        return None
+    source = plan.models.source
+
+    def save(inp: EpisodeInput, step: int, graph: dict[str, Any]) -> str | None:
+        if isinstance(source, PrerenderedObservations):
+            path = source.entries.get((inp.episode.id, step, plan.config.view))
+            return None if path is None else str(path)
+        target = observation_path(run_dir, inp.episode.id, step)
+        if not target.exists():
+            try:
+                image, _ = source.image(inp.episode.id, step, plan.config.view, graph,
+                                        inp.episode.env_id)
+            except VhevalError:
+                return None
+            except Exception as exc:  # noqa: BLE001 - the summary stage records it; thumbnails are optional
+                _log.warning("observation of %s not saved: %s", inp.episode.id, exc)
+                return None
+            target.parent.mkdir(parents=True, exist_ok=True)
+            tmp = target.with_suffix(".tmp.png")
+            image.save(tmp, format="PNG")
+            tmp.replace(target)
+        return str(target.relative_to(run_dir))
+
+    return save
+
+
+def rollout(plan: Plan, inputs: Sequence[EpisodeInput], save: Any = None) -> list[dict[str, Any]]:
+    """Roll out one batch in the configured mode."""
+    cfg = plan.config
+    if cfg.mode == "open":
+        return rollout_open(plan.models, inputs, semantics=cfg.semantics, save_observation=save)
+    return rollout_closed(plan.models, inputs, semantics=cfg.semantics,
+                          max_steps=cfg.max_steps, save_observation=save)
+
+
+def run(config: RunConfig, *, progress: bool | None = None) -> RunResult:
+    """Run (or resume) ``config``; returns the run directory and its scores.
+
+    A rerun of the same command finds ``records.jsonl`` in the same run directory, skips the
+    finished ``(episode, seed)`` pairs and scores all of them together, so the result equals an
+    uninterrupted run.
+
+    Raises:
+        ConfigError, DataError, AdapterError: before any episode runs.
+    """
+    started = time.perf_counter()
+    plan = prepare(config)
+    run_dir = config.run_dir()
+    name = config.name or run_dir.name
+    with RunDir(run_dir, config.config_hash()) as rd:
+        finished = rd.finished()
+        order = {ep.id: i for i, ep in enumerate(plan.episodes)}
+        todo = [(seed, ep) for seed in config.seeds for ep in plan.episodes
+                if (ep.id, seed) not in finished]
+        old = rd.read_manifest() or {}
+        manifest = _manifest(plan, name, old)
+        rd.write_manifest(manifest)
+        save = _saver(plan, run_dir)
+        show = config.progress if progress is None else progress
+        new: list[dict[str, Any]] = []
+        t0 = time.perf_counter()
+        try:
+            with RunProgress(len(todo), enabled=show) as bar:
+                for seed, chunk in _batches(todo, config.batch_size):
+                    inputs = list(episode_inputs(chunk, seed))
+                    for record in rollout(plan, inputs, save):
+                        rd.append(record)
+                        new.append(record)
+                    bar.advance(len(chunk))
+        except KeyboardInterrupt:
+            manifest["sessions"][-1].update(ended_at=now_iso(), status="interrupted",
+                                            new_records=len(new))
+            rd.write_manifest(manifest)
+            raise
+        rollout_s = time.perf_counter() - t0
+        wanted = {(ep.id, seed) for seed in config.seeds for ep in plan.episodes}
+        records = [r for k, r in finished.items() if k in wanted] + new
+        records.sort(key=lambda r: (int(r["seed"]), order.get(str(r["episode_id"]), 0)))
+        scores = score_records(records, config, name=name)
+        rd.write_scores(scores)
+        cache = plan.models.cache
+        manifest["ended_at"] = now_iso()
+        manifest["status"] = "complete"
+        manifest["n_records"] = len(records)
+        manifest["sessions"][-1].update(
+            ended_at=manifest["ended_at"], status="complete", new_records=len(new),
+            cache_hits=cache.hits, cache_misses=cache.misses,
+            rollout_s=round(rollout_s, 3),
+        )
+        rd.write_manifest(manifest)
+    cache.close()
+    return RunResult(run_dir, scores, len(records), len(new), cache.hits, cache.misses,
+                     rollout_s, time.perf_counter() - started)
+
+
+def _batches(todo: Sequence[tuple[int, Episode]], size: int
+             ) -> Iterator[tuple[int, list[Episode]]]:
+    """Consecutive chunks of at most ``size`` episodes sharing one seed."""
+    for seed, group in itertools.groupby(todo, key=lambda item: item[0]):
+        eps = [ep for _, ep in group]
+        for start in range(0, len(eps), size):
+            yield seed, eps[start : start + size]
+
+
+def _manifest(plan: Plan, name: str, old: dict[str, Any]) -> dict[str, Any]:
+    cfg = plan.config
+    sessions = list(old.get("sessions", []))
+    sessions.append({"started_at": now_iso(), "ended_at": None, "status": "running"})
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "name": name,
+        "config_hash": cfg.config_hash(),
+        "config": cfg.to_json(),
+        "seeds": list(cfg.seeds),
+        "command": "vheval run",
+        "benchmark": {"name": cfg.benchmark, "n_episodes": len(plan.episodes),
+                      "n_train": len(plan.train),
+                      "data_hash": data_hash(plan.episodes),
+                      "train_hash": data_hash(plan.train)},
+        "models": describe_models(plan.models.summarizer, plan.models.predictor),
+        "decoding": {"sum": plan.models.sum_id["decoding"], "apm": plan.models.apm_id["decoding"]},
+        "versions": package_versions(),
+        "git_commit": git_commit(),
+        "started_at": old.get("started_at") or sessions[0]["started_at"],
+        "ended_at": None,
+        "status": "running",
+        "sessions": sessions,
+    }

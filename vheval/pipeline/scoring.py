@@ -1,0 +1,139 @@
+"""``scores.json`` from a run's records: tidy rows per env/'all' x seed x split x target x metric.
+
+The pipeline decides *which* texts form a cell (docs/design/interfaces.md, "Run directory");
+:mod:`vheval.metrics` computes every number (one ``score_grid`` call for the whole run, so one
+tokenizer pass and one METEOR JVM). Each cell scores its own references, so CIDEr's IDF is
+per environment in the per-env rows and over all references in the ``all`` rows
+(``cider_scope: "per-env"``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from vheval.pipeline.config import RunConfig
+from vheval.pipeline.rundir import SCHEMA_VERSION
+
+__all__ = ["EXECUTION_ROW_METRICS", "cell_groups", "score_records"]
+
+EXECUTION_ROW_METRICS = ("exec_rate", "executable", "success", "gcr")
+_SPLITS = ("in-distribution", "novel")
+
+CellKey = tuple[str, int, str, str]  # env, seed, split, target
+
+
+def cell_groups(
+    records: Sequence[Mapping[str, Any]],
+) -> dict[tuple[str, int, str], list[Mapping[str, Any]]]:
+    """Records grouped by ``(env or "all", seed, split or "all")``, in a stable order.
+
+    Groups with no record are absent (a benchmark without novel tasks has no novel rows).
+    """
+    groups: dict[tuple[str, int, str], list[Mapping[str, Any]]] = {}
+    envs = sorted({str(r["env_id"]) for r in records}, key=_env_order)
+    seeds = sorted({int(r["seed"]) for r in records})
+    for seed in seeds:
+        for env in ["all", *envs]:
+            for split in ("all", *_SPLITS):
+                members = [
+                    r for r in records
+                    if int(r["seed"]) == seed
+                    and (env == "all" or r["env_id"] == env)
+                    and (split == "all" or r.get("split") == split)
+                ]
+                if members:
+                    groups[(env, seed, split)] = members
+    return groups
+
+
+def _env_order(env: str) -> tuple[str, int, str]:
+    head = env.rstrip("0123456789")
+    tail = env[len(head):]
+    return (head, int(tail) if tail else -1, env)
+
+
+def _text_pairs(members: Sequence[Mapping[str, Any]], target: str
+                ) -> tuple[dict[str, list[str]], dict[str, str]]:
+    from vheval.program import program_to_words
+
+    refs: dict[str, list[str]] = {}
+    hyps: dict[str, str] = {}
+    for rec in members:
+        key = str(rec["episode_id"])
+        if target == "program":
+            refs[key] = [program_to_words(str(rec.get("gold_program") or ""))]
+            hyps[key] = program_to_words(str(rec.get("predicted_program") or ""))
+        else:
+            refs[key] = [str(rec.get("reference_summary") or "")]
+            hyps[key] = str(rec.get("summary") or "")
+    return refs, hyps
+
+
+def score_records(records: Sequence[Mapping[str, Any]], config: RunConfig, *,
+                  name: str) -> dict[str, Any]:
+    """Build the ``scores.json`` document for ``records`` (one per (episode, seed)).
+
+    Rows: text metrics for targets ``program`` and ``caption`` (``value`` None when a metric is
+    unavailable, e.g. SPICE without CoreNLP), and target ``execution`` with ``exec_rate``,
+    ``executable``, ``success``, ``gcr`` and ``error:<category>`` fractions. ``items`` holds the
+    sentence-level text scores of the ``all``/``all`` cell per seed, for paired tests.
+    """
+    from vheval.metrics import execution_summary, score_grid_detailed
+
+    groups = cell_groups(records)
+    cells: dict[CellKey, tuple[dict[str, list[str]], dict[str, str]]] = {}
+    for (env, seed, split), members in groups.items():
+        for target in ("program", "caption"):
+            cells[(env, seed, split, target)] = _text_pairs(members, target)
+    scored = score_grid_detailed(cells, metrics=list(config.metrics)) if cells else {}
+    rows: list[dict[str, Any]] = []
+    unavailable: dict[str, str] = {}
+    items: list[dict[str, Any]] = []
+    for (env, seed, split), members in groups.items():
+        n = len(members)
+        for target in ("program", "caption"):
+            result = scored[(env, seed, split, target)]
+            unavailable.update(result.unavailable)
+            for metric in config.metrics:
+                value = result.corpus.get(metric)
+                rows.append(_row(env, seed, split, target, metric, value, n))
+            if env == "all" and split == "all":
+                for metric, values in result.items.items():
+                    for ep_id, value in zip(result.ids, values, strict=True):
+                        items.append({"episode_id": ep_id, "seed": seed, "target": target,
+                                      "metric": metric, "value": float(value)})
+        summary = execution_summary(members)
+        for metric in EXECUTION_ROW_METRICS:
+            rows.append(_row(env, seed, split, "execution", metric, summary[metric], n))
+        for category, fraction in summary["errors"].items():
+            rows.append(_row(env, seed, split, "execution", f"error:{category}", fraction, n))
+        for stage in ("summary", "action", "execution"):
+            count = sum(1 for r in members if r.get("failure_stage") == stage)
+            rows.append(_row(env, seed, split, "execution", f"failure_stage:{stage}",
+                             count / n, n))
+    return {
+        "schema_version": SCHEMA_VERSION,
+        "config": {
+            "name": name,
+            "benchmark": config.benchmark,
+            "sum": config.sum,
+            "apm": config.apm,
+            "objective": config.objective,
+            "regime": config.regime,
+            "mode": config.mode,
+            "view": config.view,
+            "seeds": list(config.seeds),
+        },
+        "cider_scope": "per-env",
+        "n_records": len(records),
+        "unavailable": unavailable,
+        "rows": rows,
+        "items": items,
+    }
+
+
+def _row(env: str, seed: int, split: str, target: str, metric: str, value: Any,
+         n: int) -> dict[str, Any]:
+    return {"env": env, "seed": seed, "split": split, "target": target, "metric": metric,
+            "value": None if value is None else float(value), "n": n}
