@@ -44,6 +44,7 @@ CIDER_SCOPE = "cell"
 _ALIASES = {"bleu": ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4"), "rouge": ("ROUGE_L",),
             "cider": ("CIDEr",), "cider-d": ("CIDEr",), "meteor": ("METEOR",),
             "spice": ("SPICE",), "rouge-l": ("ROUGE_L",)}
+_LOWER_KEYS = {k.lower(): k for k in METRIC_KEYS}
 
 # Every separator that Java's PTB lexer or Python's str.splitlines() treats as a line break.
 # pycocoevalcap only replaces "\n", so any other one shifts every later hypothesis by one id.
@@ -95,6 +96,8 @@ def resolve_metrics(metrics: Sequence[str] | str | None) -> tuple[str, ...]:
             continue
         if name in METRIC_KEYS:
             wanted.add(name)
+        elif name.lower() in _LOWER_KEYS:
+            wanted.add(_LOWER_KEYS[name.lower()])
         elif name.lower() in _ALIASES:
             wanted.update(_ALIASES[name.lower()])
         else:

@@ -1,0 +1,121 @@
+"""The Java adapter: commands, temp dir, missing java, METEOR process restart/timeout/threads."""
+
+from __future__ import annotations
+
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+
+from vheval.errors import JavaError
+from vheval.metrics import java as J
+from vheval.metrics import score_text
+
+FAKE = [sys.executable, str(Path(__file__).with_name("fake_meteor.py"))]
+
+
+@pytest.fixture
+def fake_meteor(monkeypatch: pytest.MonkeyPatch) -> J.MeteorProcess:
+    monkeypatch.setattr(J, "meteor_command", lambda java: FAKE)
+    proc = J.MeteorProcess(timeout_s=5.0, startup_timeout_s=0.0)
+    yield proc
+    proc.close()
+
+
+def test_missing_java_names_the_fix(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("VHEVAL_JAVA", "/nonexistent/java")
+    with pytest.raises(JavaError) as err:
+        J.java_executable()
+    assert "scripts/ensure-java.sh" in str(err.value)
+    assert "default-jre-headless" in str(err.value)
+    with pytest.raises(JavaError, match="ensure-java"):
+        score_text({"a": ["walk kitchen"]}, {"a": "walk kitchen"}, metrics="Bleu")
+
+
+def test_missing_java_from_path(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.delenv("VHEVAL_JAVA", raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(JavaError, match="Java runtime not found"):
+        J.java_executable()
+
+
+def test_commands_match_pycocoevalcap(tmp_path: Path) -> None:
+    tok = J.tokenizer_command("java", tmp_path / "in.txt")
+    assert tok[0] == "java" and tok[-1] == str(tmp_path / "in.txt")
+    assert Path(tok[2]).name == "stanford-corenlp-3.4.1.jar" and Path(tok[2]).is_file()
+    assert tok[3:6] == ["edu.stanford.nlp.process.PTBTokenizer", "-preserveLines", "-lowerCase"]
+    from pycocoevalcap.meteor import meteor
+
+    m = J.meteor_command("java")
+    assert m[1:] == ["-jar", "-Xmx2G", meteor.METEOR_JAR, "-", "-", "-stdio", "-l", "en", "-norm"]
+
+
+def test_temp_files_live_in_our_cache(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    monkeypatch.setenv("VHEVAL_CACHE", str(tmp_path))
+    assert J.java_tmp_dir() == tmp_path / "java-tmp"
+    assert J.java_tmp_dir().is_dir()
+    assert tmp_path not in J.pycocoevalcap_dir().parents
+
+
+@pytest.mark.java
+def test_tokenizer_leaves_no_files_anywhere(monkeypatch: pytest.MonkeyPatch,
+                                            tmp_path: Path) -> None:
+    monkeypatch.setenv("VHEVAL_CACHE", str(tmp_path))
+    site = J.pycocoevalcap_dir() / "tokenizer"
+    before = set(site.iterdir())
+    assert J.ptb_tokenize(["A man, riding a horse!", "", "..."]) == ["a man riding a horse", "", ""]
+    assert set(site.iterdir()) == before
+    assert list((tmp_path / "java-tmp").iterdir()) == []
+
+
+def test_tokenizer_refuses_unnormalised_lines() -> None:
+    with pytest.raises(ValueError, match="normalise"):
+        J.ptb_tokenize(["a\nb"])
+
+
+def test_meteor_protocol_and_reuse(fake_meteor: J.MeteorProcess) -> None:
+    total, scores = fake_meteor.score([("a b", ["x"]), ("a b c", ["y"])])
+    assert scores == [0.2, 0.3] and total == pytest.approx(0.5)
+    fake_meteor.score([("a", ["x"])])
+    assert fake_meteor.starts == 1
+
+
+def test_meteor_restarts_after_death(fake_meteor: J.MeteorProcess) -> None:
+    fake_meteor.score([("a", ["x"])])
+    assert fake_meteor._proc is not None
+    fake_meteor._proc.popen.kill()
+    fake_meteor._proc.popen.wait()
+    total, _ = fake_meteor.score([("a b", ["x"])])
+    assert total == pytest.approx(0.2)
+    assert fake_meteor.starts == 2
+
+
+def test_meteor_dying_twice_is_a_clear_error(fake_meteor: J.MeteorProcess) -> None:
+    with pytest.raises(JavaError, match="METEOR process died"):
+        fake_meteor.score([("die", ["x"])])
+    assert fake_meteor.starts == 2  # it was restarted once before giving up
+    assert fake_meteor.score([("a", ["x"])])[0] == pytest.approx(0.1)  # usable again
+
+
+def test_meteor_timeout_kills_and_recovers(fake_meteor: J.MeteorProcess) -> None:
+    with pytest.raises(JavaError, match="timed out"):
+        fake_meteor.score([("hang", ["x"])], timeout_s=0.5)
+    assert not fake_meteor.alive
+    assert fake_meteor.score([("a b c", ["x"])])[0] == pytest.approx(0.3)
+
+
+def test_meteor_is_thread_safe(fake_meteor: J.MeteorProcess) -> None:
+    results: dict[int, float] = {}
+
+    def work(i: int) -> None:
+        words = " ".join(["w"] * (i + 1))
+        results[i] = fake_meteor.score([(words, ["r"])] * 20)[0]
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(8)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert results == {i: pytest.approx(20 * (i + 1) / 10) for i in range(8)}
+    assert fake_meteor.starts == 1
