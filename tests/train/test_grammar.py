@@ -1,0 +1,116 @@
+"""Grammar-constrained decoding: the state machine, the masks, and constrained generation."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from vheval.models.train.data import ApmExample
+from vheval.models.train.grammar import (
+    ProgramGrammar,
+    arities_from_programs,
+    format_program_tokens,
+)
+
+pytestmark = pytest.mark.models
+
+
+def _grammar(tokenizer: Any, examples: list[ApmExample], min_steps: int = 1) -> ProgramGrammar:
+    return ProgramGrammar.from_vocab(
+        tokenizer.get_vocab(), vocab_size=len(tokenizer), eos_id=tokenizer.eos_token_id,
+        special_ids=tokenizer.all_special_ids,
+        arities=arities_from_programs(e.target for e in examples), min_steps=min_steps)
+
+
+def test_arities_are_learned_from_programs() -> None:
+    programs = ["[WALK] <kitchen> (1)\n[PUTIN] <cup> (1) <sink> (2)", "[STANDUP]\n[Walk] <bed> (1.5)"]
+    assert arities_from_programs(programs) == {"PUTIN": (2,), "STANDUP": (0,), "WALK": (1,)}
+
+
+def test_format_puts_each_step_on_a_line() -> None:
+    text = " [WALK] <kitchen> (1)  [PUTIN] <cup> (1) <sink> (1) "
+    assert format_program_tokens(text) == "[WALK] <kitchen> (1)\n[PUTIN] <cup> (1) <sink> (1)"
+
+
+def test_specials_are_not_objects(tokenizer: Any, examples: list[ApmExample]) -> None:
+    g = _grammar(tokenizer, examples)
+    assert "s" not in g.objects and "pad" not in g.objects and "/s" not in g.objects
+    assert {"cup", "sink", "kitchen", "lamp"} <= set(g.objects)
+
+
+def test_state_machine_follows_step_structure(tokenizer: Any, examples: list[ApmExample]) -> None:
+    g = _grammar(tokenizer, examples)
+    v = tokenizer.get_vocab()
+    walk, putin, cup, sink, one = v["[WALK]"], v["[PUTIN]"], v["<cup>"], v["<sink>"], v["(1)"]
+    assert g.expect([]) == "verb"  # min_steps=1: no empty program
+    assert g.expect([walk]) == "object"
+    assert g.expect([walk, cup]) == "id"
+    assert g.expect([walk, cup, one]) == "verb_or_end"
+    assert g.expect([walk, cup, one, putin, cup, one]) == "object"  # PUTIN needs two args
+    assert g.expect([walk, cup, one, putin, cup, one, sink, one]) == "verb_or_end"
+    assert g.expect([walk, cup, one, tokenizer.eos_token_id]) == "end"
+
+
+def test_every_gold_token_is_allowed(tokenizer: Any, examples: list[ApmExample]) -> None:
+    g = _grammar(tokenizer, examples)
+    for ex in examples:
+        ids = tokenizer(ex.target, add_special_tokens=False)["input_ids"] + [tokenizer.eos_token_id]
+        objects = g.object_mask(ex.objects)
+        for t, tok in enumerate(ids):
+            assert bool(g.allowed_mask(ids[:t], objects)[tok]), (ex.target, t)
+
+
+def test_object_mask_keeps_only_scene_objects(tokenizer: Any, examples: list[ApmExample]) -> None:
+    g = _grammar(tokenizer, examples)
+    v = tokenizer.get_vocab()
+    mask = g.allowed_mask([v["[WALK]"]], g.object_mask(("kitchen", "cup")))
+    allowed = {tok for tok, i in v.items() if mask[i]}
+    assert allowed == {"<kitchen>", "<cup>"}
+    assert g.object_mask(("no_such_thing",)) is None  # never an empty choice
+
+
+def test_sequence_masks_match_step_masks(tokenizer: Any, examples: list[ApmExample]) -> None:
+    import torch
+
+    g = _grammar(tokenizer, examples)
+    ids = [2] + tokenizer(examples[0].target, add_special_tokens=False)["input_ids"] + [2]
+    seq = torch.tensor([ids])
+    obj = g.object_mask(examples[0].objects)
+    masks = g.sequence_masks(seq, [obj])
+    assert masks.shape == (1, len(ids) - 1, len(tokenizer))
+    for t in range(len(ids) - 1):
+        assert torch.equal(masks[0, t], g.allowed_mask(ids[1 : t + 1], obj))
+
+
+def test_constrained_generation_is_well_formed(tokenizer: Any, examples: list[ApmExample],
+                                               model_factory: Any) -> None:
+    """An untrained model, sampled under the grammar, still writes parseable programs that
+    name only scene objects."""
+    import torch
+
+    from vheval.models.train.seq2seq import (
+        decode_programs,
+        encode_sources,
+        generate_sequences,
+        special_ids,
+    )
+    from vheval.program.parser import parse_program
+
+    model = model_factory().eval()
+    g = _grammar(tokenizer, examples)
+    ids = special_ids(model, tokenizer)
+    src, mask = encode_sources(tokenizer, [e.source for e in examples])
+    objects = [g.object_mask(e.objects) for e in examples]
+    torch.manual_seed(0)
+    seqs = generate_sequences(model, src, mask, ids, strategy="sample", k=3, max_new_tokens=20,
+                              grammar=g, objects=objects)
+    texts = decode_programs(tokenizer, seqs)
+    assert len(texts) == 3 * len(examples)
+    for r, text in enumerate(texts):
+        program = parse_program(text)
+        assert program.steps, text
+        scene = set(examples[r // 3].objects)
+        for step in program.steps:
+            assert all(a.name in scene for a in step.args), text
+        assert not [p for p in program.problems if p.fatal][:-1], text  # only a truncated tail
