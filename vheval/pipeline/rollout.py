@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from vheval.data.episode import Episode
+from vheval.errors import VhevalError
 from vheval.models.types import ActionPredictor, ActionRequest, Observation, SceneSummarizer
 from vheval.pipeline.cache import OutputCache, cache_key, stable_hash
 from vheval.pipeline.calls import Outcome, cached_batch
@@ -174,6 +175,7 @@ def _base_record(inp: EpisodeInput, mode: str) -> dict[str, Any]:
         "gcr": None if inp.goal is None else 0.0,
         "error_category": None,
         "error": None,
+        "gold_error_category": None,
         "failure_stage": None,
         "observation": None,
         "output_truncated": False,
@@ -187,14 +189,12 @@ def _fail(rec: dict[str, Any], outcome: Outcome) -> dict[str, Any]:
     return rec
 
 
-def _step_json(index: int, text: str, sr: Any) -> dict[str, Any]:
-    return {
-        "index": index,
-        "text": text,
-        "ok": bool(sr.ok),
-        "error_category": sr.error_category,
-        "error": sr.error,
-    }
+def _step_json(sr: Any, index: int | None = None) -> dict[str, Any]:
+    """A ``StepResult`` as a records.jsonl ``steps`` entry."""
+    entry = dict(sr.to_json())
+    if index is not None:
+        entry["index"] = index
+    return entry
 
 
 # -- open loop ---------------------------------------------------------------------------------
@@ -205,11 +205,12 @@ def rollout_open(
     batch: Sequence[EpisodeInput],
     *,
     semantics: str,
+    equivalence: Any = None,
     save_observation: Callable[[EpisodeInput, int, dict[str, Any]], str | None] | None = None,
 ) -> list[dict[str, Any]]:
     """One observation of the initial state -> one summary -> a whole program -> execute."""
     from vheval.env import execute
-    from vheval.program import format_step, parse_program
+    from vheval.program import parse_program
 
     records = [_base_record(inp, "open") for inp in batch]
     if save_observation is not None:
@@ -235,25 +236,29 @@ def rollout_open(
         rec["predicted_program"] = outcome.text
         rec["output_truncated"] |= outcome.truncated
         program = parse_program(outcome.text)
-        result = execute(program, inp.graph, semantics=semantics, goal=inp.goal, gold=inp.gold)
-        texts = [format_step(s) for s in program.steps]
-        rec["steps"] = [
-            _step_json(k, texts[k] if k < len(texts) else "", sr)
-            for k, sr in enumerate(result.steps)
-        ]
-        category = result.error_category
-        if not outcome.text.strip():
-            category = "empty_output"
-        elif not result.executable and category is None and not program.steps:
-            category = "parse_error"
+        try:
+            result = execute(program, inp.graph, semantics=semantics, goal=inp.goal,
+                             gold=inp.gold, equivalence=equivalence)
+        except VhevalError as exc:  # a graph the interpreter rejects: this episode only
+            _fail(rec, Outcome(None, str(exc), category="graph_error"))
+            continue
+        rec["steps"] = [_step_json(sr) for sr in result.steps]
+        executable, category = bool(result.executable), result.error_category
+        if program.n_steps == 0:
+            # VirtualHome calls an empty program executable; an APM that produced no step has
+            # failed at the action stage, so it must not score as executable here
+            executable = False
+            category = "empty_output" if not outcome.text.strip() else "parse_error"
         rec.update({
-            "executable": bool(result.executable),
-            "first_failed_step": result.first_failed_step,
+            "executable": executable,
+            "first_failed_step": result.first_failed_step if program.n_steps else 0,
             "exec_rate": float(result.exec_rate),
             "success": result.success,
             "gcr": result.gcr,
-            "error_category": None if result.executable else category,
-            "error": result.error,
+            "error_category": None if executable else category,
+            "gold_error_category": getattr(result, "gold_category", None),
+            "error": None if executable and program.n_steps else (
+                result.error or "the APM output holds no program step"),
         })
         rec["failure_stage"] = failure_stage(rec["error_category"], rec["executable"])
     return records
@@ -277,6 +282,7 @@ def rollout_closed(
     *,
     semantics: str,
     max_steps: int,
+    equivalence: Any = None,
     save_observation: Callable[[EpisodeInput, int, dict[str, Any]], str | None] | None = None,
 ) -> list[dict[str, Any]]:
     """Step by step: observe the current state, summarise, predict the next action, execute it.
@@ -288,9 +294,19 @@ def rollout_closed(
     from vheval.env import Simulator
     from vheval.program import format_step, parse_program
 
-    live = [_Live(inp, _base_record(inp, "closed"),
-                  Simulator(inp.graph, semantics=semantics)) for inp in batch]
+    live: list[_Live] = []
+    for inp in batch:
+        rec = _base_record(inp, "closed")
+        try:
+            sim = Simulator(inp.graph, semantics=semantics, equivalence=equivalence)
+        except VhevalError as exc:  # a graph the interpreter rejects: this episode only
+            _fail(rec, Outcome(None, str(exc), category="graph_error"))
+            live.append(_Live(inp, rec, None, done=True))
+            continue
+        live.append(_Live(inp, rec, sim))
     for lv in live:
+        if lv.sim is None:
+            continue
         lv.record["executable"] = True
         if save_observation is not None:
             lv.record["observation"] = save_observation(lv.inp, 0, lv.inp.graph)
@@ -336,11 +352,12 @@ def rollout_closed(
             step = program.steps[0]
             line = format_step(step)
             sr = lv.sim.step(step)
-            entry = _step_json(t, line, sr)
+            entry = _step_json(sr, t)
+            entry["text"] = line
             entry["summary"] = summary
             lv.record["steps"].append(entry)
             if not sr.ok:
-                _stop_failed(lv, sr.error_category or "execution_error", sr.error, t,
+                _stop_failed(lv, sr.error_category or "execution_error", sr.message, t,
                              summary=summary, logged=True)
                 continue
             lv.history.append(line)
@@ -351,6 +368,9 @@ def rollout_closed(
     records = []
     for lv in live:
         rec = lv.record
+        if lv.sim is None:
+            records.append(rec)
+            continue
         n_steps = len(rec["steps"])
         n_ok = sum(1 for s in rec["steps"] if s["ok"])
         rec["predicted_program"] = "\n".join(s["text"] for s in rec["steps"])

@@ -236,18 +236,24 @@ def rollout(plan: Plan, inputs: Sequence[EpisodeInput], save: Any = None) -> lis
                           max_steps=cfg.max_steps, save_observation=save)
 
 
-def run(config: RunConfig, *, progress: bool | None = None) -> RunResult:
+def run(config: RunConfig, *, progress: bool | None = None,
+        cache: OutputCache | None = None) -> RunResult:
     """Run (or resume) ``config``; returns the run directory and its scores.
 
     A rerun of the same command finds ``records.jsonl`` in the same run directory, skips the
     finished ``(episode, seed)`` pairs and scores all of them together, so the result equals an
     uninterrupted run.
 
+    Args:
+        config: the settings.
+        progress: show the progress bar (default ``config.progress``).
+        cache: an open output cache to use (benchmarks); default the user's cache file.
+
     Raises:
         ConfigError, DataError, AdapterError: before any episode runs.
     """
     started = time.perf_counter()
-    plan = prepare(config)
+    plan = prepare(config, cache=cache)
     run_dir = config.run_dir()
     name = config.name or run_dir.name
     with RunDir(run_dir, config.config_hash()) as rd:
@@ -281,18 +287,19 @@ def run(config: RunConfig, *, progress: bool | None = None) -> RunResult:
         records.sort(key=lambda r: (int(r["seed"]), order.get(str(r["episode_id"]), 0)))
         scores = score_records(records, config, name=name)
         rd.write_scores(scores)
-        cache = plan.models.cache
+        stats = plan.models.cache
         manifest["ended_at"] = now_iso()
         manifest["status"] = "complete"
         manifest["n_records"] = len(records)
         manifest["sessions"][-1].update(
             ended_at=manifest["ended_at"], status="complete", new_records=len(new),
-            cache_hits=cache.hits, cache_misses=cache.misses,
+            cache_hits=stats.hits, cache_misses=stats.misses,
             rollout_s=round(rollout_s, 3),
         )
         rd.write_manifest(manifest)
-    cache.close()
-    return RunResult(run_dir, scores, len(records), len(new), cache.hits, cache.misses,
+    if cache is None:
+        plan.models.cache.close()
+    return RunResult(run_dir, scores, len(records), len(new), stats.hits, stats.misses,
                      rollout_s, time.perf_counter() - started)
 
 
