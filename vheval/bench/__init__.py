@@ -1,0 +1,1 @@
+"""Benchmarks and fidelity harnesses (library side of ``vheval bench``)."""

@@ -1,0 +1,389 @@
+"""The executor: runs a program step by step on an :class:`EnvGraph` under one profile.
+
+One implementation serves both profiles (:mod:`vheval.env.semantics`); each verb is a row of
+:data:`vheval.env.actions.ACTIONS`. A run mutates the graph in place under the undo journal and
+rolls it back at the end, so nothing is copied per program or per step; each step's delta is kept
+in its :class:`StepResult`. Semantics: docs/design/interpreter.md.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+from vheval.env.actions import ACTIONS, UNSUPPORTED
+from vheval.env.goals import Goal
+from vheval.env.graph import EnvGraph
+from vheval.env.grounding import Equivalence, ground_program
+from vheval.env.result import ExecutionResult, StepResult
+from vheval.env.rules import (
+    Ctx,
+    Failure,
+    find_effect,
+    only_find_case,
+    put_check,
+    run_checks,
+    walk_check,
+    walk_effect,
+)
+from vheval.env.semantics import Semantics, get_semantics
+from vheval.program.model import Program, Step
+from vheval.program.parser import parse_program
+from vheval.program.verbs import ARITY
+
+__all__ = ["Simulator", "execute", "prepare", "step_text"]
+
+
+def step_text(step: Step, index: int) -> str:
+    """The reference's line form, ``[VERB] <name> (id) ... [k]`` (k 1-based)."""
+    parts = [f"[{step.action}]"]
+    for ref in step.args:
+        num = ref.graph_id if ref.graph_id is not None else ref.script_id
+        parts.append(f"<{ref.name}> ({'' if num is None else num})")
+    parts.append(f"[{index + 1}]")
+    return " ".join(parts)
+
+
+def _resolve(x: Ctx, step: Step, spec_resolve: str) -> list[int]:
+    """Argument node ids, or raise Failure (hallucinated / not found)."""
+    ids: list[int] = []
+    g = x.g
+    for ref in step.args:
+        nid = ref.graph_id
+        shown = f"<{ref.name}> ({'' if nid is None else nid})"
+        if nid is None:
+            raise Failure("hallucinated_object", f"{shown} is not in the scene "
+                          f"(no node of class {ref.name!r})")
+        if spec_resolve == "bound" and x.sem.binding:
+            if g.memory(("bind", ref.name, nid)) is None:
+                cat = "precondition:not_found" if nid in g.nodes else "hallucinated_object"
+                raise Failure(cat, f"{shown} cannot be found")
+        elif nid not in g.nodes:
+            if spec_resolve == "direct":
+                raise Failure("hallucinated_object", f"{shown} is not in the scene "
+                              "(no graph node with that id)")
+            raise Failure("hallucinated_object", f"{shown} cannot be found")
+        ids.append(nid)
+    return ids
+
+
+def _walk(x: Ctx, step: Step) -> None:
+    nr = walk_check(x, x.o)
+    walk_effect(x, x.o, nr)
+    _bind(x, step)
+
+
+def _bind(x: Ctx, step: Step) -> None:
+    if x.sem.binding:
+        ref = step.args[0]
+        x.g.set_memory(("bind", ref.name, ref.graph_id), x.o)
+
+
+def _only_find(x: Ctx, step: Step) -> None:
+    if not x.close(x.o):
+        raise Failure("precondition:not_close", f"{x.label(x.c)} is not close to {x.label(x.o)}")
+    find_effect(x, x.o)
+    _bind(x, step)
+
+
+def _find(x: Ctx, step: Step) -> None:
+    if only_find_case(x, x.o):
+        _only_find(x, step)
+        return
+    try:
+        _walk(x, step)
+    except Failure as walk_failure:
+        x.messages.append(walk_failure.message)
+        try:
+            _only_find(x, step)
+        except Failure as find_failure:
+            raise Failure(walk_failure.category, find_failure.message) from None
+
+
+def _putobjback(x: Ctx) -> None:
+    origin = x.g.memory(("origin", x.o))
+    dest, rel = origin
+    x.d = dest
+    fail = put_check(x, x.o, dest, rel)
+    if fail is not None:
+        if x.sem.putobjback_lenient:
+            x.messages.append(fail.message)
+            return
+        raise fail
+    from vheval.env.rules import _put_into
+
+    _put_into(x, x.o, dest, rel)
+
+
+def run_step(x: Ctx, step: Step, index: int) -> tuple[list[int], str | None]:
+    """Run one step in place; returns (node ids, non-fatal note) or raises Failure.
+
+    Partial effects never happen: every check runs before the first mutation.
+    """
+    verb = step.action
+    line = step_text(step, index)
+    x.o = x.d = -1
+    n_before = len(x.messages)
+    try:
+        if verb in UNSUPPORTED:
+            raise Failure("unknown_action", f"Execution of Action.{verb} is not supported")
+        spec = ACTIONS.get(verb)
+        if spec is None:
+            raise Failure("unknown_action", f'Unknown action "{verb}"')
+        if len(step.args) != spec.arity:
+            raise Failure("wrong_arity", f'Wrong number of parameters for "{verb}". '
+                          f"Got {len(step.args)}, expected {ARITY[verb]}")
+        ids = _resolve(x, step, spec.resolve)
+        if ids:
+            x.o = ids[0]
+        if len(ids) > 1:
+            x.d = ids[1]
+        if spec.effect == "walk":
+            _walk(x, step)
+        elif spec.effect == "find":
+            _find(x, step)
+        else:
+            fail = run_checks(x, spec, spec.checks)
+            if fail is not None:
+                raise fail
+            if spec.effect == "putobjback":
+                _putobjback(x)
+            else:
+                from vheval.env.rules import EFFECTS
+
+                EFFECTS[spec.effect](x, spec)
+    except Failure as f:
+        x.messages.append(f.message)
+        for i in range(n_before, len(x.messages)):
+            x.messages[i] = f"{x.messages[i]} when executing \"{line}\""
+        raise
+    note = None
+    if len(x.messages) > n_before:
+        for i in range(n_before, len(x.messages)):
+            x.messages[i] = f"{x.messages[i]} when executing \"{line}\""
+        note = ",".join(x.messages[n_before:])
+    return ids, note
+
+
+def prepare(program: Program | str, g: EnvGraph, equivalence: Equivalence | None
+            ) -> tuple[Program, tuple[str, ...]]:
+    """Parse (leniently) and ground a program for execution; returns it and grounding warnings."""
+    if not isinstance(program, Program):
+        program = parse_program(program)
+    needs = any(ref.graph_id is None for s in program.steps for ref in s.args)
+    if not needs and not equivalence:
+        return program, ()
+    gr = ground_program(program, g, equivalence=equivalence)
+    return gr.program, gr.warnings
+
+
+def _parse_error_text(category: str, reason: str) -> str:
+    if reason.startswith("ValueError:"):
+        return reason
+    return f"ScriptParseException: {reason}"
+
+
+def execute(
+    program: Program | str,
+    graph: EnvGraph | Mapping[str, Any],
+    *,
+    semantics: str | Semantics = "vh-dataset",
+    goal: Goal | None = None,
+    gold: Program | str | None = None,
+    equivalence: Equivalence | None = None,
+) -> ExecutionResult:
+    """Execute a program from a graph's state, as VirtualHome's executor does.
+
+    Args:
+        program: a :class:`Program` or text (parsed leniently; a line the reference parser
+            rejects fails the program at that line, as the reference does).
+        graph: initial state (EnvGraph or graph JSON; never modified).
+        semantics: ``vh-dataset`` (default) or ``vh-current``.
+        goal: when given, ``success`` and ``gcr`` are computed on the final state.
+        gold: when given, a failing program is also classified against it
+            (``missing_step`` / ``wrong_order`` / ``additional_step``).
+        equivalence: class-name equivalence for grounding ``(script_id)``-only references.
+
+    Returns:
+        The :class:`ExecutionResult`. Never raises for any program text.
+
+    Raises:
+        GraphError: when ``graph`` is JSON that is not a valid graph.
+        ConfigError: for an unknown semantics name.
+    """
+    sem = get_semantics(semantics)
+    g = graph if isinstance(graph, EnvGraph) else EnvGraph.from_dict(graph)
+    prog, warnings = prepare(program, g, equivalence)
+    n_steps = prog.n_steps
+    fatal = prog.first_fatal
+    records: list[StepResult] = []
+    executable = True
+    first_failed: int | None = None
+    category: str | None = None
+    error: str | None = None
+    changes: tuple[Any, ...] = ()
+    n_executed = 0
+    if fatal is not None:
+        executable = False
+        first_failed = fatal.step_index if fatal.step_index is not None else 0
+        category = fatal.category
+        error = _parse_error_text(fatal.category, fatal.reason)
+        records.append(StepResult(first_failed, fatal.text, False, category, error))
+    else:
+        own_journal = g._journal is None
+        mark = g.begin()
+        x = Ctx(g, sem)
+        before = mark
+        try:
+            for i, step in enumerate(prog.steps):
+                before = len(g._journal or ())
+                try:
+                    ids, note = run_step(x, step, i)
+                except Failure as f:
+                    executable = False
+                    first_failed = i
+                    category = f.category
+                    error = ",".join(x.messages)
+                    records.append(StepResult(i, step_text(step, i), False, f.category,
+                                              x.messages[-1] if x.messages else f.message))
+                    g.rollback(before)
+                    break
+                records.append(StepResult(i, step_text(step, i), True, None, note,
+                                          g.journal_since(before), tuple(ids)))
+                n_executed += 1
+        except Exception as exc:  # noqa: BLE001 - the executor must never crash a batch
+            executable = False
+            first_failed = len(records)
+            category = "internal_error"
+            error = f"internal error {type(exc).__name__}: {exc}"
+            g.rollback(before)
+        finally:
+            changes = g.journal_since(mark)
+            final_goal = None
+            if goal is not None:
+                final_goal = goal.evaluate(g, [s.action for s, r in zip(prog.steps, records)
+                                               if r.ok])
+            g.rollback(mark)
+            if own_journal:
+                g.end()
+    success = gcr = None
+    detail: tuple[tuple[str, bool], ...] = ()
+    if goal is not None:
+        if fatal is not None:
+            final_goal = goal.evaluate(g, [])
+        assert final_goal is not None
+        success, gcr, detail = final_goal
+    gold_cat = None
+    if gold is not None and not executable:
+        from vheval.env.taxonomy import gold_relative_category
+
+        gold_cat = gold_relative_category(prog, gold, first_failed)
+    return ExecutionResult(
+        executable=executable,
+        first_failed_step=first_failed,
+        error_category=category,
+        error=error,
+        n_steps=n_steps,
+        n_executed=n_executed,
+        exec_rate=(n_executed / n_steps) if n_steps else 0.0,
+        success=success,
+        gcr=gcr,
+        steps=tuple(records),
+        semantics=sem.name,
+        warnings=warnings,
+        gold_category=gold_cat,
+        goal_detail=detail,
+        _base=g,
+        _changes=changes,
+    )
+
+
+class Simulator:
+    """Closed-loop execution: one step at a time on a private copy of the initial state.
+
+    Example:
+        >>> sim = Simulator(graph)                          # doctest: +SKIP
+        >>> sim.step(parse_program("[WALK] <kitchen> (1.205)").steps[0]).ok  # doctest: +SKIP
+        True
+    """
+
+    def __init__(self, graph: EnvGraph | Mapping[str, Any], *,
+                 semantics: str | Semantics = "vh-dataset",
+                 equivalence: Equivalence | None = None) -> None:
+        base = graph if isinstance(graph, EnvGraph) else EnvGraph.from_dict(graph)
+        self.graph = base.copy()
+        self.graph.begin()
+        self.semantics = get_semantics(semantics)
+        self.equivalence = equivalence
+        self._ctx = Ctx(self.graph, self.semantics)
+        self._marks: list[int] = []
+        self._grounding: dict[tuple[str, int | None], int] = {}
+        self.history: list[StepResult] = []
+        self.actions: list[str] = []
+
+    def _ground(self, step: Step) -> Step:
+        if all(r.graph_id is not None for r in step.args):
+            return step
+        prog = Program(steps=(step,))
+        gr = ground_program(prog, self.graph, equivalence=self.equivalence)
+        out = []
+        for ref, new in zip(step.args, gr.program.steps[0].args):
+            key = (ref.name, ref.script_id)
+            if ref.graph_id is None and key in self._grounding:
+                new = type(ref)(ref.name, ref.script_id, self._grounding[key])
+            elif new.graph_id is not None and ref.graph_id is None:
+                self._grounding[key] = new.graph_id
+            out.append(new)
+        return Step(step.action, tuple(out), step.line)
+
+    def step(self, step: Step | str) -> StepResult:
+        """Execute one step (a Step or one line of text); a failed step changes nothing."""
+        if isinstance(step, str):
+            prog = parse_program(step)
+            if prog.first_fatal is not None or not prog.steps:
+                p = prog.first_fatal
+                res = StepResult(len(self.history), step.strip()[:200], False,
+                                 p.category if p else "parse_error",
+                                 p.reason if p else "no step on this line")
+                self.history.append(res)
+                return res
+            step = prog.steps[0]
+        step = self._ground(step)
+        i = len(self.history)
+        mark = self.graph.begin()
+        self._ctx.messages = []
+        try:
+            ids, note = run_step(self._ctx, step, i)
+        except Failure as f:
+            self.graph.rollback(mark)
+            res = StepResult(i, step_text(step, i), False, f.category,
+                             self._ctx.messages[-1] if self._ctx.messages else f.message)
+        else:
+            res = StepResult(i, step_text(step, i), True, None, note,
+                             self.graph.journal_since(mark), tuple(ids))
+            self._marks.append(mark)
+            self.actions.append(step.action)
+        self.history.append(res)
+        return res
+
+    def undo(self) -> bool:
+        """Undo the last successful step; False when there is none."""
+        if not self._marks:
+            return False
+        self.graph.rollback(self._marks.pop())
+        self.actions.pop()
+        return True
+
+    def graph_dict(self) -> dict[str, Any]:
+        """The current state as graph JSON."""
+        return self.graph.to_dict()
+
+    def goal_status(self, goal: Goal) -> tuple[bool, float]:
+        """(success, gcr) of a goal on the current state and the actions so far."""
+        success, gcr, _ = goal.evaluate(self.graph, self.actions)
+        return success, gcr
+
+    def character_room(self) -> str | None:
+        """Class name of the character's room, or None."""
+        r = self._ctx.room(self.graph.character)
+        return None if r is None else self.graph.nodes[r].class_name

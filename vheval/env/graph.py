@@ -1,0 +1,380 @@
+"""The indexed environment graph: nodes by id and class, edges by relation, node states.
+
+Mutations go through four methods (:meth:`EnvGraph.add_edge`, :meth:`EnvGraph.remove_edge`,
+:meth:`EnvGraph.set_states`, :meth:`EnvGraph.set_memory`) that append to an undo journal while one
+is open, so a rollout can run in place and be undone in time proportional to what it changed,
+and each step's changes form a small delta (the per-step history) instead of a graph copy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from vheval.errors import GraphError
+
+__all__ = [
+    "PROPERTIES",
+    "RELATIONS",
+    "STATES",
+    "Change",
+    "EnvGraph",
+    "Node",
+]
+
+RELATIONS: frozenset[str] = frozenset(
+    {"ON", "INSIDE", "BETWEEN", "CLOSE", "FACING", "HOLDS_RH", "HOLDS_LH", "SITTING"}
+)
+"""Edge relations the loader accepts (SITTING: the current code's extra enum member)."""
+
+PROPERTIES: frozenset[str] = frozenset(
+    {
+        "SURFACES", "GRABBABLE", "SITTABLE", "LIEABLE", "HANGABLE", "DRINKABLE", "EATABLE",
+        "RECIPIENT", "CUTTABLE", "POURABLE", "CAN_OPEN", "HAS_SWITCH", "READABLE", "LOOKABLE",
+        "CONTAINERS", "CLOTHES", "PERSON", "BODY_PART", "COVER_OBJECT", "HAS_PLUG", "HAS_PAPER",
+        "MOVABLE", "CREAM",
+    }
+)
+"""The 23 object properties of the reference enum."""
+
+STATES: frozenset[str] = frozenset(
+    {"CLOSED", "OPEN", "ON", "OFF", "SITTING", "DIRTY", "CLEAN", "LYING", "PLUGGED_IN",
+     "PLUGGED_OUT"}
+)
+"""The 10 node states of the reference enum."""
+
+Change = tuple[Any, ...]
+"""One journal entry: ``("+", f, r, t)``, ``("-", f, r, t)``, ``("s", id, old, new)``,
+``("m", key, old, new)`` (executor memory: bindings and grab origins)."""
+
+_MISSING = object()
+
+
+@dataclass(frozen=True, slots=True)
+class Node:
+    """Static node data (never changed by execution)."""
+
+    id: int
+    """Graph node id."""
+    class_name: str
+    """Graph class (``kitchen``, ``cup``)."""
+    category: str | None
+    """Category (``Rooms`` marks a room)."""
+    properties: frozenset[str]
+    """Upper-case property names."""
+    property_order: tuple[str, ...]
+    """Properties as listed in the file (for faithful ``to_dict``)."""
+    extra: tuple[tuple[str, Any], ...]
+    """Other keys of the node JSON (``prefab_name``, ``bounding_box``...), kept for output."""
+
+    @property
+    def is_room(self) -> bool:
+        """True for nodes of category ``Rooms``."""
+        return self.category == "Rooms"
+
+    def label(self) -> str:
+        """The reference's printed form: ``<class_name> (id)``."""
+        return f"<{self.class_name}> ({self.id})"
+
+
+def _upper_names(values: Any, allowed: frozenset[str], what: str, where: str) -> list[str]:
+    if values is None:
+        return []
+    if not isinstance(values, (list, tuple)):
+        raise GraphError(f"{where}: {what} must be a list, got {type(values).__name__}")
+    out = []
+    for v in values:
+        name = str(v).upper()
+        if name not in allowed:
+            raise GraphError(
+                f"{where}: unknown {what.removesuffix('s')} {v!r}; "
+                f"expected one of {', '.join(sorted(allowed))}"
+            )
+        out.append(name)
+    return out
+
+
+class EnvGraph:
+    """Indexed, journaled environment state.
+
+    Build with :meth:`from_dict`; read with the query methods; mutate only through
+    :meth:`add_edge`, :meth:`remove_edge`, :meth:`set_states`, :meth:`set_memory`.
+    Not thread-safe while a rollout runs in place.
+    """
+
+    __slots__ = (
+        "_edges",
+        "_in",
+        "_journal",
+        "_memory",
+        "_out",
+        "_states",
+        "by_class",
+        "character",
+        "characters",
+        "nodes",
+    )
+
+    def __init__(self) -> None:
+        self.nodes: dict[int, Node] = {}
+        self.by_class: dict[str, list[int]] = {}
+        self.character: int = -1
+        self.characters: tuple[int, ...] = ()
+        self._states: dict[int, frozenset[str]] = {}
+        self._out: dict[int, dict[str, set[int]]] = {}
+        self._in: dict[int, dict[str, set[int]]] = {}
+        self._edges: dict[tuple[int, str, int], None] = {}
+        self._memory: dict[Any, Any] = {}
+        self._journal: list[Change] | None = None
+
+    # ------------------------------------------------------------------ loading
+    @classmethod
+    def from_dict(cls, graph: Mapping[str, Any], *, require_character: bool = True) -> EnvGraph:
+        """Build from a graph JSON object (``nodes``, ``edges``).
+
+        Nodes are deduplicated by id (the later entry wins) and edges by triple, as the
+        reference does. Raises :class:`GraphError` naming the node or edge for an unknown
+        relation, property or state, an edge whose end is not a node, or no ``character`` node.
+        An ``init_and_final_graphs`` object is accepted too (its ``init_graph`` is used).
+        """
+        if not isinstance(graph, Mapping):
+            raise GraphError(f"a graph must be a JSON object, got {type(graph).__name__}")
+        if "nodes" not in graph and isinstance(graph.get("init_graph"), Mapping):
+            graph = graph["init_graph"]
+        nodes_json = graph.get("nodes")
+        edges_json = graph.get("edges")
+        if not isinstance(nodes_json, list) or not isinstance(edges_json, list):
+            raise GraphError("a graph needs 'nodes' and 'edges' lists")
+        g = cls()
+        order: list[int] = []
+        for pos, nj in enumerate(nodes_json):
+            if not isinstance(nj, Mapping):
+                raise GraphError(f"node #{pos}: expected an object, got {type(nj).__name__}")
+            if "id" not in nj or "class_name" not in nj:
+                raise GraphError(f"node #{pos}: missing 'id' or 'class_name'")
+            try:
+                nid = int(nj["id"])
+            except (TypeError, ValueError):
+                raise GraphError(f"node #{pos}: id {nj['id']!r} is not an integer") from None
+            where = f"node {nid} ({nj['class_name']})"
+            props = _upper_names(nj.get("properties"), PROPERTIES, "properties", where)
+            states = _upper_names(nj.get("states"), STATES, "states", where)
+            extra = tuple(
+                (k, v) for k, v in nj.items()
+                if k not in ("id", "class_name", "category", "properties", "states")
+            )
+            if nid not in g.nodes:
+                order.append(nid)
+            g.nodes[nid] = Node(nid, str(nj["class_name"]), nj.get("category"),
+                                frozenset(props), tuple(props), extra)
+            g._states[nid] = frozenset(states)
+        if len(order) != len(g.nodes):  # pragma: no cover - defensive
+            raise GraphError("duplicate node bookkeeping failed")
+        # keep file order of first appearance, content of the last
+        g.nodes = {nid: g.nodes[nid] for nid in order}
+        for nid in order:
+            g.by_class.setdefault(g.nodes[nid].class_name, []).append(nid)
+            g._out[nid] = {}
+            g._in[nid] = {}
+        for pos, ej in enumerate(edges_json):
+            if not isinstance(ej, Mapping):
+                raise GraphError(f"edge #{pos}: expected an object, got {type(ej).__name__}")
+            try:
+                f, rel, t = int(ej["from_id"]), str(ej["relation_type"]).upper(), int(ej["to_id"])
+            except (KeyError, TypeError, ValueError):
+                raise GraphError(
+                    f"edge #{pos} {dict(ej)!r}: needs integer 'from_id', 'to_id' and a "
+                    "'relation_type'"
+                ) from None
+            if rel not in RELATIONS:
+                raise GraphError(
+                    f"edge #{pos} {f} -{ej['relation_type']}-> {t}: unknown relation "
+                    f"{ej['relation_type']!r}; expected one of {', '.join(sorted(RELATIONS))}"
+                )
+            if t not in g.nodes:
+                raise GraphError(f"edge #{pos} {f} -{rel}-> {t}: to_id {t} is not a node")
+            if f not in g.nodes:
+                raise GraphError(f"edge #{pos} {f} -{rel}-> {t}: from_id {f} is not a node")
+            g._add(f, rel, t)
+        chars = tuple(nid for nid in order if g.nodes[nid].class_name == "character")
+        if not chars and require_character:
+            raise GraphError("the graph has no node with class_name 'character'")
+        g.characters = chars
+        g.character = chars[0] if chars else -1
+        return g
+
+    def to_dict(self) -> dict[str, Any]:
+        """The graph JSON (nodes in file order, edges in insertion order)."""
+        nodes = []
+        for nid, n in self.nodes.items():
+            d: dict[str, Any] = {"id": nid, "class_name": n.class_name, "category": n.category,
+                                 "properties": list(n.property_order),
+                                 "states": sorted(self._states[nid])}
+            d.update(n.extra)
+            nodes.append(d)
+        edges = [{"from_id": f, "relation_type": r, "to_id": t} for (f, r, t) in self._edges]
+        return {"nodes": nodes, "edges": edges}
+
+    def copy(self) -> EnvGraph:
+        """An independent copy (static node data shared); the journal is not copied."""
+        g = EnvGraph.__new__(EnvGraph)
+        g.nodes = self.nodes
+        g.by_class = self.by_class
+        g.character = self.character
+        g.characters = self.characters
+        g._states = dict(self._states)
+        g._out = {k: {r: set(s) for r, s in v.items()} for k, v in self._out.items()}
+        g._in = {k: {r: set(s) for r, s in v.items()} for k, v in self._in.items()}
+        g._edges = dict(self._edges)
+        g._memory = dict(self._memory)
+        g._journal = None
+        return g
+
+    # ------------------------------------------------------------------ queries
+    def has_node(self, nid: int) -> bool:
+        """True when ``nid`` is a node."""
+        return nid in self.nodes
+
+    def states(self, nid: int) -> frozenset[str]:
+        """Current states of a node."""
+        return self._states[nid]
+
+    def out(self, nid: int, rel: str) -> set[int]:
+        """Targets of ``nid -rel->`` (a live set: do not mutate)."""
+        return self._out[nid].get(rel, _EMPTY)
+
+    def inc(self, nid: int, rel: str) -> set[int]:
+        """Sources of ``-rel-> nid`` (a live set: do not mutate)."""
+        return self._in[nid].get(rel, _EMPTY)
+
+    def has_edge(self, f: int, rel: str, t: int) -> bool:
+        """True when the directed edge exists."""
+        return (f, rel, t) in self._edges
+
+    def edges(self) -> Iterator[tuple[int, str, int]]:
+        """All edges as (from, relation, to)."""
+        return iter(self._edges)
+
+    def edge_set(self) -> set[tuple[int, str, int]]:
+        """All edges as a set of triples."""
+        return set(self._edges)
+
+    def state_set(self) -> set[tuple[int, str]]:
+        """All (node id, state) pairs (the reference's state comparison)."""
+        return {(nid, s) for nid, ss in self._states.items() for s in ss}
+
+    def memory(self, key: Any, default: Any = None) -> Any:
+        """Executor memory (bindings, grab origins)."""
+        return self._memory.get(key, default)
+
+    def ids_of_class(self, class_name: str) -> list[int]:
+        """Node ids of one class, in file order."""
+        return self.by_class.get(class_name, [])
+
+    def rooms(self) -> list[int]:
+        """Room node ids in file order."""
+        return [nid for nid, n in self.nodes.items() if n.is_room]
+
+    # ------------------------------------------------------------------ mutation
+    def _add(self, f: int, rel: str, t: int) -> bool:
+        key = (f, rel, t)
+        if key in self._edges:
+            return False
+        self._edges[key] = None
+        self._out[f].setdefault(rel, set()).add(t)
+        self._in[t].setdefault(rel, set()).add(f)
+        return True
+
+    def _remove(self, f: int, rel: str, t: int) -> bool:
+        key = (f, rel, t)
+        if key not in self._edges:
+            return False
+        del self._edges[key]
+        self._out[f][rel].discard(t)
+        self._in[t][rel].discard(f)
+        return True
+
+    def add_edge(self, f: int, rel: str, t: int) -> None:
+        """Add a directed edge (no-op when present)."""
+        if self._add(f, rel, t) and self._journal is not None:
+            self._journal.append(("+", f, rel, t))
+
+    def remove_edge(self, f: int, rel: str, t: int) -> None:
+        """Remove a directed edge (no-op when absent)."""
+        if self._remove(f, rel, t) and self._journal is not None:
+            self._journal.append(("-", f, rel, t))
+
+    def set_states(self, nid: int, new: Iterable[str]) -> None:
+        """Replace a node's state set."""
+        new_f = frozenset(new)
+        old = self._states[nid]
+        if new_f != old:
+            self._states[nid] = new_f
+            if self._journal is not None:
+                self._journal.append(("s", nid, old, new_f))
+
+    def set_memory(self, key: Any, value: Any) -> None:
+        """Set (or, with ``value=None``, clear) an executor memory entry."""
+        old = self._memory.get(key, _MISSING)
+        if value is None:
+            if old is _MISSING:
+                return
+            del self._memory[key]
+        else:
+            if old is not _MISSING and old == value:
+                return
+            self._memory[key] = value
+        if self._journal is not None:
+            self._journal.append(("m", key, None if old is _MISSING else old, value))
+
+    # ------------------------------------------------------------------ journal
+    def begin(self) -> int:
+        """Start (or continue) journaling; returns a mark for :meth:`rollback`."""
+        if self._journal is None:
+            self._journal = []
+        return len(self._journal)
+
+    def journal_since(self, mark: int) -> tuple[Change, ...]:
+        """The changes recorded after ``mark``."""
+        return tuple(self._journal[mark:]) if self._journal is not None else ()
+
+    def rollback(self, mark: int = 0) -> None:
+        """Undo every change recorded after ``mark``."""
+        j = self._journal
+        if j is None:
+            return
+        while len(j) > mark:
+            op = j.pop()
+            kind = op[0]
+            if kind == "+":
+                self._remove(op[1], op[2], op[3])
+            elif kind == "-":
+                self._add(op[1], op[2], op[3])
+            elif kind == "s":
+                self._states[op[1]] = op[2]
+            else:
+                if op[2] is None:
+                    self._memory.pop(op[1], None)
+                else:
+                    self._memory[op[1]] = op[2]
+
+    def end(self) -> None:
+        """Stop journaling (keeps the current state)."""
+        self._journal = None
+
+    def apply(self, changes: Iterable[Change]) -> None:
+        """Replay forward changes (from :meth:`journal_since`) on this graph."""
+        for op in changes:
+            kind = op[0]
+            if kind == "+":
+                self.add_edge(op[1], op[2], op[3])
+            elif kind == "-":
+                self.remove_edge(op[1], op[2], op[3])
+            elif kind == "s":
+                self.set_states(op[1], op[3])
+            else:
+                self.set_memory(op[1], op[3])
+
+
+_EMPTY: set[int] = set()

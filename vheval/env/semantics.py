@@ -1,0 +1,66 @@
+"""The two executor profiles as parameters of one implementation.
+
+``vh-dataset``: VirtualHome's evolving-graph executor at commit 9b3b750f (2019), the code that
+generated the program dataset. ``vh-current``: VirtualHome 2.3 (HEAD 58970fd8) with its four crash
+fixes, equal to the Embodied Agent Interface's fork. Each flag is one documented difference
+(H1..H7 of EXECUTOR_SEMANTICS.md, section 7).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType
+from typing import Final
+
+from vheval.errors import ConfigError
+
+__all__ = ["DEFAULT_SEMANTICS", "PROFILES", "Semantics", "get_semantics"]
+
+
+@dataclass(frozen=True, slots=True)
+class Semantics:
+    """One executor profile."""
+
+    name: str
+    """Profile name (``vh-dataset`` / ``vh-current``)."""
+    binding: bool
+    """H1: non-movement verbs resolve arguments only through (name, id) pairs bound by an
+    earlier WALK/RUN/FIND (2019); False: every verb resolves ids directly."""
+    walk_current: bool
+    """H2: WALK closeness of the current code (no CLOSE to rooms; contents of CAN_OPEN targets
+    and the target's supports become CLOSE; no CLOSE to objects ON a SURFACES target)."""
+    regrab_refused: bool
+    """H3: GRAB fails "already grabbed" when a grab origin is recorded, and clears the object's
+    HOLDS edges first."""
+    doors: bool
+    """H4 (inverse): the 2019 door path check is active."""
+    room_climbs: bool
+    """H5: room(N) follows a single INSIDE chain through containers."""
+    putobjback_lenient: bool
+    """H7: a PUTOBJBACK whose put check fails succeeds with the state unchanged."""
+
+
+PROFILES: Final[Mapping[str, Semantics]] = MappingProxyType({
+    "vh-dataset": Semantics("vh-dataset", binding=True, walk_current=False,
+                            regrab_refused=False, doors=True, room_climbs=False,
+                            putobjback_lenient=False),
+    "vh-current": Semantics("vh-current", binding=False, walk_current=True,
+                            regrab_refused=True, doors=False, room_climbs=True,
+                            putobjback_lenient=True),
+})
+"""The named profiles."""
+
+DEFAULT_SEMANTICS: Final = "vh-dataset"
+
+
+def get_semantics(semantics: str | Semantics) -> Semantics:
+    """Look a profile up by name (or pass one through); raises ConfigError for unknown names."""
+    if isinstance(semantics, Semantics):
+        return semantics
+    try:
+        return PROFILES[semantics]
+    except KeyError:
+        raise ConfigError(
+            f"unknown semantics {semantics!r}; expected one of {', '.join(PROFILES)}"
+        ) from None

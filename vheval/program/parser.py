@@ -1,0 +1,250 @@
+"""Program parsing: a strict reference-parity mode and a lenient mode for untrusted model text.
+
+Strict rules (VirtualHome ``read_script``, see docs/design/interpreter.md):
+
+* a line without ``[`` is skipped; a stripped line starting with ``#`` is skipped;
+* every other line is a *candidate step*: ``[VERB]`` at the start (word characters only),
+  then ``<name> (number)`` arguments found by the reference's shortest-match rule, with the
+  number read by Python ``int()``; the argument count must equal the verb's arity;
+* the dataset's ``(script_id.graph_id)`` form is read as the reference harness does
+  (the number after the dot is the graph id).
+
+The lenient mode applies the same rules, records every rejected line as a :class:`ParseProblem`
+and still recovers what it can (a known verb and its ``<name> (id)`` arguments).
+"""
+
+from __future__ import annotations
+
+import re
+
+from vheval.errors import ProgramParseError
+from vheval.program.model import ObjectRef, ParseProblem, Program, Step
+from vheval.program.verbs import ARITY, canonical_verb
+
+__all__ = ["parse_program", "parse_step_line"]
+
+_LINE_SPLIT = re.compile(r"\r\n|\r|\n")
+_VERB = re.compile(r"\[(\w+)\]")
+_DOTTED = re.compile(r"(\d+)\.(\d+)")
+_DOTTED_IN_PARENS = re.compile(r"\((\d+)\.(\d+)\)")
+_LENIENT_VERB = re.compile(r"\[\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\]|(?=\s|<|$))")
+_LENIENT_ARG = re.compile(r"<\s*([^<>]*?)\s*>(?:\s*\(+\s*([^()]*?)\s*\)+)?")
+_LENIENT_ID = re.compile(r"(\d*)\.(\d+)|([+-]?\d+)")
+_MAX_TEXT = 200
+
+
+class _Reject(Exception):
+    """Internal: a candidate line the reference parser rejects."""
+
+    def __init__(self, category: str, reason: str, column: int) -> None:
+        super().__init__(reason)
+        self.category = category
+        self.reason = reason
+        self.column = column
+
+
+def _normalise_name(name: str) -> str:
+    return name.lower().replace(" ", "_")
+
+
+def _scan_args(s: str, start: int) -> list[tuple[str, str, int]]:
+    """The reference's ``<(.+?)>\\s*\\((.+?)\\)`` matches from ``start``, in linear time.
+
+    Returns (name, number_text, column_of_lt) triples. The leftmost ``<`` always yields the
+    regex's match when any exists, so no backtracking over start positions is needed.
+    """
+    out: list[tuple[str, str, int]] = []
+    n = len(s)
+    p = start
+    while True:
+        i = s.find("<", p)
+        if i < 0:
+            return out
+        j = s.find(">", i + 2)
+        k = -1
+        while j >= 0:
+            k = j + 1
+            while k < n and s[k].isspace():
+                k += 1
+            if k < n and s[k] == "(":
+                break
+            j = s.find(">", j + 1)
+        if j < 0:
+            return out
+        close = s.find(")", k + 2)
+        if close < 0:
+            return out
+        out.append((s[i + 1 : j], s[k + 1 : close], i))
+        p = close + 1
+
+
+def _read_number(text: str) -> tuple[int, int | None]:
+    """(script_id, graph_id) from ``a.b`` (the harness rewrite) or a Python ``int()``."""
+    m = _DOTTED.fullmatch(text)
+    if m:
+        return int(m.group(1)), int(m.group(2))
+    return int(text), None
+
+
+def _strict_step(stripped: str, offset: int) -> Step:
+    """Parse one stripped candidate line exactly as the reference does, or raise _Reject."""
+    m = _VERB.match(stripped)
+    if m is None:
+        raise _Reject("parse_error", "Cannot parse action", offset + 1)
+    word = m.group(1).upper()
+    verb = canonical_verb(word)
+    if verb is None:
+        raise _Reject("unknown_action", f'Unknown action "{word}"', offset + 2)
+    args: list[ObjectRef] = []
+    for name, number, col in _scan_args(stripped, m.end() - 1):
+        try:
+            script_id, graph_id = _read_number(number)
+        except ValueError:
+            shown = _DOTTED_IN_PARENS.sub(r"(\2)", number + ")")[:-1]
+            raise _Reject(
+                "parse_error",
+                f"ValueError: invalid literal for int() with base 10: {shown!r}",
+                offset + col + 1,
+            ) from None
+        args.append(ObjectRef(_normalise_name(name), script_id, graph_id))
+    expected = ARITY[verb]
+    if len(args) != expected:
+        raise _Reject(
+            "wrong_arity",
+            f'Wrong number of parameters for "{verb}". Got {len(args)}, expected {expected}',
+            offset + len(m.group(0)) + 1,
+        )
+    return Step(verb, tuple(args))
+
+
+def _lenient_id(text: str | None) -> tuple[int | None, int | None]:
+    if not text:
+        return None, None
+    m = _LENIENT_ID.match(text)
+    if m is None:
+        return None, None
+    try:
+        if m.group(2) is not None:
+            return (int(m.group(1)) if m.group(1) else None), int(m.group(2))
+        return int(m.group(3)), None
+    except ValueError:  # more than 4300 digits
+        return None, None
+
+
+def _recover_step(stripped: str) -> Step | None:
+    """Best-effort reading of a line the reference rejects: a known verb plus its arguments."""
+    m = _LENIENT_VERB.search(stripped)
+    if m is None:
+        return None
+    verb = canonical_verb(m.group(1).upper())
+    if verb is None:
+        return None
+    args = []
+    for am in _LENIENT_ARG.finditer(stripped, m.end()):
+        name = _normalise_name(am.group(1))
+        if not name:
+            continue
+        sid, gid = _lenient_id(am.group(2))
+        args.append(ObjectRef(name, sid, gid))
+    return Step(verb, tuple(args))
+
+
+def _clip(s: str) -> str:
+    return s if len(s) <= _MAX_TEXT else s[:_MAX_TEXT] + "..."
+
+
+def parse_step_line(line: str) -> Step | ParseProblem:
+    """Parse one line strictly: a :class:`Step`, or the :class:`ParseProblem` the reference raises."""
+    program = _parse(line, lenient=False)
+    if program.problems:
+        return program.problems[0]
+    if not program.steps:
+        return ParseProblem(1, 1, "not a step line (no '[')", _clip(line.strip()), "parse_error", 0)
+    return program.steps[0]
+
+
+def _parse(text: str, *, lenient: bool) -> Program:
+    steps: list[Step] = []
+    problems: list[ParseProblem] = []
+    header: list[str] = []
+    n_candidates = 0
+    stopped = False
+    for lineno, raw in enumerate(_LINE_SPLIT.split(text), start=1):
+        if "[" not in raw:
+            stripped = raw.strip()
+            if not stripped or stripped.startswith("#"):
+                continue
+            if n_candidates == 0 and len(header) < 2 and "<" not in stripped:
+                header.append(stripped)
+            elif lenient:
+                problems.append(
+                    ParseProblem(lineno, 1, "no '[' on this line: skipped, as the reference "
+                                 "parser does", _clip(stripped), "warning")
+                )
+            continue
+        stripped = raw.strip()
+        if stripped.startswith("#"):
+            continue
+        index = n_candidates
+        n_candidates += 1
+        if stopped:
+            if not lenient:
+                continue
+        offset = len(raw) - len(raw.lstrip())
+        try:
+            step = _strict_step(stripped, offset)
+        except _Reject as rej:
+            problems.append(
+                ParseProblem(lineno, rej.column, rej.reason, _clip(stripped), rej.category,  # type: ignore[arg-type]
+                             None if stopped else index)
+            )
+            stopped = True
+            if lenient:
+                rec = _recover_step(stripped)
+                if rec is not None:
+                    steps.append(Step(rec.action, rec.args, lineno))
+            continue
+        if stopped and not lenient:
+            continue
+        steps.append(Step(step.action, step.args, lineno))
+    return Program(
+        steps=tuple(steps),
+        problems=tuple(problems),
+        title=header[0] if header else "",
+        description=header[1] if len(header) > 1 else "",
+        n_candidates=n_candidates,
+    )
+
+
+def parse_program(text: str, *, strict: bool = False) -> Program:
+    """Parse a VirtualHome program.
+
+    Args:
+        text: program text (any string; model output is untrusted).
+        strict: reproduce the reference parser: the first rejected candidate line raises
+            :class:`~vheval.errors.ProgramParseError` (no partial script).
+
+    Returns:
+        The steps and, in lenient mode, every problem (fatal ones carry ``step_index``: where
+        the reference parser would have stopped).
+
+    Raises:
+        ProgramParseError: strict mode only, on the first rejected line.
+
+    Example:
+        >>> parse_program("[WALK] <kitchen> (1.11)").steps[0].args[0].graph_id
+        11
+    """
+    if not isinstance(text, str):
+        text = "" if text is None else str(text)
+    program = _parse(text, lenient=not strict)
+    if strict and program.problems:
+        p = program.problems[0]
+        raise ProgramParseError(f"{p.reason}: {p.text!r}", line=p.line, column=p.column)
+    return program
+
+
+def parse_reference(text: str) -> Program:
+    """Parse as the reference does, without raising: steps before the first rejected line and
+    that line's problem (used by the executor for verdict parity)."""
+    return _parse(text, lenient=False)
