@@ -1,0 +1,140 @@
+"""Rollouts on a real VirtualHome scene with misbehaving adapters: every failure is classified."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import pytest
+from pipeline_helpers import GOLD, Scripted, make_episode, write_manifest
+
+from vheval.env import Goal, execute
+from vheval.models import build_predictor, build_summarizer
+from vheval.pipeline.cache import OutputCache
+from vheval.pipeline.observe import PrerenderedObservations
+from vheval.pipeline.rollout import EpisodeInput, Models, rollout_closed, rollout_open
+from vheval.program import parse_program
+
+
+def _inputs(scene1: tuple[Path, dict[str, Any]], n: int, goal: bool = True) -> list[EpisodeInput]:
+    path, graph = scene1
+    final = execute(GOLD, graph).final_graph()
+    return [EpisodeInput(make_episode(path, i), 0, graph,
+                         Goal.from_graphs(graph, final) if goal else None,
+                         parse_program(GOLD), "reference") for i in range(n)]
+
+
+def _models(tmp_path: Path, predictor: Any, manifest_kinds: dict[str, str | None],
+            cap: int = 4096) -> Models:
+    source = PrerenderedObservations(write_manifest(tmp_path, manifest_kinds))
+    return Models(build_summarizer("oracle"), predictor, OutputCache(None, enabled=False),
+                  source, "auto", cap)
+
+
+def test_open_loop_classifies_each_bad_output(scene1: tuple[Path, dict[str, Any]],
+                                              tmp_path: Path) -> None:
+    inputs = _inputs(scene1, 8)
+    script = {
+        "t/1": "",  # empty
+        "t/2": "lorem ipsum <<<>>> ((( no steps here",  # garbage
+        "t/3": "[WALK] <home_office> (1.319)\n" * 400_000,  # ~12 MB
+        "t/4": RuntimeError("CUDA out of memory (simulated)"),  # adapter exception
+        "t/5": "[SWITCHON] <computer> (1.417)",  # precondition fails
+        "t/6": "[GRAB] <unicorn> (1)",  # hallucinated
+    }
+    kinds: dict[str, str | None] = {f"t/{i}": "ok" for i in range(8)}
+    kinds["t/7"] = "corrupt"
+    recs = rollout_open(_models(tmp_path, Scripted(script), kinds), inputs, semantics="vh-dataset")
+    by = {r["episode_id"]: r for r in recs}
+    assert by["t/0"]["executable"] and by["t/0"]["success"] and by["t/0"]["failure_stage"] is None
+    assert by["t/0"]["summary"].startswith("I am in the")
+    assert (by["t/1"]["error_category"], by["t/1"]["failure_stage"]) == ("empty_output", "action")
+    assert not by["t/1"]["executable"] and by["t/1"]["exec_rate"] == 0.0
+    assert (by["t/2"]["error_category"], by["t/2"]["failure_stage"]) == ("parse_error", "action")
+    assert by["t/3"]["output_truncated"] and len(by["t/3"]["predicted_program"]) == 4096
+    assert by["t/3"]["failure_stage"] != "summary"
+    assert by["t/4"]["error_category"] == "adapter_error:action"
+    assert "out of memory" in by["t/4"]["error"] and by["t/4"]["failure_stage"] == "action"
+    assert by["t/5"]["error_category"].startswith("precondition:")
+    assert by["t/5"]["failure_stage"] == "execution" and by["t/5"]["first_failed_step"] == 0
+    assert (by["t/6"]["error_category"], by["t/6"]["failure_stage"]) == (
+        "hallucinated_object", "execution")
+    assert (by["t/7"]["error_category"], by["t/7"]["failure_stage"]) == (
+        "observation:corrupt", "summary")
+    assert by["t/7"]["summary"] is None
+    assert [r["episode_id"] for r in recs] == [f"t/{i}" for i in range(8)]
+
+
+def test_missing_image_fails_only_its_episode(scene1: tuple[Path, dict[str, Any]],
+                                              tmp_path: Path) -> None:
+    inputs = _inputs(scene1, 3)
+    kinds: dict[str, str | None] = {"t/0": "ok", "t/1": None}  # t/1 file absent, t/2 unlisted
+    recs = rollout_open(_models(tmp_path, Scripted({}), kinds), inputs, semantics="vh-dataset")
+    assert [r["failure_stage"] for r in recs] == [None, "summary", "summary"]
+    assert [r["error_category"] for r in recs] == [
+        None, "observation:missing", "observation:missing"]
+
+
+def test_closed_loop_gold_reaches_the_goal_and_stops(scene1: tuple[Path, dict[str, Any]],
+                                                     tmp_path: Path) -> None:
+    inputs = _inputs(scene1, 2)
+    gold = build_predictor("gold")
+    gold.fit([inp.episode for inp in inputs])
+    models = Models(build_summarizer("oracle"), gold, OutputCache(None, enabled=False),
+                    PrerenderedObservations(write_manifest(tmp_path, {})), "auto", 4096)
+    # closed loop observes every step: use a source that has every step
+    models.source = _AllSteps(tmp_path)
+    recs = rollout_closed(models, inputs, semantics="vh-dataset", max_steps=10)
+    for rec in recs:
+        assert rec["executable"] and rec["success"] and rec["gcr"] == 1.0
+        assert [s["ok"] for s in rec["steps"]] == [True, True, True]
+        assert rec["exec_rate"] == 1.0 and rec["failure_stage"] is None
+        assert rec["predicted_program"].splitlines()[0] == "[WALK] <home_office> (1.319)"
+        # each step was summarised from the state it acted in
+        assert rec["steps"][2]["summary"] != rec["steps"][0]["summary"]
+
+
+def test_closed_loop_failures_and_end_token(scene1: tuple[Path, dict[str, Any]],
+                                            tmp_path: Path) -> None:
+    inputs = _inputs(scene1, 4, goal=False)
+
+    def after(k: int, line: str) -> Any:
+        return lambda req: line if len(req.history) == k else "[WALK] <home_office> (1.319)"
+
+    script = {
+        "t/0": after(1, "[END]"),  # one step, then END
+        "t/1": after(1, "[GRAB] <unicorn> (1)"),  # fails at step 1
+        "t/2": after(0, "%%%% garbage"),  # unparsable at step 0
+        "t/3": lambda req: "[WALK] <home_office> (1.319)",  # never ends: max_steps
+    }
+    models = Models(build_summarizer("oracle"), Scripted(script), OutputCache(None, enabled=False),
+                    _AllSteps(tmp_path), "auto", 4096)
+    recs = {r["episode_id"]: r for r in rollout_closed(models, inputs, semantics="vh-dataset",
+                                                        max_steps=5)}
+    assert recs["t/0"]["executable"] and len(recs["t/0"]["steps"]) == 1
+    assert recs["t/1"]["first_failed_step"] == 1 and recs["t/1"]["exec_rate"] == 0.5
+    assert (recs["t/1"]["error_category"], recs["t/1"]["failure_stage"]) == (
+        "hallucinated_object", "execution")
+    assert (recs["t/2"]["failure_stage"], recs["t/2"]["first_failed_step"]) == ("action", 0)
+    assert recs["t/3"]["executable"] and len(recs["t/3"]["steps"]) == 5
+
+
+class _AllSteps(PrerenderedObservations):
+    """Every (episode, step) maps to one valid image (closed-loop tests)."""
+
+    def __init__(self, root: Path) -> None:
+        from PIL import Image
+
+        self.manifest = root / "none.jsonl"
+        self.entries = {}
+        self._hashes = {}
+        self._image = root / "any.png"
+        Image.new("RGB", (8, 8)).save(self._image)
+
+    def _path(self, episode_id: str, step: int, view: str) -> Path:
+        return self._image
+
+
+@pytest.fixture(autouse=True)
+def _quiet_logs(caplog: pytest.LogCaptureFixture) -> None:
+    caplog.set_level("ERROR")
