@@ -1,0 +1,225 @@
+"""The table model and its LaTeX / Markdown / CSV renderings.
+
+Expected numbers are worked out by hand in the comments (mean and sample std, ddof=1, ×100).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from vheval.report.frame import load_frame
+from vheval.report.layouts import build_tables, table1, table2
+from vheval.report.render import (
+    frame_to_csv,
+    md_escape,
+    render_latex,
+    render_latex_document,
+    render_markdown,
+    tex_escape,
+)
+from vheval.report.table import Table
+
+GOLDEN = Path(__file__).parent / "golden"
+NASTY = "blip_v2 & co #1 {x} 50% $~^\\"
+
+# (sum, env, seed) -> value of Bleu_1 / exec_rate
+BLEU = {("oracle", "env1"): (0.5, 0.7), ("oracle", "env2"): (0.3, 0.3),
+        (NASTY, "env1"): (0.2, 0.4), (NASTY, "env2"): (0.8, 0.6)}
+EXEC = {("oracle", "env1"): (1.0, 1.0), ("oracle", "env2"): (0.5, 0.0),
+        (NASTY, "env1"): (0.5, 0.5), (NASTY, "env2"): (0.5, 0.5)}
+
+
+def _hand_runs(root: Path) -> list[Path]:
+    runs = []
+    for i, sum_ in enumerate(("oracle", NASTY)):
+        rows = []
+        for env in ("env1", "env2"):
+            for seed in (0, 1):
+                base = {"env": env, "seed": seed, "split": "all", "n": 3}
+                rows.append({**base, "target": "program", "metric": "Bleu_1",
+                             "value": BLEU[(sum_, env)][seed]})
+                rows.append({**base, "target": "program", "metric": "SPICE", "value": None})
+                rows.append({**base, "target": "execution", "metric": "exec_rate",
+                             "value": EXEC[(sum_, env)][seed]})
+        run = root / f"run{i}"
+        run.mkdir()
+        (run / "scores.json").write_text(json.dumps({
+            "schema_version": 1, "cider_scope": "per-env",
+            "config": {"name": f"run{i}", "sum": sum_, "apm": "retrieval", "objective": "il",
+                       "regime": "fine-tuned"},
+            "rows": rows}))
+        runs.append(run)
+    return runs
+
+
+@pytest.fixture
+def hand_table(tmp_path: Path) -> Table:
+    result = table1(load_frame(_hand_runs(tmp_path)))
+    assert isinstance(result, Table)
+    return result
+
+
+def _cell(table: Table, block: str, row: str, column: str):  # noqa: ANN202
+    j = [c.key for c in table.columns].index(column)
+    b = next(b for b in table.blocks if b.label == block)
+    return next(r for r in b.rows if r.label == row).cells[j]
+
+
+def test_mean_std_over_seeds_ddof1_times_100(hand_table: Table) -> None:
+    c = _cell(hand_table, "oracle", "Environment 1", "Bleu_1")
+    assert (c.mean_text, c.std_text, c.n_seeds) == ("60.00", "14.14", 2)  # [50, 70]
+    c = _cell(hand_table, "oracle", "Environment 2", "exec_rate")
+    assert (c.mean_text, c.std_text) == ("25.00", "35.36")  # [50, 0]
+    # Average: per seed mean over envs (seed0 .4, seed1 .5), then mean ± std
+    c = _cell(hand_table, "oracle", "Average", "Bleu_1")
+    assert (c.mean_text, c.std_text) == ("45.00", "7.07")
+    c = _cell(hand_table, "oracle", "Average", "exec_rate")
+    assert (c.mean_text, c.std_text) == ("62.50", "17.68")  # [75, 50]
+
+
+def test_unavailable_and_absent_are_na_never_zero(hand_table: Table) -> None:
+    assert _cell(hand_table, "oracle", "Environment 1", "SPICE").status == "unavailable"
+    assert _cell(hand_table, "oracle", "Average", "SPICE").status == "unavailable"
+    assert _cell(hand_table, "oracle", "Environment 1", "CIDEr").status == "absent"
+    tex = render_latex(hand_table)
+    assert r"n/a\textsuperscript{a}" in tex and r"n/a\textsuperscript{b}" in tex
+    assert "SPICE without CoreNLP" in tex and "no run covers this cell" in tex
+    assert " 0.00" not in tex
+
+
+def test_bold_within_block_and_top_across_blocks(hand_table: Table) -> None:
+    assert _cell(hand_table, "oracle", "Environment 1", "Bleu_1").best
+    assert not _cell(hand_table, "oracle", "Environment 2", "Bleu_1").best
+    assert _cell(hand_table, NASTY, "Environment 2", "Bleu_1").best
+    # ties are all bold
+    assert _cell(hand_table, NASTY, "Environment 1", "exec_rate").best
+    assert _cell(hand_table, NASTY, "Environment 2", "exec_rate").best
+    # Average rows compete across blocks: 50.00 (nasty) > 45.00 (oracle) for BLEU-1
+    assert _cell(hand_table, NASTY, "Average", "Bleu_1").top
+    assert not _cell(hand_table, "oracle", "Average", "Bleu_1").top
+    assert _cell(hand_table, "oracle", "Average", "exec_rate").top  # 62.50 > 50.00
+    tex = render_latex(hand_table)
+    assert r"\textcolor{orange}{\textbf{50.00$\pm$0.00}}" in tex
+    assert r"\textbf{60.00$\pm$14.14}" in tex
+
+
+def test_latex_escapes_every_name(hand_table: Table) -> None:
+    tex = render_latex(hand_table)
+    escaped = r"blip\_v2 \& co \#1 \{x\} 50\% \$\textasciitilde{}\textasciicircum{}\textbackslash{}"
+    assert rf"\multirow{{3}}{{*}}{{{escaped}}}" in tex
+    assert NASTY not in tex
+    assert tex_escape("a_b") == r"a\_b"
+
+
+def test_latex_golden(hand_table: Table) -> None:
+    golden = GOLDEN / "table1_hand.tex"
+    tex = render_latex(hand_table)
+    if os.environ.get("VHEVAL_UPDATE_GOLDEN"):
+        golden.write_text(tex)
+    assert tex == golden.read_text()
+
+
+def test_grouped_columns_latex(make_run, tmp_path: Path) -> None:
+    runs = [make_run(f"r{i}", sum=s, objective=o, seed=i)
+            for i, (s, o) in enumerate([("oracle", "il"), ("oracle", "reinforce"),
+                                        ("blip", "il"), ("blip", "reinforce")])]
+    tables = {t.id: t for t in build_tables(load_frame(runs)).tables}
+    tex = render_latex(tables["table4_success_objectives"])
+    assert r"\multicolumn{2}{c}{REINFORCE}" in tex and r"\multicolumn{2}{c}{imitation}" in tex
+    assert r"\cmidrule(lr){2-3}" in tex and r"\cmidrule(lr){4-5}" in tex
+    golden = GOLDEN / "table4_success_objectives.tex"
+    if os.environ.get("VHEVAL_UPDATE_GOLDEN"):
+        golden.write_text(tex)
+    assert tex == golden.read_text()
+
+
+def test_success_by_split_matches_records(make_run) -> None:
+    run = make_run("a", seeds=(0, 1, 2))
+    table = build_tables(load_frame([run]))
+    t4 = next(t for t in table.tables if t.id == "table4_success_methods")
+    recs = [json.loads(x) for x in (run / "records.jsonl").read_text().splitlines()]
+    for j, split in enumerate(c.key for c in t4.columns):
+        per_seed = []
+        for seed in (0, 1, 2):
+            envs = sorted({r["env_id"] for r in recs})
+            per_env = []
+            for env in envs:
+                rs = [r for r in recs if r["seed"] == seed and r["env_id"] == env
+                      and r["split"] == split]
+                per_env.append(sum(bool(r["success"]) for r in rs) / len(rs))
+            per_seed.append(100 * sum(per_env) / len(per_env))
+        mean = sum(per_seed) / 3
+        std = (sum((x - mean) ** 2 for x in per_seed) / 2) ** 0.5
+        cell = t4.blocks[0].rows[0].cells[j]
+        assert cell.mean == pytest.approx(mean, abs=1e-9)
+        assert cell.std == pytest.approx(std, abs=1e-9)
+
+
+def test_layouts_skip_with_reason(make_run) -> None:
+    tables = build_tables(load_frame([make_run("a")]))
+    skipped = dict(tables.skipped)
+    assert "REINFORCE" in skipped["table3_exec_apm_sum"]
+    assert {t.id for t in tables.tables} >= {"table1_env_blocks", "table2_apm_sum",
+                                             "table4_success_methods"}
+
+
+def test_table2_blocks_are_apms(make_run) -> None:
+    runs = [make_run(f"r{i}", sum=s, apm=a, seed=i) for i, (s, a) in
+            enumerate([("oracle", "retrieval"), ("blip", "retrieval"), ("oracle", "bart")])]
+    t2 = table2(load_frame(runs))
+    assert isinstance(t2, Table)
+    assert [b.label for b in t2.blocks] == ["bart", "retrieval"]
+    assert [r.label for r in t2.blocks[1].rows] == ["blip", "oracle"]
+
+
+def test_markdown_escapes_and_marks(hand_table: Table) -> None:
+    md = render_markdown([hand_table])
+    assert "| **60.00±14.14** |" in md
+    assert "***50.00±0.00***" in md
+    assert md_escape("a|b<script>") == "a\\|b&lt;script&gt;"
+    assert "<script" not in render_markdown([hand_table], title="<script>x</script>")
+    header = next(line for line in md.splitlines() if line.startswith("| SUM"))
+    rule = md.splitlines()[md.splitlines().index(header) + 1]
+    assert header.count("|") == rule.count("|")
+
+
+def test_csv_roundtrip(tmp_path: Path) -> None:
+    frame = load_frame(_hand_runs(tmp_path))
+    back = pd.read_csv(io.StringIO(frame_to_csv(frame)))
+    assert len(back) == len(frame)
+    assert back["value"].isna().sum() == frame["value"].isna().sum()
+    assert set(back["sum"]) == {"oracle", NASTY}
+
+
+def _pdflatex_ready() -> str | None:
+    if shutil.which("pdflatex") is None:
+        return "pdflatex not installed (CI without TeX: golden files cover the LaTeX)"
+    for sty in ("booktabs.sty", "multirow.sty", "xcolor.sty"):
+        found = subprocess.run(["kpsewhich", sty], capture_output=True, text=True, check=False)
+        if not found.stdout.strip():
+            return f"{sty} not installed (texlive-latex-extra)"
+    return None
+
+
+@pytest.mark.skipif(_pdflatex_ready() is not None, reason=str(_pdflatex_ready()))
+def test_pdflatex_compiles_all_tables(make_run, tmp_path: Path) -> None:
+    runs = [make_run(f"r{i}", sum=s, objective=o, regime=r, seed=i) for i, (s, o, r) in
+            enumerate([("oracle", "il", "fine-tuned"), (NASTY, "reinforce", "zero-shot"),
+                       ("oracle", "reinforce", "fine-tuned"), (NASTY, "il", "zero-shot")])]
+    tables = build_tables(load_frame(runs)).tables
+    assert len(tables) == 8
+    doc = tmp_path / "tables.tex"
+    doc.write_text(render_latex_document(tables))
+    proc = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error",
+                           doc.name], cwd=tmp_path, capture_output=True, text=True,
+                          timeout=120, check=False)
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    assert (tmp_path / "tables.pdf").stat().st_size > 1000

@@ -1,0 +1,100 @@
+"""Write a report directory: LaTeX tables, Markdown, CSV of the tidy frame, the HTML report.
+
+Layout of ``OUT/``: ``tables/<table id>.tex`` (one ``table`` environment each), ``tables.tex``
+(a standalone document with all of them, for pdflatex), ``report.md``, ``tidy.csv``,
+``report.html``. Reading is from scores.json / records.jsonl only: nothing is re-scored.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from vheval.errors import ConfigError
+from vheval.report.frame import load_frame, resolve_source
+from vheval.report.layouts import build_tables
+from vheval.report.render import (
+    frame_to_csv,
+    render_latex,
+    render_latex_document,
+    render_markdown,
+)
+
+__all__ = ["FORMATS", "ReportFiles", "parse_formats", "write_report"]
+
+FORMATS = ("latex", "html", "md", "csv")
+
+
+@dataclass(frozen=True, slots=True)
+class ReportFiles:
+    """What :func:`write_report` wrote."""
+
+    out: Path
+    files: tuple[Path, ...]
+    """Every file written, in writing order."""
+    tables: tuple[str, ...]
+    """Ids of the tables rendered."""
+    skipped: tuple[tuple[str, str], ...]
+    """(table id, reason) for layouts the runs could not fill."""
+
+
+def parse_formats(spec: str | Sequence[str]) -> tuple[str, ...]:
+    """``"latex,md"`` -> ``("latex", "md")``; raises ``ConfigError`` naming unknown formats."""
+    items = spec.split(",") if isinstance(spec, str) else list(spec)
+    chosen = tuple(dict.fromkeys(s.strip().lower() for s in items if s.strip()))
+    unknown = [f for f in chosen if f not in FORMATS]
+    if unknown or not chosen:
+        raise ConfigError(f"unknown report format(s) {', '.join(unknown) or '(none)'}",
+                          hint=f"choose from {','.join(FORMATS)}")
+    return chosen
+
+
+def _write(path: Path, text: str, files: list[Path]) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text, encoding="utf-8")
+    tmp.replace(path)
+    files.append(path)
+
+
+def write_report(
+    paths: Sequence[str | Path],
+    out: str | Path,
+    *,
+    formats: Sequence[str] = FORMATS,
+    title: str = "vheval report",
+    decimals: int = 2,
+    max_episodes: int = 2000,
+) -> ReportFiles:
+    """Read runs and write every requested format under ``out``.
+
+    Args:
+        paths: run directories or ``scores.json`` files.
+        formats: any of :data:`FORMATS`.
+        max_episodes: most episodes in the HTML episode browser (the page says when it cut).
+
+    Raises:
+        ConfigError: no runs or an unknown format. DataError: a malformed run file.
+    """
+    formats = parse_formats(formats)
+    out = Path(out)
+    frame = load_frame(paths)
+    tableset = build_tables(frame, decimals=decimals)
+    files: list[Path] = []
+    if "latex" in formats:
+        for table in tableset.tables:
+            _write(out / "tables" / f"{table.id}.tex", render_latex(table), files)
+        _write(out / "tables.tex", render_latex_document(tableset.tables), files)
+    if "md" in formats:
+        _write(out / "report.md", render_markdown(tableset.tables, title=title), files)
+    if "csv" in formats:
+        _write(out / "tidy.csv", frame_to_csv(frame), files)
+    if "html" in formats:
+        from vheval.report.html import render_report_html
+
+        sources = [resolve_source(p) for p in paths]
+        _write(out / "report.html", render_report_html(
+            frame, tableset, sources, title=title, max_episodes=max_episodes), files)
+    return ReportFiles(out, tuple(files), tuple(t.id for t in tableset.tables),
+                       tableset.skipped)

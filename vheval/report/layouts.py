@@ -1,0 +1,398 @@
+"""The paper's five table layouts, built from the tidy frame (see docs/design/report.md).
+
+Every builder is a pure function ``frame -> Table | None`` (``None`` with a reason when the
+frame lacks the runs the layout needs). Aggregation: per seed, an "Average" (or "averaged over
+environments") value is the unweighted mean over environments; cells show mean ± std over seeds
+(ddof=1), ×100.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import pandas as pd
+
+from vheval.report.frame import CONFIG_FIELDS
+from vheval.report.table import DDOF, Block, Cell, Column, Row, Table, highlight, make_cell
+
+__all__ = [
+    "LAYOUTS",
+    "METRIC_LABELS",
+    "TEXT_METRICS",
+    "TableSet",
+    "build_tables",
+    "env_label",
+    "env_mean",
+    "objective_label",
+]
+
+#: text-metric columns of tables 1 and 2, pycocoevalcap keys in the paper's order
+TEXT_METRICS = ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "ROUGE_L", "METEOR", "CIDEr", "SPICE")
+
+METRIC_LABELS = {
+    "Bleu_1": "BLEU-1", "Bleu_2": "BLEU-2", "Bleu_3": "BLEU-3", "Bleu_4": "BLEU-4",
+    "ROUGE_L": "ROUGE-L", "METEOR": "METEOR", "CIDEr": "CIDEr", "SPICE": "SPICE",
+    "exec_rate": "Execution Rate", "success": "Success Rate", "executable": "Executable",
+    "gcr": "Goal-Condition Recall",
+}
+
+_REINFORCE = {"reinforce", "rl"}
+_IMITATION = {"il", "imitation"}
+_SPLITS = ("in-distribution", "novel")
+_GROUP_KEYS = (*CONFIG_FIELDS, "split", "seed", "target", "metric")
+
+
+@dataclass(frozen=True, slots=True)
+class TableSet:
+    """All tables a frame supports, plus the layouts it could not fill and why."""
+
+    tables: tuple[Table, ...]
+    skipped: tuple[tuple[str, str], ...]
+    """(table id, reason)."""
+
+
+def env_label(env: str) -> str:
+    """``env3`` -> ``Environment 3``; other ids unchanged."""
+    m = re.fullmatch(r"env[_-]?(\d+)", env, flags=re.IGNORECASE)
+    return f"Environment {int(m.group(1))}" if m else env
+
+
+def _env_key(env: str) -> tuple[int, str]:
+    m = re.search(r"(\d+)$", env)
+    return (int(m.group(1)) if m else 10**9, env)
+
+
+def objective_label(objective: str) -> str:
+    """``il`` -> ``imitation``, ``reinforce``/``rl`` -> ``REINFORCE``."""
+    low = objective.lower()
+    if low in _REINFORCE:
+        return "REINFORCE"
+    if low in _IMITATION:
+        return "imitation"
+    return objective
+
+
+def env_mean(frame: pd.DataFrame) -> pd.DataFrame:
+    """Per (config, split, seed, target, metric): the unweighted mean over environments.
+
+    Uses per-environment rows; a group that only has an ``env == "all"`` row keeps that row.
+    A NaN (unavailable) in any environment makes the mean NaN.
+    """
+    per_env = frame[frame["env"] != "all"]
+    agg = (per_env.assign(_nan=per_env["value"].isna())
+           .groupby(list(_GROUP_KEYS), sort=False)
+           .agg(value=("value", "mean"), _nan=("_nan", "any")).reset_index())
+    agg.loc[agg["_nan"], "value"] = float("nan")
+    agg = agg.drop(columns="_nan")
+    alls = frame.loc[frame["env"] == "all", list(_GROUP_KEYS) + ["value"]]
+    if len(alls):
+        have = pd.MultiIndex.from_frame(agg[list(_GROUP_KEYS)]) if len(agg) else None
+        keys = pd.MultiIndex.from_frame(alls[list(_GROUP_KEYS)])
+        extra = alls if have is None else alls[~keys.isin(have)]
+        agg = pd.concat([agg, extra], ignore_index=True)
+    return agg
+
+
+def _seed_cells(frame: pd.DataFrame, keys: Sequence[str],
+                decimals: int) -> dict[tuple[str, ...], Cell]:
+    """Group by ``keys`` and aggregate each group's per-seed values into a cell."""
+    if frame.empty:
+        return {}
+    out: dict[tuple[str, ...], Cell] = {}
+    for key, group in frame.sort_values("seed").groupby(list(keys), sort=False):
+        k = key if isinstance(key, tuple) else (key,)
+        out[tuple(str(x) for x in k)] = make_cell(group["value"].tolist(), decimals=decimals)
+    return out
+
+
+def _varying(frame: pd.DataFrame, fields: Sequence[str]) -> list[str]:
+    return [f for f in fields if frame[f].nunique() > 1]
+
+
+def _label(values: dict[str, str], fields: Sequence[str]) -> str:
+    parts = []
+    for f in fields:
+        v = values[f]
+        parts.append(objective_label(v) if f == "objective" else v)
+    return " / ".join(parts)
+
+
+def _configs(frame: pd.DataFrame, fields: Sequence[str]) -> list[dict[str, str]]:
+    rows = frame[list(fields)].drop_duplicates().sort_values(list(fields))
+    return [dict(zip(fields, map(str, r), strict=True)) for r in rows.itertuples(index=False)]
+
+
+def _metric_columns(frame: pd.DataFrame) -> list[Column]:
+    return [Column(m, METRIC_LABELS[m]) for m in TEXT_METRICS] + [
+        Column("exec_rate", METRIC_LABELS["exec_rate"])]
+
+
+def _select(frame: pd.DataFrame, text_target: str, split: str = "all") -> pd.DataFrame:
+    text = (frame["target"] == text_target) & frame["metric"].isin(TEXT_METRICS)
+    execution = (frame["target"] == "execution") & (frame["metric"] == "exec_rate")
+    return frame[(frame["split"] == split) & (text | execution)]
+
+
+def _caption(what: str, frame: pd.DataFrame, averaged: bool, cider: bool = False) -> str:
+    seeds = sorted(frame["seed"].unique().tolist())
+    parts = [what, f"Values ×100, mean ± std over seeds {seeds} (ddof={DDOF})."]
+    if averaged:
+        parts.append("Average = unweighted mean over environments, per seed.")
+    scope = frame.attrs.get("cider_scope")
+    if scope and cider:
+        parts.append(f"CIDEr document frequencies: {scope}.")
+    return " ".join(parts)
+
+
+def _cfg_fields(frame: pd.DataFrame) -> list[str]:
+    return _varying(frame, CONFIG_FIELDS) or ["sum"]
+
+
+_FIELD_NAMES = {"sum": "SUM", "apm": "APM", "objective": "objective", "regime": "regime"}
+
+
+def _header(fields: Sequence[str]) -> str:
+    return " / ".join(_FIELD_NAMES[f] for f in fields)
+
+
+def table1(frame: pd.DataFrame, *, text_target: str = "program",
+           decimals: int = 2) -> Table | str:
+    """Per-SUM (per-configuration) blocks, rows Environment 1..N + Average, metric columns."""
+    sel = _select(frame, text_target)
+    if sel.empty:
+        return "no split='all' rows with text or execution metrics"
+    fields = _cfg_fields(frame)
+    columns = _metric_columns(frame)
+    per_env = sel[sel["env"] != "all"]
+    envs = sorted(per_env["env"].unique(), key=_env_key)
+    cells = _seed_cells(per_env, [*fields, "env", "metric"], decimals)
+    avg = _seed_cells(env_mean(sel), [*fields, "metric"], decimals)
+    blocks = []
+    for cfg in _configs(sel, fields):
+        base = tuple(cfg[f] for f in fields)
+        rows = [Row(env_label(e), tuple(cells.get((*base, e, c.key), Cell("absent"))
+                                        for c in columns)) for e in envs]
+        rows.append(Row("Average", tuple(avg.get((*base, c.key), Cell("absent"))
+                                         for c in columns), kind="average"))
+        blocks.append(Block(_label(cfg, fields), tuple(rows)))
+    header = _header(fields)
+    return Table(
+        "table1_env_blocks", "Per-environment results per SUM" + (
+            "" if fields == ["sum"] else " (and the other varying settings)"),
+        _caption(f"Text metrics ({text_target} target) and execution rate per environment.",
+                 sel, averaged=True, cider=True),
+        header, "Environment", tuple(columns),
+        highlight(blocks, columns, top_rows="average"),
+        top_legend="best Average across blocks",
+    )
+
+
+def table2(frame: pd.DataFrame, *, text_target: str = "program",
+           decimals: int = 2) -> Table | str:
+    """APM blocks × SUM rows, metric columns averaged over environments."""
+    sel = _select(frame, text_target)
+    if sel.empty:
+        return "no split='all' rows with text or execution metrics"
+    others = _varying(frame, ("objective", "regime"))
+    row_fields = ["sum", *others]
+    columns = _metric_columns(frame)
+    avg = _seed_cells(env_mean(sel), ["apm", *row_fields, "metric"], decimals)
+    blocks = []
+    for apm in sorted(sel["apm"].unique()):
+        sub = sel[sel["apm"] == apm]
+        rows = []
+        for cfg in _configs(sub, row_fields):
+            base = (apm, *(cfg[f] for f in row_fields))
+            rows.append(Row(_label(cfg, row_fields),
+                            tuple(avg.get((*base, c.key), Cell("absent")) for c in columns)))
+        blocks.append(Block(apm, tuple(rows)))
+    return Table(
+        "table2_apm_sum", "APM × SUM, averaged over environments",
+        _caption(f"Text metrics ({text_target} target) and execution rate.", sel,
+                 averaged=True, cider=True),
+        "APM", _header(row_fields), tuple(columns),
+        highlight(blocks, columns, top_rows="all"),
+        top_legend="best in its column across all blocks",
+    )
+
+
+def _exec(frame: pd.DataFrame, metric: str = "exec_rate", split: str = "all") -> pd.DataFrame:
+    return frame[(frame["target"] == "execution") & (frame["metric"] == metric)
+                 & (frame["split"] == split)]
+
+
+def _reinforce(frame: pd.DataFrame) -> pd.DataFrame:
+    return frame[frame["objective"].str.lower().isin(_REINFORCE)]
+
+
+def table3_matrix(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
+    """Execution rate under REINFORCE: APM rows × SUM columns (averaged over environments)."""
+    sel = _exec(_reinforce(frame))
+    if sel.empty:
+        return "no REINFORCE runs (objective 'reinforce') with exec_rate"
+    others = _varying(sel, ("regime",))
+    row_fields = ["apm", *others]
+    sums = sorted(sel["sum"].unique())
+    columns = [Column(s, s, group="SUM") for s in sums]
+    avg = _seed_cells(env_mean(sel), [*row_fields, "sum"], decimals)
+    rows = [Row(_label(cfg, row_fields),
+                tuple(avg.get((*(cfg[f] for f in row_fields), s), Cell("absent")) for s in sums))
+            for cfg in _configs(sel, row_fields)]
+    blocks = [Block(None, tuple(rows))]
+    return Table(
+        "table3_exec_apm_sum", "Execution rate under REINFORCE, APM × SUM",
+        _caption("Execution rate of REINFORCE-trained APMs.", sel, averaged=True),
+        None, _header(row_fields), tuple(columns),
+        highlight(blocks, columns, top_rows="none"),
+    )
+
+
+def table3_envs(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
+    """Execution rate under REINFORCE: APM blocks, SUM rows × Environment columns + Average."""
+    sel = _exec(_reinforce(frame))
+    if sel.empty:
+        return "no REINFORCE runs (objective 'reinforce') with exec_rate"
+    others = _varying(sel, ("regime",))
+    row_fields = ["sum", *others]
+    per_env = sel[sel["env"] != "all"]
+    envs = sorted(per_env["env"].unique(), key=_env_key)
+    columns = [Column(e, env_label(e).replace("Environment ", "Env-")) for e in envs]
+    columns.append(Column("__average__", "Average", kind="average"))
+    cells = _seed_cells(per_env, ["apm", *row_fields, "env"], decimals)
+    avg = _seed_cells(env_mean(sel), ["apm", *row_fields], decimals)
+    blocks = []
+    for apm in sorted(sel["apm"].unique()):
+        rows = []
+        for cfg in _configs(sel[sel["apm"] == apm], row_fields):
+            base = (apm, *(cfg[f] for f in row_fields))
+            vals = [cells.get((*base, e), Cell("absent")) for e in envs]
+            vals.append(avg.get(base, Cell("absent")))
+            rows.append(Row(_label(cfg, row_fields), tuple(vals)))
+        blocks.append(Block(apm, tuple(rows)))
+    return Table(
+        "table3_exec_sum_env", "Execution rate under REINFORCE, SUM × environment",
+        _caption("Execution rate of REINFORCE-trained APMs per environment.", sel, averaged=True),
+        "APM", "SUM", tuple(columns),
+        highlight(blocks, columns, top_rows="all", top_columns="average"),
+        top_legend="best Average across blocks",
+    )
+
+
+def _splits(frame: pd.DataFrame) -> pd.DataFrame:
+    sel = frame[(frame["target"] == "execution") & (frame["metric"] == "success")
+                & frame["split"].isin(_SPLITS)]
+    return sel
+
+
+def table4_methods(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
+    """Success rate, in-distribution vs novel tasks, one row per method (configuration)."""
+    sel = _splits(frame)
+    if sel.empty:
+        return "no success rows for split 'in-distribution' / 'novel'"
+    fields = _cfg_fields(sel)
+    splits = [s for s in _SPLITS if s in set(sel["split"])]
+    columns = [Column(s, s, group="Success Rate") for s in splits]
+    avg = _seed_cells(env_mean(sel), [*fields, "split"], decimals)
+    rows = [Row(_label(cfg, fields),
+                tuple(avg.get((*(cfg[f] for f in fields), s), Cell("absent")) for s in splits))
+            for cfg in _configs(sel, fields)]
+    blocks = [Block(None, tuple(rows))]
+    return Table(
+        "table4_success_methods", "Success rate, in-distribution vs novel tasks",
+        _caption("Episode success rate per method.", sel, averaged=True),
+        None, _header(fields), tuple(columns), highlight(blocks, columns, top_rows="none"),
+    )
+
+
+def table4_objectives(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
+    """Success rate per SUM/APM configuration × {REINFORCE, imitation} × split."""
+    sel = _splits(frame)
+    sel = sel[sel["objective"].str.lower().isin(_REINFORCE | _IMITATION)]
+    if sel.empty:
+        return "no success rows by split for REINFORCE / imitation runs"
+    others = _varying(sel, ("regime",))
+    row_fields = ["sum", "apm", *others]
+    objectives = sorted(sel["objective"].unique(),
+                        key=lambda o: (objective_label(o) != "REINFORCE", o))
+    splits = [s for s in _SPLITS if s in set(sel["split"])]
+    columns = [Column(f"{o}|{s}", s, group=objective_label(o)) for o in objectives for s in splits]
+    avg = _seed_cells(env_mean(sel), [*row_fields, "objective", "split"], decimals)
+    rows = []
+    for cfg in _configs(sel, row_fields):
+        base = tuple(cfg[f] for f in row_fields)
+        rows.append(Row(_label(cfg, row_fields),
+                        tuple(avg.get((*base, *c.key.split("|", 1)), Cell("absent"))
+                              for c in columns)))
+    blocks = [Block(None, tuple(rows))]
+    return Table(
+        "table4_success_objectives", "Success rate per configuration, objective and split",
+        _caption("Episode success rate.", sel, averaged=True),
+        None, _header(row_fields), tuple(columns),
+        highlight(blocks, columns, top_rows="none"),
+    )
+
+
+def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
+    sel = _exec(frame, metric)
+    regimes = set(sel["regime"])
+    if not regimes & {"zero-shot", "fine-tuned"}:
+        return "no runs with regime 'zero-shot' or 'fine-tuned'"
+    others = _varying(sel, ("objective",))
+    row_fields = ["apm", *others]
+    order = sorted(regimes, key=lambda r: ({"zero-shot": 0, "fine-tuned": 1}.get(r, 2), r))
+    sums = sorted(sel["sum"].unique())
+    columns = [Column(f"{s}|{r}", r, group=s) for s in sums for r in order]
+    avg = _seed_cells(env_mean(sel), [*row_fields, "sum", "regime"], decimals)
+    rows = []
+    for cfg in _configs(sel, row_fields):
+        base = tuple(cfg[f] for f in row_fields)
+        rows.append(Row(_label(cfg, row_fields),
+                        tuple(avg.get((*base, *c.key.split("|", 1)), Cell("absent"))
+                              for c in columns)))
+    blocks = [Block(None, tuple(rows))]
+    what = METRIC_LABELS[metric]
+    return Table(
+        f"table5_zero_shot_{'exec' if metric == 'exec_rate' else metric}",
+        f"Zero-shot vs fine-tuned: {what.lower()}",
+        _caption(f"{what}, columns grouped by SUM.", sel, averaged=True),
+        None, _header(row_fields), tuple(columns),
+        highlight(blocks, columns, top_rows="none"),
+    )
+
+
+def table5_exec(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
+    """Zero-shot vs fine-tuned APM × SUM, execution rate."""
+    return _table5(frame, "exec_rate", decimals)
+
+
+def table5_success(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
+    """Zero-shot vs fine-tuned APM × SUM, success rate."""
+    return _table5(frame, "success", decimals)
+
+
+#: every layout in output order: (table id, builder)
+LAYOUTS: tuple[tuple[str, Callable[..., Table | str]], ...] = (
+    ("table1_env_blocks", table1),
+    ("table2_apm_sum", table2),
+    ("table3_exec_apm_sum", table3_matrix),
+    ("table3_exec_sum_env", table3_envs),
+    ("table4_success_methods", table4_methods),
+    ("table4_success_objectives", table4_objectives),
+    ("table5_zero_shot_exec", table5_exec),
+    ("table5_zero_shot_success", table5_success),
+)
+
+
+def build_tables(frame: pd.DataFrame, *, decimals: int = 2) -> TableSet:
+    """Every layout the frame can fill; the others listed with the reason."""
+    tables: list[Table] = []
+    skipped: list[tuple[str, str]] = []
+    for table_id, build in LAYOUTS:
+        result = build(frame, decimals=decimals)
+        if isinstance(result, Table):
+            tables.append(result)
+        else:
+            skipped.append((table_id, result))
+    return TableSet(tuple(tables), tuple(skipped))

@@ -1,0 +1,170 @@
+"""Render table models to LaTeX, Markdown and HTML fragments, and the tidy frame to CSV.
+
+All text goes through Jinja2 with ``StrictUndefined`` (a template typo fails loudly). LaTeX uses
+``((* *))`` / ``((( )))`` delimiters so braces stay literal; every name passes the ``tex`` filter.
+HTML autoescapes; Markdown escapes table syntax and HTML. Model outputs never reach these tables
+(only configuration names do), but they are escaped all the same.
+"""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Sequence
+from functools import cache
+from pathlib import Path
+
+import jinja2
+import pandas as pd
+from markupsafe import Markup, escape
+
+from vheval.report.frame import COLUMNS
+from vheval.report.table import Cell, Table
+
+__all__ = [
+    "TEMPLATES",
+    "frame_to_csv",
+    "md_escape",
+    "render_html_table",
+    "render_latex",
+    "render_latex_document",
+    "render_markdown",
+    "tex_escape",
+]
+
+TEMPLATES = Path(__file__).resolve().parent / "templates"
+
+_TEX = {
+    "\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
+    "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
+    "<": r"\textless{}", ">": r"\textgreater{}", "|": r"\textbar{}",
+    "×": r"$\times$", "±": r"$\pm$", "\n": " ", "\r": " ", "\t": " ",
+}
+_TEX_RE = re.compile("|".join(re.escape(k) for k in _TEX))
+
+
+def tex_escape(text: object) -> str:
+    """Escape LaTeX's special characters (and map × ± to math) in a plain-text name."""
+    return _TEX_RE.sub(lambda m: _TEX[m.group(0)], str(text))
+
+
+_MD_RE = re.compile(r"([\\`*_\[\]|#<>&])")
+_MD_HTML = {"<": "&lt;", ">": "&gt;", "&": "&amp;"}
+
+
+def md_escape(text: object) -> str:
+    """Escape Markdown table syntax and HTML so a name renders as the literal text."""
+    flat = " ".join(str(text).split())
+    return _MD_RE.sub(lambda m: _MD_HTML.get(m.group(1), "\\" + m.group(1)), flat)
+
+
+def _pct(value: float | None, signed: bool = False) -> str:
+    """A fraction ×100 with two decimals (``n/a`` for ``None``)."""
+    if value is None:
+        return "n/a"
+    return f"{value * 100:+.2f}" if signed else f"{value * 100:.2f}"
+
+
+_MARKS = {"unavailable": "a", "absent": "b"}
+
+
+def _tex_cell(cell: Cell) -> str:
+    if cell.status != "ok":
+        return rf"n/a\textsuperscript{{{_MARKS[cell.status]}}}"
+    text = cell.mean_text if cell.std_text is None else rf"{cell.mean_text}$\pm${cell.std_text}"
+    if cell.top:
+        return rf"\textcolor{{orange}}{{\textbf{{{text}}}}}"
+    if cell.best:
+        return rf"\textbf{{{text}}}"
+    return text
+
+
+def _md_cell(cell: Cell) -> str:
+    if cell.status != "ok":
+        return f"n/a<sup>{_MARKS[cell.status]}</sup>"
+    text = cell.mean_text if cell.std_text is None else f"{cell.mean_text}±{cell.std_text}"
+    if cell.top:
+        return f"***{text}***"
+    if cell.best:
+        return f"**{text}**"
+    return text
+
+
+def _html_cell(cell: Cell) -> Markup:
+    if cell.status != "ok":
+        return Markup('<span class="na">n/a<sup>{}</sup></span>').format(_MARKS[cell.status])
+    text = cell.mean_text if cell.std_text is None else f"{cell.mean_text} ± {cell.std_text}"
+    cls = "top" if cell.top else "best" if cell.best else ""
+    if cls:
+        return Markup('<span class="{}">{}</span>').format(cls, text)
+    return escape(text)
+
+
+@cache
+def _env(kind: str) -> jinja2.Environment:
+    common: dict[str, object] = {
+        "loader": jinja2.FileSystemLoader(str(TEMPLATES)),
+        "undefined": jinja2.StrictUndefined,
+        "trim_blocks": True,
+        "lstrip_blocks": True,
+        "keep_trailing_newline": True,
+    }
+    if kind == "latex":
+        env = jinja2.Environment(
+            block_start_string="((*", block_end_string="*))",
+            variable_start_string="(((", variable_end_string=")))",
+            comment_start_string="((=", comment_end_string="=))",
+            autoescape=False, **common,  # type: ignore[arg-type]
+        )
+        env.filters["tex"] = tex_escape
+        env.filters["tex_cell"] = _tex_cell
+    elif kind == "md":
+        env = jinja2.Environment(autoescape=False, **common)  # type: ignore[arg-type]
+        env.filters["md"] = md_escape
+        env.filters["md_cell"] = _md_cell
+        env.filters["pct"] = _pct
+    else:
+        env = jinja2.Environment(autoescape=True, **common)  # type: ignore[arg-type]
+        env.filters["html_cell"] = _html_cell
+    return env
+
+
+def render_latex(table: Table) -> str:
+    """One ``table`` environment (booktabs, ``\\multirow``, xcolor's ``orange``)."""
+    return _env("latex").get_template("table.tex.j2").render(table=table)
+
+
+def render_latex_document(tables: Sequence[Table]) -> str:
+    """A standalone document holding every table, compilable with pdflatex."""
+    bodies = [render_latex(t) for t in tables]
+    return _env("latex").get_template("document.tex.j2").render(bodies=bodies)
+
+
+def render_markdown(tables: Sequence[Table], *, title: str = "vheval report") -> str:
+    """GitHub-flavoured Markdown (for ``$GITHUB_STEP_SUMMARY``)."""
+    template = _env("md").get_template("table.md.j2")
+    parts = [f"## {md_escape(title)}\n\n"] + [template.render(table=t) for t in tables]
+    return "".join(parts)
+
+
+def render_md_template(name: str, **context: object) -> str:
+    """Render any Markdown template (``md``/``pct`` filters available)."""
+    return _env("md").get_template(name).render(**context)
+
+
+def render_html_table(table: Table) -> Markup:
+    """A sortable ``<table>`` fragment (autoescaped) for the HTML report."""
+    return Markup(_env("html").get_template("table.html.j2").render(table=table))
+
+
+def html_env() -> jinja2.Environment:
+    """The autoescaping HTML environment (shared with the report page)."""
+    return _env("html")
+
+
+def frame_to_csv(frame: pd.DataFrame) -> str:
+    """The tidy frame as CSV, columns in :data:`COLUMNS` order, unavailable values empty."""
+    cols = [c for c in COLUMNS if c in frame.columns]
+    ordered = frame[cols].sort_values(
+        ["sum", "apm", "objective", "regime", "env", "split", "seed", "target", "metric"],
+        kind="stable")
+    return str(ordered.to_csv(index=False, lineterminator="\n"))

@@ -1,0 +1,212 @@
+"""The table model: what every renderer (LaTeX, HTML, Markdown) draws.
+
+Values are already ×100 and formatted here once, so the renderers only lay them out and escape
+names. Highlighting (bold = best per column within a block, top = best summary value across
+blocks, shown in orange bold in LaTeX) is decided on the *displayed* numbers so ties look tied.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+
+from vheval.metrics.stats import mean_std
+
+__all__ = [
+    "DDOF",
+    "FOOTNOTES",
+    "Block",
+    "Cell",
+    "CellStatus",
+    "Column",
+    "Row",
+    "Table",
+    "highlight",
+    "make_cell",
+]
+
+#: std over seeds uses the sample standard deviation (ddof=1), stated in every caption
+DDOF = 1
+
+CellStatus = Literal["ok", "unavailable", "absent"]
+
+#: footnote text per non-ok status; renderers add a marker and print these under the table
+FOOTNOTES: dict[str, str] = {
+    "unavailable": "n/a: metric unavailable in these runs (e.g. SPICE without CoreNLP); "
+                   "not counted as 0.",
+    "absent": "n/a: no run covers this cell.",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Cell:
+    """One table cell: mean ± std over seeds, ×100."""
+
+    status: CellStatus
+    """``ok``, ``unavailable`` (a run recorded null) or ``absent`` (no run)."""
+    mean: float | None = None
+    """Mean over seeds ×100 (``None`` unless ``ok``)."""
+    std: float | None = None
+    """Std over seeds ×100 with ``DDOF``; ``None`` for a single seed."""
+    n_seeds: int = 0
+    """How many seeds the cell aggregates."""
+    mean_text: str = ""
+    """``mean`` formatted with the table's decimals."""
+    std_text: str | None = None
+    """``std`` formatted, or ``None`` when there is no std (one seed)."""
+    best: bool = False
+    """Best in its column within its block (bold)."""
+    top: bool = False
+    """Best summary value of its column across blocks (orange bold in LaTeX)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Column:
+    """A value column."""
+
+    key: str
+    """Stable identifier (metric or env id)."""
+    label: str
+    """Header text (unescaped)."""
+    group: str | None = None
+    """Upper header spanning adjacent columns with the same group, or ``None``."""
+    kind: Literal["item", "average"] = "item"
+    """``average`` for an Average column (candidates for ``top`` in column-average tables)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Row:
+    """A row: label plus one cell per column."""
+
+    label: str
+    cells: tuple[Cell, ...]
+    kind: Literal["item", "average"] = "item"
+    """``average`` for the Average row of a block."""
+
+
+@dataclass(frozen=True, slots=True)
+class Block:
+    """Rows sharing a label in the first column (``\\multirow`` in LaTeX)."""
+
+    label: str | None
+    rows: tuple[Row, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Table:
+    """A whole table, independent of output format."""
+
+    id: str
+    """File stem (``table1_env_blocks``)."""
+    title: str
+    caption: str
+    block_header: str | None
+    """Header of the block column, or ``None`` when the table has no block column."""
+    row_header: str
+    columns: tuple[Column, ...]
+    blocks: tuple[Block, ...]
+    top_legend: str = ""
+    """What the ``top`` mark means in this table (legend text), empty when unused."""
+
+    @property
+    def footnotes(self) -> tuple[tuple[str, str], ...]:
+        """(marker, text) for every non-ok status present, in a fixed order."""
+        present = {c.status for b in self.blocks for r in b.rows for c in r.cells}
+        marks = {"unavailable": "a", "absent": "b"}
+        return tuple((marks[s], FOOTNOTES[s]) for s in ("unavailable", "absent") if s in present)
+
+    @property
+    def has_top(self) -> bool:
+        """Whether any cell carries the across-blocks ``top`` mark."""
+        return any(c.top for b in self.blocks for r in b.rows for c in r.cells)
+
+    @property
+    def column_groups(self) -> tuple[tuple[str | None, int], ...]:
+        """Consecutive (group, span) runs over the columns (empty when no column has a group)."""
+        if all(c.group is None for c in self.columns):
+            return ()
+        runs: list[tuple[str | None, int]] = []
+        for col in self.columns:
+            if runs and runs[-1][0] == col.group:
+                runs[-1] = (col.group, runs[-1][1] + 1)
+            else:
+                runs.append((col.group, 1))
+        return tuple(runs)
+
+
+def make_cell(values: Sequence[float], *, decimals: int = 2, present: bool = True) -> Cell:
+    """Aggregate per-seed fractions into a display cell (×100, mean ± std with ``DDOF``).
+
+    ``values`` holds one value per seed, ``NaN`` where a run recorded null; any NaN makes the
+    cell ``unavailable`` (a partial mean would silently mix seeds). ``present=False`` or no
+    values gives ``absent``.
+    """
+    if not present or len(values) == 0:
+        return Cell("absent")
+    arr = np.asarray(values, dtype=float)
+    if np.isnan(arr).any():
+        return Cell("unavailable", n_seeds=len(arr))
+    stats = mean_std(arr * 100.0, ddof=DDOF)
+    mean, std = stats.mean, stats.std
+    return Cell(
+        "ok", mean, std, len(arr),
+        mean_text=f"{mean:.{decimals}f}",
+        std_text=None if std is None else f"{std:.{decimals}f}",
+    )
+
+
+def _display(cell: Cell) -> float:
+    return float(cell.mean_text) if cell.status == "ok" else -math.inf
+
+
+def highlight(
+    blocks: Sequence[Block],
+    columns: Sequence[Column],
+    *,
+    top_rows: Literal["average", "all", "none"],
+    top_columns: Literal["all", "average"] = "all",
+) -> tuple[Block, ...]:
+    """Mark ``best`` (per column within each block, over item rows) and ``top`` cells.
+
+    Args:
+        top_rows: which rows compete for ``top`` across blocks: the Average rows, all rows,
+            or none (no ``top`` marks).
+        top_columns: whether every column gets a ``top`` mark or only Average columns.
+
+    Higher is better for every table metric. Ties are all marked. A column with one row in a
+    block gets no bold (nothing to compare).
+    """
+    out = [list(b.rows) for b in blocks]
+    for j, col in enumerate(columns):
+        for rows in out:
+            items = [i for i, r in enumerate(rows) if r.kind == "item"
+                     and r.cells[j].status == "ok"]
+            if len(items) < 2:
+                continue
+            best = max(_display(rows[i].cells[j]) for i in items)
+            for i in items:
+                if _display(rows[i].cells[j]) == best:
+                    rows[i] = _set(rows[i], j, best=True)
+        if top_rows == "none" or (top_columns == "average" and col.kind != "average"):
+            continue
+        cand = [(b, i) for b, rows in enumerate(out) for i, r in enumerate(rows)
+                if (top_rows == "all" or r.kind == "average") and r.cells[j].status == "ok"]
+        if len(cand) < 2:
+            continue
+        top = max(_display(out[b][i].cells[j]) for b, i in cand)
+        for b, i in cand:
+            if _display(out[b][i].cells[j]) == top:
+                out[b][i] = _set(out[b][i], j, top=True)
+    return tuple(Block(b.label, tuple(rows)) for b, rows in zip(blocks, out, strict=True))
+
+
+def _set(row: Row, j: int, *, best: bool | None = None, top: bool | None = None) -> Row:
+    cells = list(row.cells)
+    cell = cells[j]
+    cells[j] = replace(cell, best=cell.best if best is None else best,
+                       top=cell.top if top is None else top)
+    return replace(row, cells=tuple(cells))
