@@ -2,59 +2,18 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import pytest
+from train_helpers import make_examples
 
 from vheval.models.train.data import ApmExample
 
-SCENE_A = ("kitchen", "cup", "sink", "fridge")
-SCENE_B = ("bedroom", "book", "bed", "lamp")
 
-#: two scenes, two tasks each: the right program depends on the input
-PAIRS: list[tuple[str, str, tuple[str, ...]]] = [
-    ("task: wash cup | scene: kitchen cup sink", ("[WALK] <kitchen> (1)\n[GRAB] <cup> (1)\n"
-     "[PUTIN] <cup> (1) <sink> (1)"), SCENE_A),
-    ("task: open fridge | scene: kitchen fridge", "[WALK] <kitchen> (1)\n[OPEN] <fridge> (1)",
-     SCENE_A),
-    ("task: read book | scene: bedroom book bed", ("[WALK] <bedroom> (1)\n[GRAB] <book> (1)\n"
-     "[READ] <book> (1)"), SCENE_B),
-    ("task: turn on lamp | scene: bedroom lamp", "[WALK] <bedroom> (1)\n[SWITCHON] <lamp> (1)",
-     SCENE_B),
-]
-
-
-def make_examples() -> list[ApmExample]:
-    return [ApmExample(f"ep{i}", "env1", s, t, objs) for i, (s, t, objs) in enumerate(PAIRS)]
-
-
-def word_tokenizer(texts: Sequence[str]) -> Any:
-    """A word-level tokenizer keeping ``[WALK]``, ``<cup>`` and ``(1)`` whole."""
-    from tokenizers import Tokenizer, models, pre_tokenizers, processors, trainers
-    from transformers import PreTrainedTokenizerFast
-
-    specials = ["<pad>", "<s>", "</s>", "<unk>"]
-    tok = Tokenizer(models.WordLevel(unk_token="<unk>"))
-    tok.pre_tokenizer = pre_tokenizers.WhitespaceSplit()
-    tok.train_from_iterator(list(texts), trainers.WordLevelTrainer(special_tokens=specials))
-    tok.post_processor = processors.TemplateProcessing(
-        single="<s> $A </s>", special_tokens=[("<s>", 1), ("</s>", 2)])
-    return PreTrainedTokenizerFast(tokenizer_object=tok, pad_token="<pad>", bos_token="<s>",
-                                   eos_token="</s>", unk_token="<unk>")
-
-
-def tiny_bart(tokenizer: Any, *, seed: int = 0, dropout: float = 0.0) -> Any:
-    import torch
-    from transformers import BartConfig, BartForConditionalGeneration
-
-    torch.manual_seed(seed)
-    cfg = BartConfig(vocab_size=len(tokenizer), d_model=64, encoder_layers=2, decoder_layers=2,
-                     encoder_attention_heads=2, decoder_attention_heads=2, encoder_ffn_dim=128,
-                     decoder_ffn_dim=128, max_position_embeddings=128, pad_token_id=0,
-                     bos_token_id=1, eos_token_id=2, decoder_start_token_id=2,
-                     forced_bos_token_id=None, dropout=dropout, attention_dropout=0.0)
-    return BartForConditionalGeneration(cfg)
+def _texts() -> list[str]:
+    return [e.source for e in make_examples()] + [e.target for e in make_examples()]
 
 
 @pytest.fixture()
@@ -62,14 +21,37 @@ def examples() -> list[ApmExample]:
     return make_examples()
 
 
-@pytest.fixture()
-def tokenizer(examples: list[ApmExample]) -> Any:
-    return word_tokenizer([e.source for e in examples] + [e.target for e in examples])
+@pytest.fixture(scope="session")
+def tiny_factory(tmp_path_factory: pytest.TempPathFactory) -> Callable[..., Path]:
+    """``(arch, seed) -> folder`` of a tiny checkpoint built by vheval.models.tiny (cached)."""
+    from vheval.models.tiny import build_tiny
+
+    built: dict[tuple[str, int], Path] = {}
+
+    def make(arch: str = "bart", seed: int = 0) -> Path:
+        if (arch, seed) not in built:
+            out = tmp_path_factory.mktemp(f"tiny-{arch}-{seed}")
+            built[(arch, seed)] = build_tiny(arch, out, texts=_texts(), seed=seed)
+        return built[(arch, seed)]
+
+    return make
 
 
 @pytest.fixture()
-def model_factory(tokenizer: Any) -> Callable[..., Any]:
-    def make(**kw: Any) -> Any:
-        return tiny_bart(tokenizer, **kw)
+def tokenizer(tiny_factory: Callable[..., Path]) -> Any:
+    from transformers import AutoTokenizer
+
+    return AutoTokenizer.from_pretrained(tiny_factory())
+
+
+@pytest.fixture()
+def model_factory(tiny_factory: Callable[..., Path]) -> Callable[..., Any]:
+    """``(seed=0, dropout=0.0) -> tiny BART`` loaded through ``from_pretrained``."""
+
+    def make(*, seed: int = 0, dropout: float = 0.0) -> Any:
+        from transformers import BartForConditionalGeneration
+
+        return BartForConditionalGeneration.from_pretrained(tiny_factory("bart", seed),
+                                                            dropout=dropout)
 
     return make

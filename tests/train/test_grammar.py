@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
+from train_helpers import word_tokenizer
 
 from vheval.models.train.data import ApmExample
 from vheval.models.train.grammar import (
@@ -35,24 +36,45 @@ def test_format_puts_each_step_on_a_line() -> None:
 
 def test_specials_are_not_objects(tokenizer: Any, examples: list[ApmExample]) -> None:
     g = _grammar(tokenizer, examples)
-    assert "s" not in g.objects and "pad" not in g.objects and "/s" not in g.objects
+    assert "mask" not in g.objects and "s" not in g.objects and "pad" not in g.objects and "/s" not in g.objects
     assert {"cup", "sink", "kitchen", "lamp"} <= set(g.objects)
 
 
 def test_state_machine_follows_step_structure(tokenizer: Any, examples: list[ApmExample]) -> None:
     g = _grammar(tokenizer, examples)
-    v = tokenizer.get_vocab()
-    walk, putin, cup, sink, one = v["[WALK]"], v["[PUTIN]"], v["<cup>"], v["<sink>"], v["(1)"]
-    assert g.expect([]) == "verb"  # min_steps=1: no empty program
-    assert g.expect([walk]) == "object"
-    assert g.expect([walk, cup]) == "id"
-    assert g.expect([walk, cup, one]) == "verb_or_end"
-    assert g.expect([walk, cup, one, putin, cup, one]) == "object"  # PUTIN needs two args
-    assert g.expect([walk, cup, one, putin, cup, one, sink, one]) == "verb_or_end"
-    assert g.expect([walk, cup, one, tokenizer.eos_token_id]) == "end"
+
+    def after(text: str) -> set[str]:
+        return set(g.expect(tokenizer(text, add_special_tokens=False)["input_ids"]))
+
+    assert after("") == {"verb"}  # min_steps=1: no empty program
+    assert after("[WALK]") == {"object"}
+    assert after("[WALK] <cup>") == {"open"}  # the tiny tokenizer splits ids: ( 1 )
+    assert after("[WALK] <cup> (") == {"digit"}
+    assert after("[WALK] <cup> (1") == {"digit", "dot", "close"}
+    assert after("[WALK] <cup> (1.") == {"digit"}
+    assert after("[WALK] <cup> (1)") == {"verb", "sep", "end"}
+    assert after("[WALK] <cup> (1)\n") == {"verb", "end"}  # one separator between steps
+    assert after("[WALK] <cup> (1)\n[PUTIN] <cup> (1)") == {"object"}  # PUTIN takes two
+    assert after("[WALK] <cup> (1)\n[PUTIN] <cup> (1) <sink> (12)") == {"verb", "sep", "end"}
+    assert g.expect([*tokenizer("[WALK] <cup> (1)")["input_ids"]]) == {"end"}  # ends with </s>
 
 
-def test_every_gold_token_is_allowed(tokenizer: Any, examples: list[ApmExample]) -> None:
+def test_whole_word_ids_and_single_step_limit(examples: list[ApmExample]) -> None:
+    tok = word_tokenizer([e.source for e in examples] + [e.target for e in examples])
+    g = ProgramGrammar.from_vocab(
+        tok.get_vocab(), vocab_size=len(tok), eos_id=tok.eos_token_id,
+        special_ids=tok.all_special_ids, arities=arities_from_programs(e.target for e in examples),
+        max_steps=1)
+    v = tok.get_vocab()
+    assert g.expect([v["[WALK]"], v["<cup>"]]) == {"id"}
+    assert g.expect([v["[WALK]"], v["<cup>"], v["(1)"]]) == {"end"}
+
+
+@pytest.mark.parametrize("kind", ["tiny", "whole-ids"])
+def test_every_gold_token_is_allowed(kind: str, tokenizer: Any,
+                                     examples: list[ApmExample]) -> None:
+    if kind == "whole-ids":
+        tokenizer = word_tokenizer([e.source for e in examples] + [e.target for e in examples])
     g = _grammar(tokenizer, examples)
     for ex in examples:
         ids = tokenizer(ex.target, add_special_tokens=False)["input_ids"] + [tokenizer.eos_token_id]
@@ -64,8 +86,9 @@ def test_every_gold_token_is_allowed(tokenizer: Any, examples: list[ApmExample])
 def test_object_mask_keeps_only_scene_objects(tokenizer: Any, examples: list[ApmExample]) -> None:
     g = _grammar(tokenizer, examples)
     v = tokenizer.get_vocab()
-    mask = g.allowed_mask([v["[WALK]"]], g.object_mask(("kitchen", "cup")))
-    allowed = {tok for tok, i in v.items() if mask[i]}
+    walk = tokenizer("[WALK]", add_special_tokens=False)["input_ids"]
+    mask = g.allowed_mask(walk, g.object_mask(("kitchen", "cup")))
+    allowed = {tok.lstrip("\u2581") for tok, i in v.items() if mask[i]}
     assert allowed == {"<kitchen>", "<cup>"}
     assert g.object_mask(("no_such_thing",)) is None  # never an empty choice
 

@@ -24,10 +24,13 @@ def test_targets_start_from_decoder_start_without_bos(tokenizer: Any, model_fact
     ids = special_ids(model_factory(), tokenizer)
     dec, lab = encode_targets(tokenizer, ["[WALK] <kitchen> (1)", ("[WALK] <bedroom> (1)\n"
                                           "[SWITCHON] <lamp> (1)")], ids)
-    v = tokenizer.get_vocab()
-    assert dec[0, :4].tolist() == [ids.start, v["[WALK]"], v["<kitchen>"], v["(1)"]]
-    assert lab[0].tolist() == [v["[WALK]"], v["<kitchen>"], v["(1)"], ids.eos, -100, -100, -100]
-    assert dec[0, 4:].tolist() == [ids.pad] * 3
+    first = tokenizer("[WALK] <kitchen> (1)", add_special_tokens=False)["input_ids"]
+    n = len(first)  # ( 1 ) are three tokens for the tiny tokenizer
+    assert dec[0, : n + 1].tolist() == [ids.start, *first]
+    assert lab[0, : n + 1].tolist() == [*first, ids.eos]
+    assert set(dec[0, n + 1 :].tolist()) == {ids.pad}
+    assert set(lab[0, n + 1 :].tolist()) == {-100}
+    assert tokenizer.bos_token_id not in lab[1].tolist() + dec[1].tolist()  # no <s>
 
 
 def test_label_smoothing_matches_definition() -> None:

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 __all__ = [
     "Expect",
     "GrammarLogitsProcessor",
+    "Kind",
     "ProgramGrammar",
     "arities_from_programs",
     "format_program_tokens",
@@ -35,10 +36,15 @@ __all__ = [
 _VERB = re.compile(r"^\[([A-Za-z_]+)\]$")
 _OBJECT = re.compile(r"^<([^<>\s]+)>$")
 _ID = re.compile(r"^\(\d+(?:\.\d+)?\)$")
+_DIGITS = re.compile(r"^\d+$")
 _STEP = re.compile(r"\[([A-Za-z_]+)\]((?:\s*<[^<>]+>\s*\([\d.]+\))*)")
 _ARG = re.compile(r"<[^<>]+>\s*\([\d.]+\)")
+#: word-start markers of sentencepiece/Metaspace ("\u2581") and byte-level BPE ("\u0120")
+_MARKERS = "\u2581\u0120 "
 
-Expect = Literal["verb_or_end", "verb", "object", "id", "object_or_end", "end"]
+#: token kinds: a whole verb/object/id, the pieces of a split id, a line separator, the end
+Kind = Literal["verb", "object", "id", "open", "digit", "dot", "close", "sep", "end"]
+Expect = frozenset[Kind]
 
 
 def arities_from_programs(programs: Iterable[str]) -> dict[str, tuple[int, ...]]:
@@ -61,11 +67,39 @@ def format_program_tokens(text: str) -> str:
     return "\n".join(" ".join(s.split()) for s in steps if s)
 
 
+def _surface(token: str) -> str:
+    return token.lstrip(_MARKERS) or token
+
+
+def _kind_of(token: str) -> tuple[Kind | None, str]:
+    """The token's kind and its payload (verb or object name)."""
+    s = _surface(token)
+    if m := _VERB.match(s):
+        return "verb", m.group(1).upper()
+    if m := _OBJECT.match(s):
+        return "object", m.group(1).lower()
+    if _ID.match(s):
+        return "id", ""
+    if s == "(":
+        return "open", ""
+    if _DIGITS.match(s):
+        return "digit", ""
+    if s == ".":
+        return "dot", ""
+    if s == ")":
+        return "close", ""
+    if token.strip(_MARKERS) == "" and "\n" in token or s in ("\n", "\u010a"):
+        return "sep", ""
+    return None, ""
+
+
 @dataclass(frozen=True, slots=True)
 class ProgramGrammar:
     """The step grammar over one tokenizer's vocabulary.
 
-    Build it with :meth:`from_vocab`; query :meth:`expect` / :meth:`allowed_mask`.
+    Handles tokenizers that keep ``(1)`` whole and ones that split it into ``(``, digits and
+    ``)`` (the tiny tokenizer does, so ids are unbounded); line separators are allowed between
+    steps (once). Build it with :meth:`from_vocab`; query :meth:`expect` / :meth:`allowed_mask`.
     """
 
     vocab_size: int
@@ -74,15 +108,17 @@ class ProgramGrammar:
     """Verb token id -> allowed argument counts (0 allowed for e.g. ``[STANDUP]``)."""
     objects: Mapping[str, int]
     """Object class name (lower case, without brackets) -> token id."""
-    ids: frozenset[int]
-    """Token ids of ``(n)`` argument ids."""
+    kinds: Mapping[int, Kind]
+    """Token id -> kind, for every program token (verbs and objects included)."""
     eos_id: int
     """End-of-sequence token id."""
     skip: frozenset[int]
     """Special tokens ignored when reading a prefix (bos, pad, decoder start)."""
     min_steps: int = 1
     """The end is allowed only after this many complete steps."""
-    _cache: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    max_steps: int | None = None
+    """Only the end is allowed after this many steps (1 for next-step prediction)."""
+    _cache: dict[Any, Any] = field(default_factory=dict, compare=False, repr=False)
 
     @classmethod
     def from_vocab(
@@ -94,6 +130,7 @@ class ProgramGrammar:
         special_ids: Iterable[int],
         arities: Mapping[str, Sequence[int]],
         min_steps: int = 1,
+        max_steps: int | None = None,
     ) -> ProgramGrammar:
         """Classify the vocabulary by surface form.
 
@@ -105,6 +142,7 @@ class ProgramGrammar:
             arities: verb -> argument counts (:func:`arities_from_programs`); verbs missing
                 here are not generated.
             min_steps: complete steps required before the end.
+            max_steps: steps after which only the end is allowed (None: unbounded).
 
         Raises:
             ConfigError: the vocabulary holds no verb, object or id token (a sub-word tokenizer
@@ -114,84 +152,117 @@ class ProgramGrammar:
         upper = {v.upper(): tuple(sorted(set(n))) for v, n in arities.items()}
         verbs: dict[int, tuple[int, ...]] = {}
         objects: dict[str, int] = {}
-        ids: set[int] = set()
-        for token, idx in vocab.items():
+        kinds: dict[int, Kind] = {}
+        for token, idx in sorted(vocab.items(), key=lambda kv: kv[1]):
             if idx in special or idx >= vocab_size:
                 continue
-            if (m := _VERB.match(token)) and m.group(1).upper() in upper:
-                verbs[idx] = upper[m.group(1).upper()]
-            elif m := _OBJECT.match(token):
-                objects[m.group(1).lower()] = idx
-            elif _ID.match(token):
-                ids.add(idx)
-        if not verbs or not objects or not ids:
+            kind, name = _kind_of(token)
+            if kind == "verb":
+                if name not in upper:
+                    continue
+                verbs[idx] = upper[name]
+            elif kind == "object":
+                if name in objects:
+                    if _surface(token) == token:
+                        continue  # prefer the word-start spelling ("\u2581<cup>") when both exist
+                    kinds.pop(objects[name], None)
+                objects[name] = idx
+            if kind is not None:
+                kinds[idx] = kind
+        has = set(kinds.values())
+        has_ids = "id" in has or {"open", "digit", "close"} <= has
+        if not verbs or not objects or not has_ids:
             raise ConfigError(
                 "the tokenizer has no whole-word program tokens "
-                f"(verbs {len(verbs)}, objects {len(objects)}, ids {len(ids)})",
-                hint="grammar-constrained decoding needs a tokenizer that keeps `[WALK]`, "
-                "`<kitchen>` and `(1)` whole (vheval.models.tiny's word-level tokenizer)",
+                f"(verbs {len(verbs)}, objects {len(objects)}, ids {has_ids})",
+                hint="grammar-constrained decoding needs a tokenizer that keeps `[WALK]` and "
+                "`<kitchen>` whole (vheval.models.tiny's word-level tokenizer)",
             )
-        return cls(vocab_size, verbs, objects, frozenset(ids), eos_id, special - {eos_id},
-                   min_steps)
+        return cls(vocab_size, verbs, objects, kinds, eos_id, special - {eos_id},
+                   min_steps, max_steps)
 
     def to_dict(self) -> dict[str, Any]:
-        """What a card records to rebuild this grammar (arities; tokens come from the tokenizer)."""
-        return {"min_steps": self.min_steps, "n_verbs": len(self.verbs),
-                "n_objects": len(self.objects), "n_ids": len(self.ids)}
+        """Summary for cards (the tokens themselves come from the tokenizer)."""
+        return {"min_steps": self.min_steps, "max_steps": self.max_steps,
+                "n_verbs": len(self.verbs), "n_objects": len(self.objects)}
 
     def expect(self, generated: Sequence[int]) -> Expect:
-        """What may come next after ``generated`` (decoder tokens after the start token)."""
-        state: Expect = "verb_or_end" if self.min_steps <= 0 else "verb"
-        arity: tuple[int, ...] = ()
-        n_args = 0
-        steps = 0
+        """The token kinds allowed after ``generated`` (decoder tokens after the start token)."""
+        steps, n_args = 0, 0
+        arity: tuple[int, ...] = (0,)
+        state = "boundary"
+        after_sep, dotted = True, False
         for tok in generated:
             if tok in self.skip:
                 continue
             if tok == self.eos_id:
-                return "end"
-            if tok in self.verbs:
-                arity, n_args = self.verbs[tok], 0
+                return frozenset(("end",))
+            kind = self.kinds.get(tok)
+            if state == "object_or_boundary" and kind in ("verb", "sep"):
+                steps, state = steps + 1, "boundary"  # the optional argument was left out
+            if kind == "verb":
+                arity, n_args, after_sep = self.verbs[tok], 0, False
                 if max(arity) == 0:
-                    steps += 1
-                    state = "verb_or_end" if steps >= self.min_steps else "verb"
+                    steps, state = steps + 1, "boundary"
                 else:
                     state = "object"
-            elif state in ("object", "object_or_end") and tok not in self.ids:
+            elif kind == "sep":
+                after_sep = True
+            elif state in ("object", "object_or_boundary") and kind == "object":
                 state = "id"
-            elif state == "id" and tok in self.ids:
+            elif state == "id" and kind == "id" or state == "id_more" and kind == "close":
                 n_args += 1
                 if n_args >= max(arity):
-                    steps += 1
-                    state = "verb_or_end" if steps >= self.min_steps else "verb"
-                elif n_args in arity:
-                    state = "object_or_end"
+                    steps, state = steps + 1, "boundary"
                 else:
-                    state = "object"
-            # any other token (off-grammar prefix from an unconstrained model): keep the state
-        if state == "object_or_end" and steps + 1 < self.min_steps:
-            return "object"
-        return state
+                    state = "object_or_boundary" if n_args in arity else "object"
+            elif state == "id" and kind == "open":
+                state, dotted = "id_digit", False
+            elif state == "id_digit" and kind == "digit":
+                state = "id_more"
+            elif state == "id_more" and kind == "dot" and not dotted:
+                state, dotted = "id_digit", True
+            # anything else (an off-grammar prefix from an unconstrained model): keep the state
+        if state == "object":
+            return frozenset(("object",))
+        if state == "id":
+            whole: frozenset[Kind] = frozenset(("id", "open"))
+            return whole & self._kinds_present()
+        if state == "id_digit":
+            return frozenset(("digit",))
+        if state == "id_more":
+            more: set[Kind] = {"digit", "close"} if dotted else {"digit", "close", "dot"}
+            return frozenset(more)
+        done = steps + (1 if state == "object_or_boundary" else 0)
+        out: set[Kind] = {"object"} if state == "object_or_boundary" else set()
+        if self.max_steps is not None and done >= self.max_steps:
+            return frozenset(out | {"end"})
+        out.add("verb")
+        if not after_sep and steps > 0:
+            out.add("sep")
+        if done >= self.min_steps:
+            out.add("end")
+        return frozenset(out) & (self._kinds_present() | {"end", "object"})
 
-    def _base_masks(self) -> dict[str, torch.Tensor]:
-        if "masks" not in self._cache:
+    def _kinds_present(self) -> frozenset[Kind]:
+        if "present" not in self._cache:
+            self._cache["present"] = frozenset(self.kinds.values())
+        present: frozenset[Kind] = self._cache["present"]
+        return present
+
+    def _kind_mask(self, kinds: frozenset[Kind]) -> torch.Tensor:
+        key = ("kinds", kinds)
+        if key not in self._cache:
             import torch
 
-            def mask(idx: Iterable[int]) -> torch.Tensor:
-                m = torch.zeros(self.vocab_size, dtype=torch.bool)
-                m[list(idx)] = True
-                return m
-
-            verbs = mask(self.verbs)
-            end = mask([self.eos_id])
-            self._cache["masks"] = {
-                "verb": verbs,
-                "verb_or_end": verbs | end,
-                "id": mask(self.ids),
-                "object": mask(self.objects.values()),
-                "end": end,
-            }
-        return dict(self._cache["masks"])
+            m = torch.zeros(self.vocab_size, dtype=torch.bool)
+            idx = [i for i, k in self.kinds.items() if k in kinds]
+            if "end" in kinds:
+                idx.append(self.eos_id)
+            m[idx] = True
+            self._cache[key] = m
+        mask: torch.Tensor = self._cache[key]
+        return mask
 
     def object_mask(self, names: Iterable[str] | None) -> torch.Tensor | None:
         """Mask of the object tokens whose class is in ``names`` (``None``: every object).
@@ -213,14 +284,10 @@ class ProgramGrammar:
     def allowed_mask(self, generated: Sequence[int],
                      objects: torch.Tensor | None = None) -> torch.Tensor:
         """Boolean mask (``vocab_size``) of the tokens allowed after ``generated``."""
-        base = self._base_masks()
-        state = self.expect(generated)
-        if state == "object_or_end":
-            obj = base["object"] if objects is None else objects
-            return obj | base["verb_or_end"]
-        if state == "object":
-            return base["object"] if objects is None else objects
-        return base[state]
+        kinds = self.expect(generated)
+        if "object" in kinds and objects is not None:
+            return self._kind_mask(kinds - {"object"}) | objects
+        return self._kind_mask(kinds)
 
     def sequence_masks(self, sequences: torch.Tensor,
                        objects: Sequence[torch.Tensor | None]) -> torch.Tensor:
