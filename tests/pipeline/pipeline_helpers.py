@@ -55,10 +55,10 @@ class Scripted:
 def write_manifest(root: Path, entries: dict[str, str | None]) -> Path:
     """A pre-rendered manifest: ``episode id -> "ok" | "corrupt" | None (missing file)``."""
     lines = []
-    for ep_id, kind in entries.items():
+    for n, (ep_id, kind) in enumerate(entries.items()):
         image = root / f"{ep_id.replace('/', '_')}.png"
         if kind == "ok":
-            Image.new("RGB", (16, 16), (10, 200, 30)).save(image)
+            Image.new("RGB", (16, 16), (10 * n % 256, 200, 30)).save(image)
         elif kind == "corrupt":
             image.write_bytes(b"\x89PNG\r\n\x1a\n garbage")
         lines.append(json.dumps({"episode_id": ep_id, "step": 0, "view": "auto",

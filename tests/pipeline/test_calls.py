@@ -58,3 +58,16 @@ def test_cached_batch_calls_the_model_only_for_misses(tmp_path: Path) -> None:
     second = cached_batch(model, keys, make, cache, cap=10, adapter="m")
     assert [o.text for o in second] == ["A", "B", None, "D"]
     assert calls == [["a", "b", "d"], ["d"]]  # None key is never cached
+
+
+def test_equal_keys_in_one_batch_are_computed_once(tmp_path: Path) -> None:
+    calls: list[list[str]] = []
+
+    def model(items: list[str]) -> list[str]:
+        calls.append(list(items))
+        return _upper(items)
+
+    with OutputCache(tmp_path / "c.sqlite") as cache:
+        out = cached_batch(model, ["k", "k", "j"], lambda i: "xxy"[i], cache, cap=10, adapter="m")
+    assert [o.text for o in out] == ["X", "X", "Y"]
+    assert calls == [["x", "y"]]

@@ -114,16 +114,23 @@ def cached_batch(
     results: list[Outcome | None] = [None] * len(keys)
     todo: list[int] = []
     inputs: list[T] = []
+    first: dict[str, int] = {}  # equal keys in one batch are computed once
+    copies: list[tuple[int, int]] = []
     for i, key in enumerate(keys):
         hit = Outcome.from_cache(found.get(key)) if key is not None else None
         if hit is not None:
             results[i] = hit
+            continue
+        if key is not None and key in first:
+            copies.append((i, first[key]))
             continue
         try:
             inputs.append(make_input(i))
         except InputFailure as exc:
             results[i] = Outcome(None, str(exc), category=exc.category)
             continue
+        if key is not None:
+            first[key] = i
         todo.append(i)
     fresh = guarded_batch(fn, inputs, cap=cap)
     store: dict[str | None, Any] = {}
@@ -131,6 +138,8 @@ def cached_batch(
         results[i] = outcome
         if outcome.text is not None:
             store[keys[i]] = outcome.to_cache()
+    for i, j in copies:
+        results[i] = results[j]
     cache.put_many(store, adapter=adapter)
     return [r if r is not None else Outcome(None, "no output", category="adapter_error")
             for r in results]

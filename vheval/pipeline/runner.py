@@ -126,10 +126,14 @@ def _fit(predictor: Any, train: Sequence[Episode], evaluated: Sequence[Episode])
     predictor.fit(list(evaluated) if target == "eval" else list(train))
 
 
-def _decoding(config: RunConfig) -> Any:
+def _apply_beams(model: Any, num_beams: int) -> None:
+    """``--num-beams K``: beam search with the adapter's own token budget (K = 1 keeps the
+    adapter's default decoding). ``decoding`` is the protocol's declared, read-at-call setting."""
     from vheval.models.types import Decoding
 
-    return Decoding.beam(config.num_beams)
+    current = getattr(model, "decoding", None)
+    if num_beams > 1 and isinstance(current, Decoding):
+        model.decoding = Decoding.beam(num_beams, max_new_tokens=current.max_new_tokens)
 
 
 def prepare(config: RunConfig, *, cache: OutputCache | None = None) -> Plan:
@@ -143,11 +147,14 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None) -> Plan:
 
     benchmark = load_benchmark(config.benchmark, data=config.data)
     episodes = _select(config, benchmark)
-    decoding = _decoding(config)
-    kwargs = {"device": config.device, "allow_pickle": config.allow_pickle,
-              "trust_remote_code": config.trust_remote_code, "decoding": decoding}
-    summarizer = build_summarizer(config.sum, **kwargs)
-    predictor = build_predictor(config.apm, **kwargs)
+    summarizer = build_summarizer(config.sum, device=config.device,
+                                  allow_pickle=config.allow_pickle,
+                                  trust_remote_code=config.trust_remote_code)
+    predictor = build_predictor(config.apm, device=config.device,
+                                allow_pickle=config.allow_pickle,
+                                trust_remote_code=config.trust_remote_code)
+    _apply_beams(summarizer, config.num_beams)
+    _apply_beams(predictor, config.num_beams)
     train = training_episodes(benchmark, episodes)
     _fit(predictor, train, episodes)
     geometry: dict[str, dict[str, Any] | None] = {}
