@@ -194,6 +194,8 @@ class FidelityReport:
             allr = self.select(prof)
             orig = self.select(prof, originals=True)
             nonexec = [o for o in allr if not o.ref_executable]
+            # reference crashes ("EXCEPTION ...") get readable messages here by design
+            nonexec_msg = [o for o in nonexec if not (o.ref_error or "").startswith("EXCEPTION")]
             finals = [o for o in orig if o.final_matches is not None]
             res[prof] = {
                 "records": len(allr),
@@ -206,6 +208,8 @@ class FidelityReport:
                 / max(1, len(nonexec)),
                 "error_message_agree_nonexec": sum(o.error == o.ref_error for o in nonexec)
                 / max(1, len(nonexec)),
+                "error_message_agree_nonexec_without_crashes": sum(
+                    o.error == o.ref_error for o in nonexec_msg) / max(1, len(nonexec_msg)),
                 "final_state_vs_dataset_agree": sum(
                     o.final_matches == o.ref_final_matches for o in finals) / max(1, len(finals)),
                 "final_state_equal_dataset": sum(bool(o.final_matches) for o in finals),

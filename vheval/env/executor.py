@@ -50,7 +50,8 @@ def _resolve(x: Ctx, step: Step, spec_resolve: str) -> list[int]:
     g = x.g
     for ref in step.args:
         nid = ref.graph_id
-        shown = f"<{ref.name}> ({'' if nid is None else nid})"
+        num = nid if nid is not None else ref.script_id
+        shown = f"<{ref.name}> ({'' if num is None else num})"
         if nid is None:
             raise Failure("hallucinated_object", f"{shown} is not in the scene "
                           f"(no node of class {ref.name!r})")

@@ -1,0 +1,97 @@
+"""``vheval execute``, ``vheval check`` and ``vheval bench interpreter``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+from rich.table import Table
+
+from vheval_cli._common import DataOpt, JsonOpt, console
+
+SemanticsOpt = Annotated[
+    str,
+    typer.Option("--semantics", help="Executor profile: vh-dataset (2019, default) or vh-current."),
+]
+
+
+def execute_cmd(
+    input: Annotated[Path, typer.Option("--input", help="JSONL: {id, program_text, graph, goal?}.")],
+    output: Annotated[Path, typer.Option("--output", help="JSONL verdicts, one per input line.")],
+    semantics: SemanticsOpt = "vh-dataset",
+    jobs: Annotated[int, typer.Option("--jobs", min=1, help="Worker processes.")] = 1,
+) -> None:
+    """Execute programs from a JSONL file; bad lines are reported in their output line."""
+    from vheval.env.batch import execute_jsonl
+
+    s = execute_jsonl(input, output, semantics=semantics, jobs=jobs)
+    console.print(f"{s.n} programs: {s.n_executable} executable, {s.n_input_errors} input errors"
+                  f" -> {output}", highlight=False)
+
+
+def check_cmd(
+    program: Annotated[Path, typer.Argument(help="Program text file.")],
+    graph: Annotated[Path, typer.Option("--graph", help="Graph JSON (bare or init_and_final).")],
+    semantics: SemanticsOpt = "vh-dataset",
+) -> None:
+    """Print a step-by-step trace of one program; exit 1 when it is not executable."""
+    from vheval.env.batch import load_graph_file
+    from vheval.env.executor import execute
+
+    from vheval.program import format_step, parse_program
+
+    text = program.read_text(encoding="utf-8", errors="replace")
+    res = execute(text, load_graph_file(graph), semantics=semantics)
+    table = Table("#", "step", "verdict", "why", title=f"{program.name} ({res.semantics})")
+    for s in res.steps:
+        style = "" if s.ok else "bold red"
+        why = s.message or "" if s.ok else f"{s.error_category}: {s.message}"
+        table.add_row(str(s.index), s.text, "ok" if s.ok else "FAILED", why, style=style)
+    for i, step in enumerate(parse_program(text).steps[len(res.steps):], start=len(res.steps)):
+        table.add_row(str(i), format_step(step), "not run", "", style="dim")
+    console.print(table)
+    for w in res.warnings:
+        console.print(f"[yellow]warning:[/] {w}", highlight=False)
+    verdict = "executable" if res.executable else f"not executable (step {res.first_failed_step})"
+    console.print(f"{verdict}; exec_rate {res.exec_rate:.3f} ({res.n_executed}/{res.n_steps})",
+                  highlight=False)
+    if not res.executable:
+        raise typer.Exit(1)
+
+
+def bench_interpreter(
+    data: DataOpt = None,
+    as_json: JsonOpt = False,
+    repeats: Annotated[int, typer.Option("--repeats", min=1, help="Runs per program (best kept).")] = 3,
+) -> None:
+    """Interpreter speed on the 518 originals and the mutated records vs the reference."""
+    from vheval.bench.interpreter import find_data_root, run_benchmark
+
+    r = run_benchmark(find_data_root(data), repeats=repeats)
+    if as_json:
+        typer.echo(json.dumps(r, indent=2))
+        return
+    table = Table("measure", "vheval", "reference", title=f"interpreter ({r['programs']} programs)")
+    rows: list[tuple[str, Any, Any]] = [
+        ("median ms / program", r["median_ms_per_program"], r["reference_median_ms_per_program"]),
+        ("median ms / program + state history", r["median_ms_per_program_with_full_state_history"],
+         r["reference_median_ms_per_program_with_history"]),
+        ("ms / step", r["ms_per_step"], r["reference_ms_per_step"]),
+        ("programs / s", r["programs_per_s"], None),
+        ("median graph load ms", r["median_graph_load_ms"], None),
+    ]
+    for name, ours, ref in rows:
+        table.add_row(name, f"{ours:.4g}", "" if ref is None else f"{ref:.4g}")
+    console.print(table)
+    console.print(f"speed-up per program: {r['speedup_per_program']:.1f}x, per step: "
+                  f"{r['speedup_per_step']:.1f}x (reference numbers from issue 3)", highlight=False)
+
+
+def register(app: typer.Typer, *, data: typer.Typer, bench: typer.Typer, setup: typer.Typer,
+             train: typer.Typer) -> None:
+    """Add the interpreter commands."""
+    app.command("execute")(execute_cmd)
+    app.command("check")(check_cmd)
+    bench.command("interpreter")(bench_interpreter)
