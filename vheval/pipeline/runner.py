@@ -261,6 +261,15 @@ def run(config: RunConfig, *, progress: bool | None = None,
     """
     started = time.perf_counter()
     plan = prepare(config, cache=cache)
+    try:
+        return _execute(plan, started, config.progress if progress is None else progress)
+    finally:
+        if cache is None:
+            plan.models.cache.close()
+
+
+def _execute(plan: Plan, started: float, show: bool) -> RunResult:
+    config = plan.config
     run_dir = config.run_dir()
     name = config.name or run_dir.name
     with RunDir(run_dir, config.config_hash()) as rd:
@@ -268,44 +277,37 @@ def run(config: RunConfig, *, progress: bool | None = None,
         order = {ep.id: i for i, ep in enumerate(plan.episodes)}
         todo = [(seed, ep) for seed in config.seeds for ep in plan.episodes
                 if (ep.id, seed) not in finished]
-        old = rd.read_manifest() or {}
-        manifest = _manifest(plan, name, old)
+        manifest = _manifest(plan, name, rd.read_manifest() or {})
+        session = manifest["sessions"][-1]
         rd.write_manifest(manifest)
         save = _saver(plan, run_dir)
-        show = config.progress if progress is None else progress
         new: list[dict[str, Any]] = []
         t0 = time.perf_counter()
         try:
             with RunProgress(len(todo), enabled=show) as bar:
                 for seed, chunk in _batches(todo, config.batch_size):
-                    inputs = list(episode_inputs(chunk, seed))
-                    for record in rollout(plan, inputs, save):
+                    for record in rollout(plan, list(episode_inputs(chunk, seed)), save):
                         rd.append(record)
                         new.append(record)
                     bar.advance(len(chunk))
-        except KeyboardInterrupt:
-            manifest["sessions"][-1].update(ended_at=now_iso(), status="interrupted",
-                                            new_records=len(new))
+            rollout_s = time.perf_counter() - t0
+            wanted = {(ep.id, seed) for seed in config.seeds for ep in plan.episodes}
+            records = [r for k, r in finished.items() if k in wanted] + new
+            records.sort(key=lambda r: (int(r["seed"]), order.get(str(r["episode_id"]), 0)))
+            scores = score_records(records, config, name=name)
+        except BaseException as exc:  # Ctrl-C or a crash: finished records stay; say so
+            session.update(ended_at=now_iso(), new_records=len(new),
+                           status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
+                           error=None if isinstance(exc, KeyboardInterrupt) else repr(exc)[:500])
             rd.write_manifest(manifest)
             raise
-        rollout_s = time.perf_counter() - t0
-        wanted = {(ep.id, seed) for seed in config.seeds for ep in plan.episodes}
-        records = [r for k, r in finished.items() if k in wanted] + new
-        records.sort(key=lambda r: (int(r["seed"]), order.get(str(r["episode_id"]), 0)))
-        scores = score_records(records, config, name=name)
         rd.write_scores(scores)
         stats = plan.models.cache
-        manifest["ended_at"] = now_iso()
-        manifest["status"] = "complete"
-        manifest["n_records"] = len(records)
-        manifest["sessions"][-1].update(
-            ended_at=manifest["ended_at"], status="complete", new_records=len(new),
-            cache_hits=stats.hits, cache_misses=stats.misses,
-            rollout_s=round(rollout_s, 3),
-        )
+        manifest.update(ended_at=now_iso(), status="complete", n_records=len(records))
+        session.update(ended_at=manifest["ended_at"], status="complete", new_records=len(new),
+                       cache_hits=stats.hits, cache_misses=stats.misses,
+                       rollout_s=round(rollout_s, 3))
         rd.write_manifest(manifest)
-    if cache is None:
-        plan.models.cache.close()
     return RunResult(run_dir, scores, len(records), len(new), stats.hits, stats.misses,
                      rollout_s, time.perf_counter() - started)
 
