@@ -34,7 +34,9 @@ DEFAULT_METRICS: tuple[str, ...] = (
 _METRIC_ALIASES = {"bleu": ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4")}
 
 #: fields that do not change what a run computes (kept out of the identity hash)
-_NON_IDENTITY = frozenset({"output", "cache", "name", "limit", "batch_size", "progress"})
+_NON_IDENTITY = frozenset(
+    {"output", "cache", "name", "limit", "batch_size", "progress", "threads"}
+)
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,6 +97,9 @@ class RunConfig:
     """Write the initial observation of each episode as a PNG into the run directory."""
     progress: bool = True
     """Show a progress bar (never part of the identity)."""
+    threads: int | None = None
+    """Torch CPU threads for neural adapters (None: ``$VHEVAL_THREADS`` or the measured default 1;
+    0: torch's own choice)."""
 
     def __post_init__(self) -> None:
         _check_choice("split", self.split, SPLITS)
@@ -105,6 +110,8 @@ class RunConfig:
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{key} must be a positive integer, got {value!r}")
+        if self.threads is not None and (isinstance(self.threads, bool) or self.threads < 0):
+            raise ConfigError(f"threads must be a non-negative integer, got {self.threads!r}")
         if self.limit is not None and (isinstance(self.limit, bool) or self.limit < 1):
             raise ConfigError(f"limit must be a positive integer, got {self.limit!r}")
         if not self.seeds:
@@ -282,7 +289,7 @@ def _coerce(name: str, value: Any) -> Any:
         return Path(value).expanduser()
     if name in _INT_FIELDS:
         return _int(value, "a positive integer")
-    if name == "limit":
+    if name in ("limit", "threads"):
         return _int(value, "a positive integer")
     if name in _BOOL_FIELDS:
         return _bool(value)

@@ -145,6 +145,10 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None) -> Plan:
     from vheval.data import load_benchmark, load_graph
     from vheval.models import build_predictor, build_summarizer
 
+    if config.threads is not None:
+        from vheval.models.threads import set_threads
+
+        set_threads(config.threads)
     benchmark = load_benchmark(config.benchmark, data=config.data)
     episodes = _select(config, benchmark)
     summarizer = build_summarizer(config.sum, device=config.device,
