@@ -67,7 +67,7 @@ def hand_table(tmp_path: Path) -> Table:
     return result
 
 
-def _cell(table: Table, block: str, row: str, column: str):  # noqa: ANN202
+def _cell(table: Table, block: str, row: str, column: str):
     j = [c.key for c in table.columns].index(column)
     b = next(b for b in table.blocks if b.label == block)
     return next(r for r in b.rows if r.label == row).cells[j]

@@ -1,0 +1,82 @@
+"""Open the HTML report in headless Chromium: script ran, no console errors, payloads inert.
+
+Needs Debian's ``chromium`` package (``apt-get install -y chromium``); skipped without it.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+from vheval.report import write_report
+
+from .test_html import hostile_run
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(CHROMIUM is None,
+                       reason="chromium not installed (apt-get install -y chromium)"),
+]
+
+# console messages and script failures as Chromium logs them with --enable-logging=stderr
+# ("[...:INFO:CONSOLE:1] "Uncaught TypeError: ...", source: file://...")
+_BAD = re.compile(r":CONSOLE[:(]|Uncaught|Refused to")
+
+
+def _chromium(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
+    assert CHROMIUM is not None
+    cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
+           "--disable-background-networking", "--disable-component-update", "--no-first-run",
+           "--disable-extensions", "--disable-dev-shm-usage", f"--user-data-dir={tmp_path}/ud",
+           "--enable-logging=stderr", "--v=0", *args]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=90, check=False)
+
+
+@pytest.fixture
+def page(make_run, tmp_path: Path) -> Path:
+    hostile = hostile_run(make_run, observation="obs/o.png", png=True)
+    other = make_run("plain", apm="gold", seed=3)
+    write_report([hostile, other], tmp_path / "out", formats=["html"])
+    return tmp_path / "out" / "report.html"
+
+
+def test_page_runs_without_console_errors(page: Path, tmp_path: Path) -> None:
+    proc = _chromium(tmp_path, "--virtual-time-budget=3000", "--dump-dom", page.as_uri())
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    dom = proc.stdout
+    assert 'data-ready="1"' in dom  # our script ran to the end
+    body = dom[dom.index("<body"):]
+    assert not re.search(r"<body[^>]*data-pwned", body)  # no injected script ran
+    assert '<img src="x"' not in body
+    assert not re.findall(r"<(?:img|svg)[^>]*\son\w+=", body)
+    bad = [ln for ln in proc.stderr.splitlines() if _BAD.search(ln)]
+    assert not bad, bad
+
+
+def test_screenshot(page: Path, tmp_path: Path) -> None:
+    shot = tmp_path / "shot.png"
+    proc = _chromium(tmp_path, "--window-size=1280,2000", "--hide-scrollbars",
+                     f"--screenshot={shot}", page.as_uri())
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    with Image.open(shot) as img:
+        assert img.size == (1280, 2000)
+        colours = img.convert("RGB").resize((64, 100)).getcolors(maxcolors=64 * 100)
+    assert colours is not None and len(colours) > 20  # a rendered page, not a blank one
+    keep = os.environ.get("VHEVAL_SCREENSHOT")
+    if keep:  # to look at it: VHEVAL_SCREENSHOT=/tmp/report.png pytest -m browser
+        shutil.copyfile(shot, keep)
+
+
+def test_console_error_detector_works(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.html"
+    bad.write_text("<html><body><script>null.x;</script></body></html>")
+    proc = _chromium(tmp_path, "--dump-dom", bad.as_uri())
+    assert [ln for ln in proc.stderr.splitlines() if _BAD.search(ln)]

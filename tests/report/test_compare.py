@@ -1,0 +1,166 @@
+"""The CI gate: deltas, paired bootstrap over episodes, verdicts and exit codes."""
+
+from __future__ import annotations
+
+import copy
+import json
+import random
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+from vheval_cli.app import app
+
+from vheval.errors import ConfigError
+from vheval.report.compare import compare_runs, render_comparison_markdown
+
+from .conftest import make_records
+
+runner = CliRunner()
+
+
+def _records(quality: float, seed: int = 0) -> list[dict[str, object]]:
+    return make_records(("env1", "env2"), (0, 1), 30, random.Random(seed), quality=quality)
+
+
+def _row(result, metric: str, env: str = "all", target: str = "execution"):
+    return next(r for r in result.rows if (r.target, r.metric, r.env) == (target, metric, env))
+
+
+def test_identical_runs_pass(make_run) -> None:
+    recs = _records(0.6)
+    a = make_run("a", records=recs, seed=1)
+    b = make_run("b", records=copy.deepcopy(recs), seed=1)
+    result = compare_runs(a, b)
+    assert result.ok and result.paired
+    row = _row(result, "exec_rate")
+    assert row.delta == 0.0 and row.low == 0.0 and row.high == 0.0
+    assert row.method == "paired-bootstrap" and row.verdict == "same"
+    assert row.n == 60  # 2 envs x 30 episodes, seeds averaged per episode
+
+
+def test_delta_and_interval_match_independent_computation(make_run) -> None:
+    base_recs, cur_recs = _records(0.8, 1), _records(0.3, 2)
+    a, b = make_run("a", records=base_recs), make_run("b", records=cur_recs)
+    result = compare_runs(a, b, seed=7, n_resamples=2000)
+    row = _row(result, "exec_rate", "env1")
+    per_ep: dict[str, list[float]] = {}
+    for recs, side in ((base_recs, 0), (cur_recs, 1)):
+        for r in recs:
+            if r["env_id"] == "env1":
+                per_ep.setdefault(str(r["episode_id"]), [[], []])[side].append(r["exec_rate"])
+    diffs = np.array([np.mean(c) - np.mean(b) for b, c in per_ep.values()])
+    assert row.delta == pytest.approx(diffs.mean(), abs=1e-12)
+    assert row.low is not None and row.high is not None
+    assert row.low < diffs.mean() < row.high
+    # a big drop: significant regression, and the CLI lists it
+    assert row.verdict == "regression" and not result.ok
+    scores = json.loads((a / "scores.json").read_text())["rows"]
+    mean_scores = np.mean([r["value"] for r in scores if r["env"] == "env1" and r["split"] ==
+                           "all" and r["metric"] == "exec_rate"])
+    assert row.baseline == pytest.approx(mean_scores, abs=1e-12)
+
+
+def test_tolerance_and_significance(make_run) -> None:
+    a = make_run("a", records=_records(0.8, 1))
+    b = make_run("b", records=_records(0.3, 2))
+    assert compare_runs(a, b, metrics=["exec_rate"], tolerance=0.9).ok
+    # one episode of 60 worse: delta < 0, but the interval reaches 0 (the episode is left out
+    # of ~37% of resamples), so it is "worse" yet not a significant regression
+    recs = _records(0.6)
+    changed = copy.deepcopy(recs)
+    for r in changed:
+        if r["episode_id"] == "env1-ep0":
+            r["exec_rate"] = max(0.0, float(r["exec_rate"]) - 1 / 3)
+    res = compare_runs(make_run("c", records=recs), make_run("d", records=changed),
+                       metrics=["exec_rate"])
+    row = _row(res, "exec_rate")
+    assert row.delta is not None and row.delta < 0
+    assert row.high == 0.0 and row.verdict == "worse" and res.ok
+
+
+def test_corpus_metrics_are_delta_only_and_stated(make_run) -> None:
+    recs = _records(0.6)
+    a = make_run("a", records=recs, seed=1)
+    b = make_run("b", records=copy.deepcopy(recs), seed=2)
+    result = compare_runs(a, b, metrics=["program.Bleu_4"])
+    row = _row(result, "Bleu_4", target="program")
+    assert row.method == "delta-only" and "corpus-level" in row.note and row.low is None
+
+
+def test_scores_only_is_delta_only(make_run) -> None:
+    recs = _records(0.6)
+    a = make_run("a", records=recs, seed=1)
+    b = make_run("b", records=copy.deepcopy(recs), seed=1)
+    result = compare_runs(a / "scores.json", b)
+    assert not result.paired and "delta only" in result.note
+    assert all(r.method == "delta-only" for r in result.rows)
+    assert result.ok
+
+
+def test_unavailable_metric_is_na_not_regression(make_run) -> None:
+    recs = _records(0.6)
+    result = compare_runs(make_run("a", records=recs), make_run("b", records=recs),
+                          metrics=["SPICE"])
+    assert {r.verdict for r in result.rows} == {"n/a"} and result.ok
+
+
+def test_error_shares_lower_is_better(make_run) -> None:
+    a = make_run("a", records=_records(0.3, 1))
+    b = make_run("b", records=_records(0.9, 2))
+    res = compare_runs(a, b, metrics=["error:parse_error"])
+    row = _row(res, "error:parse_error")
+    assert not row.higher_is_better and row.delta is not None and row.delta < 0
+    assert row.verdict in ("improved", "same")
+
+
+def test_different_episodes_is_usage_error(make_run) -> None:
+    recs = _records(0.6)
+    a = make_run("a", records=recs)
+    b = make_run("b", records=recs[:-3])
+    with pytest.raises(ConfigError, match="different episodes"):
+        compare_runs(a, b)
+    out = runner.invoke(app, ["compare", str(a), str(b)])
+    assert out.exit_code == 2, out.output
+    # scores only: n differs
+    with pytest.raises(ConfigError, match="different episodes"):
+        compare_runs(a / "scores.json", b / "scores.json")
+
+
+def test_unknown_metric_is_usage_error(make_run) -> None:
+    a = make_run("a", records=_records(0.6))
+    out = runner.invoke(app, ["compare", str(a), str(a), "--metric", "nope"])
+    assert out.exit_code == 2 and "nope" in out.output
+
+
+def test_cli_exit_codes_and_markdown(make_run, tmp_path: Path) -> None:
+    good = make_run("good", records=_records(0.8, 1))
+    bad = make_run("bad", records=_records(0.3, 2))
+    same = runner.invoke(app, ["compare", str(good), str(good), "--metric", "exec_rate"])
+    assert same.exit_code == 0, same.output
+    md = tmp_path / "summary.md"
+    worse = runner.invoke(app, ["compare", str(good), str(bad), "--metric", "exec_rate",
+                                "--markdown", str(md)])
+    assert worse.exit_code == 1
+    assert "execution.exec_rate@all" in worse.output
+    text = md.read_text()
+    assert "regression" in text and "| execution | exec\\_rate | all |" in text
+    missing = runner.invoke(app, ["compare", str(tmp_path / "nope"), str(good)])
+    assert missing.exit_code == 2
+
+
+def test_markdown_rendering(make_run) -> None:
+    recs = _records(0.6)
+    res = compare_runs(make_run("a", records=recs), make_run("b", records=recs),
+                       metrics=["exec_rate"], seed=3)
+    md = render_comparison_markdown(res)
+    assert md.startswith("## vheval compare: no regression")
+    assert "seed 3" in md and "[+0.00, +0.00]" in md
+
+
+def test_same_seed_same_interval(make_run) -> None:
+    a = make_run("a", records=_records(0.7, 1))
+    b = make_run("b", records=_records(0.6, 2))
+    r1, r2 = compare_runs(a, b, seed=5), compare_runs(a, b, seed=5)
+    assert r1 == r2

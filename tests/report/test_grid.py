@@ -1,0 +1,109 @@
+"""``vheval tables --grid``: expansion, reuse (never a cell twice), outputs and manifest.
+
+The pipeline is replaced by a recording runner that writes synthetic run directories with the
+manifest fields the reuse check reads (the real pipeline has its own tests).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from typer.testing import CliRunner
+from vheval_cli.app import app
+
+from vheval.errors import ConfigError
+from vheval.pipeline import RunConfig
+from vheval.report.grid import expand_grid, load_grid, run_grid
+
+from .conftest import build_run
+
+GRID = """
+name = "t"
+[grid]
+sum = ["oracle", "blip"]
+apm = ["retrieval", "gold"]
+objective = ["il", "reinforce"]
+envs = ["env1", "env2"]
+seeds = [0, 1]
+[run]
+benchmark = "demo"
+"""
+
+
+class Recorder:
+    """Runs a config by writing a synthetic run dir; remembers every call."""
+
+    def __init__(self) -> None:
+        self.calls: list[RunConfig] = []
+
+    def __call__(self, cfg: RunConfig) -> Path:
+        self.calls.append(cfg)
+        out = cfg.run_dir()
+        build_run(out.parent, out.name, sum=cfg.sum, apm=cfg.apm, objective=cfg.objective,
+                  regime=cfg.regime, envs=cfg.envs or ("env1",), seeds=cfg.seeds,
+                  seed=len(self.calls))
+        manifest = json.loads((out / "manifest.json").read_text())
+        manifest.update(config_hash=cfg.config_hash(), status="complete")
+        (out / "manifest.json").write_text(json.dumps(manifest))
+        return out
+
+
+def _grid(tmp_path: Path, text: str = GRID) -> Path:
+    path = tmp_path / "grid.toml"
+    path.write_text(text)
+    return path
+
+
+def test_expansion(tmp_path: Path) -> None:
+    spec = load_grid(_grid(tmp_path))
+    configs = expand_grid(spec, tmp_path / "runs")
+    assert len(configs) == 8
+    assert {(c.sum, c.apm, c.objective) for c in configs} == {
+        (s, a, o) for s in ("oracle", "blip") for a in ("retrieval", "gold")
+        for o in ("il", "reinforce")}
+    assert all(c.envs == ("env1", "env2") and c.seeds == (0, 1) for c in configs)
+    assert len({c.run_dir() for c in configs}) == 8
+
+
+def test_never_runs_a_cell_twice(tmp_path: Path) -> None:
+    grid = _grid(tmp_path, GRID.replace('apm = ["retrieval", "gold"]',
+                                        'apm = ["retrieval", "gold"]\nregime = ["fine-tuned"]'))
+    rec = Recorder()
+    first = run_grid(grid, tmp_path / "out", runner=rec)
+    assert len(rec.calls) == 8 and first.n_reused == 0
+    second = run_grid(grid, tmp_path / "out", runner=rec)
+    assert len(rec.calls) == 8 and second.n_reused == 8
+    out = tmp_path / "out"
+    for name in ("tables.tex", "report.md", "tidy.csv", "report.html", "grid_manifest.json",
+                 "tables/table1_env_blocks.tex", "tables/table3_exec_apm_sum.tex"):
+        assert (out / name).is_file(), name
+    manifest = json.loads((out / "grid_manifest.json").read_text())
+    assert len(manifest["cells"]) == 8 and all(c["reused"] for c in manifest["cells"])
+    assert manifest["cells"][0]["run_dir"].startswith("runs/")
+    assert "table5_zero_shot_exec" in manifest["tables"]
+
+
+def test_bad_grids(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="unknown \\[grid\\] key"):
+        load_grid(_grid(tmp_path, GRID.replace("seeds", "seedz")))
+    with pytest.raises(ConfigError, match="unknown setting"):
+        expand_grid(load_grid(_grid(tmp_path, GRID + "nope = 1\n")), tmp_path)
+    with pytest.raises(ConfigError, match="may not set"):
+        load_grid(_grid(tmp_path, GRID + 'sum = "x"\n'))
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_grid(tmp_path / "missing.toml")
+
+
+def test_demo_grid_file_expands(repo_root: Path) -> None:
+    spec = load_grid(repo_root / "reports" / "demo_grid.toml")
+    configs = expand_grid(spec, spec.runs_dir or repo_root / "runs")
+    assert {c.apm for c in configs} == {"retrieval", "gold"}
+    assert all(c.benchmark == "demo" and len(c.envs or ()) == 7 for c in configs)
+
+
+def test_cli_tables_bad_grid_exit_2(tmp_path: Path) -> None:
+    out = CliRunner().invoke(app, ["tables", "--grid", str(tmp_path / "x.toml"), "--out",
+                                   str(tmp_path / "o")])
+    assert out.exit_code == 2

@@ -1,0 +1,145 @@
+"""The HTML report is self-contained and never executes model output."""
+
+from __future__ import annotations
+
+import base64
+import hashlib
+import random
+import re
+from html.parser import HTMLParser
+from pathlib import Path
+
+import pytest
+from PIL import Image
+
+from vheval.report import write_report
+
+from .conftest import make_records
+
+PAYLOADS = (
+    "<script>alert(1)</script>",
+    "</textarea><script>alert(2)</script>",
+    '"><img src=x onerror=alert(1)>',
+    "<svg onload=alert(3)>",
+    "javascript:alert(4)",
+    "</script><script>document.body.setAttribute('data-pwned','1')</script>",
+    "<img src=x onerror=\"document.body.setAttribute('data-pwned','1')\">",
+    "{{ 7*7 }} ((( 7*7 ))) $\\pm$ & | * _",
+)
+
+
+class _Collect(HTMLParser):
+    def __init__(self) -> None:
+        super().__init__(convert_charrefs=True)
+        self.tags: list[tuple[str, dict[str, str | None]]] = []
+        self.scripts: list[str] = []
+        self.text: list[str] = []
+        self._in_script = False
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        self.tags.append((tag, dict(attrs)))
+        self._in_script = tag == "script"
+        if self._in_script:
+            self.scripts.append("")
+
+    def handle_endtag(self, tag: str) -> None:
+        if tag == "script":
+            self._in_script = False
+
+    def handle_data(self, data: str) -> None:
+        if self._in_script:
+            self.scripts[-1] += data
+        else:
+            self.text.append(data)
+
+
+def hostile_run(make_run, *, observation: str | None = None, png: bool = False) -> Path:
+    recs = make_records(("env1", "env2"), (0,), 4, random.Random(0))
+    for i, rec in enumerate(recs):
+        payload = PAYLOADS[i % len(PAYLOADS)]
+        rec["predicted_program"] = payload
+        rec["summary"] = payload
+        rec["task_title"] = payload
+        rec["gold_program"] = payload + "\n[WALK] <kitchen> (1)"
+        rec["steps"] = [{"index": 0, "text": payload, "ok": False,
+                         "error_category": payload, "error": payload}]
+        rec["first_failed_step"] = 0
+        rec["executable"] = False
+        rec["error_category"] = "parse_error"
+        rec["observation"] = observation
+    run = make_run("hostile", sum=PAYLOADS[0], apm=PAYLOADS[2], records=recs)
+    if png:
+        (run / "obs").mkdir()
+        Image.new("RGB", (640, 480), (200, 30, 30)).save(run / "obs" / "o.png")
+    return run
+
+
+def _page(make_run, tmp_path: Path, **kw) -> tuple[str, _Collect]:
+    run = hostile_run(make_run, **kw)
+    write_report([run], tmp_path / "out", formats=["html"])
+    html = (tmp_path / "out" / "report.html").read_text()
+    parser = _Collect()
+    parser.feed(html)
+    return html, parser
+
+
+def test_model_output_is_inert(make_run, tmp_path: Path) -> None:
+    html, page = _page(make_run, tmp_path)
+    assert len(page.scripts) == 1  # ours only
+    for tag, attrs in page.tags:
+        assert not any(a.lower().startswith("on") for a in attrs), (tag, attrs)
+        assert tag not in ("textarea", "iframe", "object", "embed", "link", "base")
+        if tag == "img":
+            assert (attrs.get("src") or "").startswith("data:image/")
+        for key in ("src", "href", "action"):
+            value = attrs.get(key) or ""
+            assert not value.lower().startswith(("http", "//", "javascript:")), (tag, attrs)
+    assert "alert(" not in page.scripts[0] and "data-pwned" not in page.scripts[0]
+    assert "&lt;script&gt;alert(1)&lt;/script&gt;" in html
+    text = "".join(page.text)
+    for payload in PAYLOADS[:3]:
+        assert payload in text  # shown literally, as text
+
+
+def test_csp_allows_only_our_script(make_run, tmp_path: Path) -> None:
+    html, page = _page(make_run, tmp_path)
+    csp = next(a["content"] for t, a in page.tags
+               if t == "meta" and a.get("http-equiv") == "Content-Security-Policy")
+    assert csp is not None and "default-src 'none'" in csp and "unsafe-inline" not in (
+        csp.split("script-src")[1].split(";")[0])
+    digest = base64.b64encode(hashlib.sha256(page.scripts[0].encode()).digest()).decode()
+    assert f"'sha256-{digest}'" in csp
+    assert not re.search(r"(src|href)=\"https?:", html)
+
+
+def test_thumbnail_inline_and_confined_to_run_dir(make_run, tmp_path: Path) -> None:
+    _, page = _page(make_run, tmp_path, observation="obs/o.png", png=True)
+    imgs = [a for t, a in page.tags if t == "img"]
+    assert imgs and all((a["src"] or "").startswith("data:image/png;base64,") for a in imgs)
+    raw = base64.b64decode((imgs[0]["src"] or "").split(",", 1)[1])
+    assert raw[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize("observation", ["../outside.png", "/etc/hostname"])
+def test_observation_outside_run_dir_is_not_read(make_run, tmp_path: Path,
+                                                 observation: str) -> None:
+    Image.new("RGB", (8, 8)).save(tmp_path / "outside.png")
+    html, page = _page(make_run, tmp_path, observation=observation)
+    assert not [a for t, a in page.tags if t == "img"]
+    assert "no observation image" in html
+
+
+def test_failing_step_highlighted_with_category(make_run, tmp_path: Path) -> None:
+    html, page = _page(make_run, tmp_path)
+    fails = [a for t, a in page.tags if t == "li" and a.get("class") == "fail"]
+    assert fails
+    assert "&lt;svg onload=alert(3)&gt;</span>" in html  # the category badge, escaped
+
+
+def test_plots_and_sortable_tables(make_run, tmp_path: Path) -> None:
+    runs = [make_run(f"r{i}", apm=a, seed=i) for i, a in enumerate(("retrieval", "gold"))]
+    write_report(runs, tmp_path / "out", formats=["html"])
+    html = (tmp_path / "out" / "report.html").read_text()
+    assert html.count("<svg") == 4  # exec per env, success per env, errors, exec vs length
+    assert 'class="sortable"' in html and "Execution rate over gold program length" in html
+    assert "<line" in html  # error bars

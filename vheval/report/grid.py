@@ -1,0 +1,228 @@
+"""``vheval tables --grid``: expand a grid of configurations into runs, reuse finished ones, report.
+
+A grid TOML names lists under ``[grid]`` (``sum``, ``apm``, ``objective``, ``regime``; and
+``envs``, ``seeds``, ``split`` shared by every cell) and any other ``RunConfig`` setting under
+``[run]``. Each (sum, apm, objective, regime) cell is one ``vheval.pipeline.RunConfig``; its run
+directory lives under ``runs_dir`` (default ``OUT/runs``). A cell whose run directory already holds
+a complete run with the same config hash is reused as is (never scored twice); the others go
+through ``vheval.pipeline.run`` (which itself resumes partial runs). Then every table, the HTML
+report and ``grid_manifest.json`` are written under ``OUT``. See docs/design/report.md.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import tomllib
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from vheval import __version__
+from vheval.errors import ConfigError
+from vheval.report.build import FORMATS, ReportFiles, parse_formats, write_report
+
+if TYPE_CHECKING:
+    from vheval.pipeline import RunConfig
+
+__all__ = ["GridCell", "GridResult", "GridSpec", "expand_grid", "load_grid", "run_grid"]
+
+_AXES = ("sum", "apm", "objective", "regime")
+_SHARED = ("envs", "seeds", "split")
+_TOP = {"name", "title", "runs_dir", "grid", "run"}
+
+
+@dataclass(frozen=True, slots=True)
+class GridSpec:
+    """A parsed grid file."""
+
+    path: Path
+    name: str
+    title: str
+    axes: dict[str, tuple[str, ...]]
+    """``sum`` / ``apm`` / ``objective`` / ``regime`` -> values (cartesian product)."""
+    shared: dict[str, Any]
+    """``envs`` / ``seeds`` / ``split`` and every ``[run]`` setting, for every cell."""
+    runs_dir: Path | None
+    """Where cell run directories go; ``None`` = ``OUT/runs``."""
+    digest: str
+    """sha256 of the grid file (recorded in the manifest)."""
+
+
+@dataclass(frozen=True, slots=True)
+class GridCell:
+    """One expanded configuration and what happened to it."""
+
+    config: RunConfig
+    run_dir: Path
+    reused: bool
+    """True when a complete run with the same config hash was found (not run again)."""
+
+
+@dataclass(frozen=True, slots=True)
+class GridResult:
+    """What ``vheval tables`` did."""
+
+    cells: tuple[GridCell, ...]
+    report: ReportFiles
+    manifest: Path
+
+    @property
+    def n_reused(self) -> int:
+        """Cells served from existing run directories."""
+        return sum(c.reused for c in self.cells)
+
+
+def _strings(value: Any, key: str, path: Path) -> tuple[str, ...]:
+    items = [value] if isinstance(value, str) else value
+    if not isinstance(items, list) or not items or not all(
+            isinstance(v, str) and v for v in items):
+        raise ConfigError(f"{path}: grid.{key} must be a non-empty list of names, got {value!r}")
+    if len(set(items)) != len(items):
+        raise ConfigError(f"{path}: grid.{key} lists a value twice: {items}")
+    return tuple(items)
+
+
+def load_grid(path: str | Path) -> GridSpec:
+    """Parse and check a grid TOML (unknown keys are errors that name the file).
+
+    Raises:
+        ConfigError: missing file, invalid TOML, unknown key or a bad value.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+        doc = tomllib.loads(raw.decode("utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"grid file {path} does not exist") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise ConfigError(f"grid file {path} cannot be read: {exc}") from None
+    unknown = sorted(set(doc) - _TOP)
+    if unknown:
+        raise ConfigError(f"{path}: unknown top-level key(s) {', '.join(unknown)}",
+                          hint=f"known: {', '.join(sorted(_TOP))}")
+    grid = doc.get("grid", {})
+    run = doc.get("run", {})
+    if not isinstance(grid, dict) or not isinstance(run, dict):
+        raise ConfigError(f"{path}: [grid] and [run] must be tables")
+    bad = sorted(set(grid) - set(_AXES) - set(_SHARED))
+    if bad:
+        raise ConfigError(f"{path}: unknown [grid] key(s) {', '.join(bad)}",
+                          hint=f"known: {', '.join(_AXES + _SHARED)}; other settings go in [run]")
+    clash = sorted(set(run) & (set(_AXES) | set(_SHARED) | {"output", "name"}))
+    if clash:
+        raise ConfigError(f"{path}: [run] may not set {', '.join(clash)} (grid axes / per-cell)")
+    if "sum" not in grid or "apm" not in grid:
+        raise ConfigError(f"{path}: [grid] needs at least 'sum' and 'apm' lists")
+    axes = {k: _strings(grid.get(k, default), k, path)
+            for k, default in (("sum", None), ("apm", None), ("objective", ["il"]),
+                               ("regime", ["fine-tuned"]))}
+    split = grid.get("split", "all")
+    if not isinstance(split, str):
+        raise ConfigError(f"{path}: grid.split must be one of all, in-distribution, novel "
+                          "(every run reports per-split rows anyway)")
+    shared = {**run, "split": split}
+    for key in ("envs", "seeds"):
+        if key in grid:
+            shared[key] = grid[key]
+    name = doc.get("name", path.stem)
+    runs_dir = doc.get("runs_dir")
+    if not isinstance(name, str) or (runs_dir is not None and not isinstance(runs_dir, str)):
+        raise ConfigError(f"{path}: name and runs_dir must be strings")
+    return GridSpec(path, name, str(doc.get("title", f"vheval tables: {name}")), axes, shared,
+                    None if runs_dir is None else (path.parent / runs_dir),
+                    hashlib.sha256(raw).hexdigest())
+
+
+def expand_grid(spec: GridSpec, runs_dir: Path) -> list[RunConfig]:
+    """One ``RunConfig`` per (sum, apm, objective, regime), output under ``runs_dir``.
+
+    Duplicates (same config hash) are expanded once.
+    """
+    from vheval.pipeline import RunConfig
+
+    out: list[RunConfig] = []
+    seen: set[str] = set()
+    for values in itertools.product(*(spec.axes[k] for k in _AXES)):
+        cell = dict(zip(_AXES, values, strict=True))
+        cfg = RunConfig.from_mapping({**spec.shared, **cell}, source=str(spec.path))
+        cfg = replace(cfg, output=runs_dir / cfg.auto_name(), name=None)
+        if cfg.config_hash() not in seen:
+            seen.add(cfg.config_hash())
+            out.append(cfg)
+    return out
+
+
+def _complete(run_dir: Path, config_hash: str) -> bool:
+    """A finished run with the same identity: manifest complete, scores present."""
+    try:
+        manifest = json.loads((run_dir / "manifest.json").read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError):
+        return False
+    return (isinstance(manifest, dict) and manifest.get("config_hash") == config_hash
+            and manifest.get("status") == "complete" and (run_dir / "scores.json").is_file())
+
+
+def _pipeline_run(config: RunConfig) -> Path:
+    from vheval.pipeline import run
+
+    return run(config).run_dir
+
+
+def run_grid(
+    grid: str | Path,
+    out: str | Path,
+    *,
+    formats: Sequence[str] = FORMATS,
+    runner: Callable[[RunConfig], Path] | None = None,
+) -> GridResult:
+    """Run or reuse every cell of ``grid``, then write the tables, HTML and manifest to ``out``.
+
+    Args:
+        runner: runs one config and returns its run directory (default
+            ``vheval.pipeline.run``); injected by tests.
+
+    Raises:
+        ConfigError: a bad grid or setting (before anything runs). Pipeline errors propagate.
+    """
+    spec = load_grid(grid)
+    formats = parse_formats(formats)
+    out = Path(out)
+    runs_dir = spec.runs_dir or out / "runs"
+    configs = expand_grid(spec, runs_dir)
+    do_run = runner or _pipeline_run
+    cells = []
+    for cfg in configs:
+        run_dir = cfg.run_dir()
+        if _complete(run_dir, cfg.config_hash()):
+            cells.append(GridCell(cfg, run_dir, True))
+        else:
+            cells.append(GridCell(cfg, do_run(cfg), False))
+    report = write_report([c.run_dir for c in cells], out, formats=formats, title=spec.title)
+    manifest = out / "grid_manifest.json"
+    doc = {
+        "schema_version": 1,
+        "vheval": __version__,
+        "grid": {"path": str(spec.path), "sha256": spec.digest, "name": spec.name,
+                 "axes": {k: list(v) for k, v in spec.axes.items()},
+                 "shared": {k: (list(v) if isinstance(v, tuple) else v)
+                            for k, v in spec.shared.items()}},
+        "cells": [{**{k: getattr(c.config, k) for k in _AXES},
+                   "config_hash": c.config.config_hash(),
+                   "run_dir": _rel(c.run_dir, out), "reused": c.reused} for c in cells],
+        "files": [_rel(p, out) for p in report.files],
+        "tables": list(report.tables),
+        "skipped": [{"table": t, "reason": r} for t, r in report.skipped],
+        "command": f"vheval tables --grid {spec.path} --out {out}",
+    }
+    manifest.write_text(json.dumps(doc, indent=2, default=str) + "\n", encoding="utf-8")
+    return GridResult(tuple(cells), report, manifest)
+
+
+def _rel(path: Path, base: Path) -> str:
+    try:
+        return str(path.resolve().relative_to(base.resolve()))
+    except ValueError:
+        return str(path)
