@@ -82,17 +82,20 @@ def reground_program(
     out_lines = []
     for line in text.splitlines():
         verb = _VERB.match(line)
-
-        def sub(m: re.Match[str]) -> str:
-            nonlocal current_room
+        is_walk = verb is not None and verb.group(1).upper() == "WALK"
+        pieces: list[str] = []
+        last = 0
+        for m in REF.finditer(line):
             name = m.group(1)
             gid = int(m.group(3)) if m.group(3) is not None else None
             node = bind(normalise_class(name), int(m.group(2)), gid)
+            pieces.append(line[last:m.start()])
             if node is None:
-                return m.group(0)
-            if node in rooms and verb is not None and verb.group(1).upper() == "WALK":
-                current_room = node
-            return f"<{name}> ({m.group(2)}.{node})"
-
-        out_lines.append(REF.sub(sub, line))
+                pieces.append(m.group(0))
+            else:
+                pieces.append(f"<{name}> ({m.group(2)}.{node})")
+                if node in rooms and is_walk:
+                    current_room = node
+            last = m.end()
+        out_lines.append("".join(pieces) + line[last:])
     return "\n".join(out_lines)

@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["SceneFacts", "scene_facts", "STRUCTURAL", "pretty"]
+__all__ = ["STRUCTURAL", "SceneFacts", "pretty", "scene_facts"]
 
 #: categories that are part of the building, not objects worth naming
 STRUCTURAL = frozenset({"Walls", "Ceiling", "Floor", "Floors", "Rooms", "Characters"})

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from vheval.errors import AdapterError
 
-__all__ = ["DEFAULT_CHECKPOINTS", "Checkpoint", "resolve_checkpoint", "checkpoint_digest"]
+__all__ = ["DEFAULT_CHECKPOINTS", "Checkpoint", "checkpoint_digest", "resolve_checkpoint"]
 
 #: public default checkpoints (``--sum blip`` / ``--apm bart`` without ``=PATH``)
 DEFAULT_CHECKPOINTS: dict[str, str] = {
@@ -53,14 +53,12 @@ def _how_to_provide(adapter: str, source: str, role: str) -> str:
     )
 
 
-def _weight_files(folder: Path, allow_pickle: bool) -> tuple[list[Path], bool]:
+def _weight_files(folder: Path) -> tuple[list[Path], bool]:
     safe = sorted(folder.glob("*.safetensors"))
     if safe:
         return safe, True
-    pickled = sorted(folder.glob("pytorch_model*.bin"))
-    if pickled and allow_pickle:
-        return pickled, False
-    return pickled, False if pickled else True
+    # pickle weights are returned either way (unsafe flag False); the caller decides
+    return sorted(folder.glob("pytorch_model*.bin")), False
 
 
 def resolve_checkpoint(
@@ -108,7 +106,7 @@ def resolve_checkpoint(
             f"checkpoint {source!r} ({local}) has no config.json",
             hint=_how_to_provide(adapter, source, role),
         )
-    weights, safe = _weight_files(local, allow_pickle)
+    weights, safe = _weight_files(local)
     if not weights:
         raise AdapterError(
             f"checkpoint {source!r} ({local}) holds no weights (expected {_SAFE[0]})",
@@ -164,7 +162,7 @@ def checkpoint_digest(folder: Path, weights: list[Path] | None = None) -> str:
     hash is memoised per (path, size, mtime) so repeated builds do not rehash gigabytes.
     """
     if weights is None:
-        weights, _ = _weight_files(folder, allow_pickle=True)
+        weights, _ = _weight_files(folder)
     sha = hashlib.sha256()
     for name in ("config.json", "generation_config.json"):
         if (folder / name).is_file():

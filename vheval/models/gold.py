@@ -17,7 +17,7 @@ from .types import END_TOKEN, ActionRequest, Decoding
 if TYPE_CHECKING:
     from vheval.data.episode import Episode
 
-__all__ = ["GoldPredictor", "program_lines", "build"]
+__all__ = ["GoldPredictor", "build", "program_lines"]
 
 
 def program_lines(text: str) -> list[str]:

@@ -18,7 +18,7 @@ from vheval.errors import AdapterError
 from ._scene import STRUCTURAL, pretty, scene_facts
 from .types import Decoding, Observation
 
-__all__ = ["oracle_summary", "OracleSummarizer", "build", "ORACLE_VERSION"]
+__all__ = ["ORACLE_VERSION", "OracleSummarizer", "build", "oracle_summary"]
 
 #: part of describe(): bump when the wording changes so caches invalidate
 ORACLE_VERSION = 1

@@ -18,7 +18,7 @@ from vheval.errors import AdapterError, DataError
 
 from .types import Decoding, Observation
 
-__all__ = ["PrecomputedSummarizer", "load_summaries", "build"]
+__all__ = ["PrecomputedSummarizer", "build", "load_summaries"]
 
 Key = tuple[str, int, str | None]
 

@@ -14,7 +14,7 @@ import re
 
 from .types import ActionRequest
 
-__all__ = ["apm_input", "TEMPLATE_VERSION"]
+__all__ = ["TEMPLATE_VERSION", "apm_input"]
 
 #: bump when the template changes (it is part of every APM cache key via ``describe()``)
 TEMPLATE_VERSION = 1

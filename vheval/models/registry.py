@@ -16,13 +16,13 @@ from vheval.registry import Registry
 from .types import ActionPredictor, Decoding, SceneSummarizer
 
 __all__ = [
-    "SUMMARIZERS",
     "PREDICTORS",
-    "SummarizerFactory",
+    "SUMMARIZERS",
     "PredictorFactory",
-    "parse_spec",
-    "build_summarizer",
+    "SummarizerFactory",
     "build_predictor",
+    "build_summarizer",
+    "parse_spec",
 ]
 
 

@@ -30,7 +30,7 @@ from .types import END_TOKEN, ActionRequest, Decoding
 if TYPE_CHECKING:
     from vheval.data.episode import Episode
 
-__all__ = ["TfidfIndex", "RetrievalPredictor", "episode_text", "build"]
+__all__ = ["RetrievalPredictor", "TfidfIndex", "build", "episode_text"]
 
 _WORD = re.compile(r"[a-z0-9]+")
 

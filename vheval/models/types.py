@@ -17,14 +17,14 @@ if TYPE_CHECKING:
     from vheval.data.episode import Episode
 
 __all__ = [
-    "Strategy",
-    "Mode",
-    "Decoding",
-    "Observation",
-    "ActionRequest",
-    "SceneSummarizer",
-    "ActionPredictor",
     "END_TOKEN",
+    "ActionPredictor",
+    "ActionRequest",
+    "Decoding",
+    "Mode",
+    "Observation",
+    "SceneSummarizer",
+    "Strategy",
 ]
 
 Strategy = Literal["greedy", "beam", "sample"]

@@ -1,0 +1,120 @@
+"""Shared plumbing of the Hugging Face adapters: offline loading, decoding, seeded sampling.
+
+Imported only by ``hf_sum`` / ``hf_apm`` / ``tiny``, which are themselves loaded lazily; torch
+and transformers are imported inside the functions.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from vheval.errors import AdapterError
+
+from .checkpoint import Checkpoint
+from .threads import apply_threads
+from .types import Decoding
+
+__all__ = ["check_device", "generate", "generation_kwargs", "load_pretrained", "quiet"]
+
+
+def quiet() -> None:
+    """Silence transformers' progress bars and info logs (they would break rich output)."""
+    import importlib
+
+    logging: Any = importlib.import_module("transformers.utils.logging")
+    logging.set_verbosity_error()
+    logging.disable_progress_bar()
+
+
+def check_device(device: str) -> None:
+    """Raise AdapterError for a device torch cannot use (before loading any weights)."""
+    import torch
+
+    if device == "cpu":
+        return
+    if device.startswith("cuda"):
+        if not torch.cuda.is_available():
+            raise AdapterError(f"device {device!r} requested but CUDA is not available",
+                               hint="use --device cpu")
+        return
+    if device == "mps" and torch.backends.mps.is_available():
+        return
+    raise AdapterError(f"unsupported device {device!r}", hint="use --device cpu or --device cuda")
+
+
+def load_pretrained(
+    cls_name: str, ckpt: Checkpoint, *, device: str, trust_remote_code: bool, **kwargs: Any
+) -> Any:
+    """``transformers.<cls_name>.from_pretrained`` offline, safetensors unless allowed, eval mode."""
+    import transformers
+
+    check_device(device)
+    apply_threads()
+    quiet()
+    cls = getattr(transformers, cls_name)
+    try:
+        model = cls.from_pretrained(
+            str(ckpt.path), local_files_only=True, use_safetensors=ckpt.safetensors,
+            trust_remote_code=trust_remote_code, **kwargs,
+        )
+    except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
+        raise AdapterError(
+            f"cannot load {ckpt.source!r} as {cls_name}: {exc}",
+            hint="check that the folder was written by save_pretrained for this architecture",
+        ) from exc
+    return model.to(device).eval()
+
+
+def load_tokenizer(ckpt: Checkpoint, *, trust_remote_code: bool) -> Any:
+    """The checkpoint's tokenizer (AutoTokenizer, offline)."""
+    from transformers import AutoTokenizer
+
+    try:
+        return AutoTokenizer.from_pretrained(
+            str(ckpt.path), local_files_only=True, trust_remote_code=trust_remote_code
+        )
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise AdapterError(f"checkpoint {ckpt.source!r} has no usable tokenizer: {exc}") from exc
+
+
+def generation_kwargs(decoding: Decoding) -> dict[str, Any]:
+    """``generate()`` keyword arguments for ``decoding`` (sampling is pure: top_k=0, top_p=1)."""
+    common: dict[str, Any] = {"max_new_tokens": decoding.max_new_tokens}
+    if decoding.strategy == "greedy":
+        return {**common, "do_sample": False, "num_beams": 1}
+    if decoding.strategy == "beam":
+        return {**common, "do_sample": False, "num_beams": decoding.num_beams,
+                "early_stopping": True}
+    return {**common, "do_sample": True, "num_beams": 1, "temperature": decoding.temperature,
+            "top_k": 0, "top_p": 1.0}
+
+
+def item_seed(seed: int, key: bytes) -> int:
+    """A per-input seed, so a sampled output does not depend on batch composition."""
+    return int.from_bytes(hashlib.sha256(str(seed).encode() + b"\0" + key).digest()[:4], "big")
+
+
+def generate(
+    run: Callable[[slice, dict[str, Any]], Any],
+    n: int,
+    decoding: Decoding,
+    keys: Sequence[bytes],
+) -> list[Any]:
+    """Call ``run(batch_slice, kwargs)`` once for the batch, or once per item when sampling.
+
+    ``run`` returns a tensor of token ids (rows = items); sampling seeds torch per item from
+    ``(decoding.seed, keys[i])``.
+    """
+    import torch
+
+    kwargs = generation_kwargs(decoding)
+    with torch.inference_mode():
+        if decoding.strategy != "sample":
+            return list(run(slice(0, n), kwargs))
+        rows = []
+        for i in range(n):
+            torch.manual_seed(item_seed(int(decoding.seed or 0), keys[i]))
+            rows.extend(list(run(slice(i, i + 1), kwargs)))
+        return rows

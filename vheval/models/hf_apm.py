@@ -1,0 +1,156 @@
+"""Hugging Face seq2seq models as APMs: ``bart``, ``t5``, ``bert``, ``roberta``, ``hf``.
+
+The input is :func:`vheval.models.prompt.apm_input` (summary + task + history); the output is the
+decoded text, raw and untrusted. ``bert`` / ``roberta`` load an ``EncoderDecoderModel``
+checkpoint (bert2bert / roberta2roberta); given a plain BERT/RoBERTa checkpoint (such as the
+defaults ``google-bert/bert-base-uncased`` / ``FacebookAI/roberta-base``) they warm-start one
+with both halves from it, whose cross-attention is untrained (zero-shot means "untrained" there).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+from vheval.errors import AdapterError
+
+from . import _hf
+from .checkpoint import Checkpoint, resolve_checkpoint
+from .prompt import TEMPLATE_VERSION, apm_input
+from .types import ActionRequest, Decoding
+
+if TYPE_CHECKING:
+    from vheval.data.episode import Episode
+
+__all__ = [
+    "APM_DECODING",
+    "MAX_INPUT_TOKENS",
+    "HFSeq2Seq",
+    "build_bart",
+    "build_bert",
+    "build_hf",
+    "build_roberta",
+    "build_t5",
+]
+
+#: default decoding for APMs: greedy, programs run to ~10 lines of ~8 tokens
+APM_DECODING = Decoding(max_new_tokens=128)
+#: inputs are truncated to this many tokens (the tiny models have 512 positions)
+MAX_INPUT_TOKENS = 512
+
+_CLASSES = {
+    "bart": "BartForConditionalGeneration",
+    "t5": "T5ForConditionalGeneration",
+    "bert": "EncoderDecoderModel",
+    "roberta": "EncoderDecoderModel",
+    "hf": "AutoModelForSeq2SeqLM",
+}
+
+
+@dataclass(slots=True)
+class HFSeq2Seq:
+    """ActionPredictor over a Hugging Face encoder-decoder."""
+
+    name: str
+    checkpoint: Checkpoint
+    model: Any
+    tokenizer: Any
+    device: str = "cpu"
+    decoding: Decoding = field(default_factory=lambda: APM_DECODING)
+    warm_start: bool = False
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name,
+                "args": {"checkpoint": self.checkpoint.source, "warm_start": self.warm_start,
+                         "template": TEMPLATE_VERSION},
+                "checkpoint_digest": self.checkpoint.digest, "decoding": self.decoding.to_dict()}
+
+    def fit(self, episodes: Sequence[Episode]) -> None:
+        """No-op: neural APMs are trained with ``vheval train apm``."""
+
+    def predict(self, requests: Sequence[ActionRequest]) -> list[str]:
+        if not requests:
+            return []
+        texts = [apm_input(r) for r in requests]
+        limit = min(MAX_INPUT_TOKENS, int(getattr(self.tokenizer, "model_max_length", 512)))
+        enc = self.tokenizer(texts, padding=True, truncation=True, max_length=limit,
+                             return_tensors="pt", return_token_type_ids=False).to(self.device)
+
+        def run(rows: slice, kwargs: dict[str, Any]) -> Any:
+            return self.model.generate(input_ids=enc["input_ids"][rows],
+                                       attention_mask=enc["attention_mask"][rows], **kwargs)
+
+        out = _hf.generate(run, len(texts), self.decoding, [t.encode() for t in texts])
+        return [t.strip() for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
+
+
+def _model_type(ckpt: Checkpoint) -> str:
+    try:
+        return str(json.loads((ckpt.path / "config.json").read_text()).get("model_type", ""))
+    except (OSError, ValueError) as exc:
+        raise AdapterError(f"checkpoint {ckpt.source!r} has an unreadable config.json: {exc}") from exc
+
+
+def _warm_start(ckpt: Checkpoint, tokenizer: Any, *, device: str, trust_remote_code: bool) -> Any:
+    import importlib
+
+    encoder_decoder: Any = importlib.import_module("transformers").EncoderDecoderModel
+    _hf.check_device(device)
+    _hf.quiet()
+    path = str(ckpt.path)
+    common = {"local_files_only": True, "use_safetensors": ckpt.safetensors,
+              "trust_remote_code": trust_remote_code}
+    try:
+        model = encoder_decoder.from_encoder_decoder_pretrained(
+            path, path, **{f"encoder_{k}": v for k, v in common.items()},
+            **{f"decoder_{k}": v for k, v in common.items()},
+        )
+    except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
+        raise AdapterError(f"cannot warm-start an EncoderDecoderModel from {ckpt.source!r}: {exc}") from exc
+    start = tokenizer.cls_token_id if tokenizer.cls_token_id is not None else tokenizer.bos_token_id
+    end = tokenizer.sep_token_id if tokenizer.sep_token_id is not None else tokenizer.eos_token_id
+    for cfg in (model.config, model.generation_config):
+        cfg.decoder_start_token_id, cfg.pad_token_id, cfg.eos_token_id = start, tokenizer.pad_token_id, end
+    return model.to(device).eval()
+
+
+def _build(
+    name: str, arg: str | None, *, device: str, allow_pickle: bool, trust_remote_code: bool,
+    decoding: Decoding | None,
+) -> HFSeq2Seq:
+    ckpt = resolve_checkpoint(name, arg, role="apm", allow_pickle=allow_pickle)
+    tokenizer = _hf.load_tokenizer(ckpt, trust_remote_code=trust_remote_code)
+    warm = name in ("bert", "roberta") and _model_type(ckpt) in ("bert", "roberta")
+    if warm:
+        model = _warm_start(ckpt, tokenizer, device=device, trust_remote_code=trust_remote_code)
+    else:
+        model = _hf.load_pretrained(_CLASSES[name], ckpt, device=device,
+                                    trust_remote_code=trust_remote_code)
+    return HFSeq2Seq(name, ckpt, model, tokenizer, device, decoding or APM_DECODING, warm)
+
+
+def build_bart(arg: str | None, **kw: Any) -> HFSeq2Seq:
+    """``--apm bart[=PATH]`` (default facebook/bart-base)."""
+    return _build("bart", arg, **kw)
+
+
+def build_t5(arg: str | None, **kw: Any) -> HFSeq2Seq:
+    """``--apm t5[=PATH]`` (default google-t5/t5-small)."""
+    return _build("t5", arg, **kw)
+
+
+def build_bert(arg: str | None, **kw: Any) -> HFSeq2Seq:
+    """``--apm bert[=PATH]``: bert2bert EncoderDecoderModel (or warm start from a BERT)."""
+    return _build("bert", arg, **kw)
+
+
+def build_roberta(arg: str | None, **kw: Any) -> HFSeq2Seq:
+    """``--apm roberta[=PATH]``: roberta2roberta EncoderDecoderModel (or warm start)."""
+    return _build("roberta", arg, **kw)
+
+
+def build_hf(arg: str | None, **kw: Any) -> HFSeq2Seq:
+    """``--apm hf=PATH|org/name``: any AutoModelForSeq2SeqLM checkpoint."""
+    return _build("hf", arg, **kw)

@@ -1,0 +1,116 @@
+"""Hugging Face image captioners as SUMs: ``blip``, ``git``, ``vision-encoder-decoder``, ``hf``.
+
+Each factory resolves the checkpoint offline first (``AdapterError`` before any work), then
+loads model, tokenizer and the PIL image processor (``backend="pil"``: no torchvision, the same
+pixels everywhere). ``summarize`` batches the observations' images through ``generate``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from vheval.errors import AdapterError
+
+from . import _hf
+from .checkpoint import Checkpoint, resolve_checkpoint
+from .types import Decoding, Observation
+
+__all__ = [
+    "SUM_DECODING",
+    "HFCaptioner",
+    "build_blip",
+    "build_git",
+    "build_hf",
+    "build_vision_encoder_decoder",
+]
+
+#: default decoding for captioners: greedy, captions are short
+SUM_DECODING = Decoding(max_new_tokens=40)
+
+_CLASSES = {
+    "blip": "BlipForConditionalGeneration",
+    "git": "GitForCausalLM",
+    "vision-encoder-decoder": "VisionEncoderDecoderModel",
+    "hf": "AutoModelForImageTextToText",
+}
+
+
+@dataclass(slots=True)
+class HFCaptioner:
+    """SceneSummarizer over a Hugging Face image-to-text model."""
+
+    name: str
+    checkpoint: Checkpoint
+    model: Any
+    processor: Any
+    tokenizer: Any
+    device: str = "cpu"
+    decoding: Decoding = field(default_factory=lambda: SUM_DECODING)
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "args": {"checkpoint": self.checkpoint.source},
+                "checkpoint_digest": self.checkpoint.digest, "decoding": self.decoding.to_dict()}
+
+    def summarize(self, observations: Sequence[Observation]) -> list[str]:
+        if not observations:
+            return []
+        images = []
+        for obs in observations:
+            if obs.image is None:
+                raise AdapterError(
+                    f"SUM {self.name!r} needs an image (episode {obs.episode_id!r}, step "
+                    f"{obs.step}) and got none"
+                )
+            images.append(obs.image.convert("RGB"))
+        pixels = self.processor(images=images, return_tensors="pt")["pixel_values"].to(self.device)
+        keys = [hashlib.sha256(im.tobytes()).digest() for im in images]
+
+        def run(rows: slice, kwargs: dict[str, Any]) -> Any:
+            return self.model.generate(pixel_values=pixels[rows], **kwargs)
+
+        out = _hf.generate(run, len(images), self.decoding, keys)
+        return [t.strip() for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
+
+
+def _build(
+    name: str, arg: str | None, *, device: str, allow_pickle: bool, trust_remote_code: bool,
+    decoding: Decoding | None,
+) -> HFCaptioner:
+    ckpt = resolve_checkpoint(name, arg, role="sum", allow_pickle=allow_pickle)
+    model = _hf.load_pretrained(_CLASSES[name], ckpt, device=device,
+                                trust_remote_code=trust_remote_code)
+    from transformers import AutoImageProcessor
+
+    try:
+        processor = AutoImageProcessor.from_pretrained(
+            str(ckpt.path), local_files_only=True, backend="pil",
+            trust_remote_code=trust_remote_code,
+        )
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise AdapterError(f"checkpoint {ckpt.source!r} has no usable image processor: {exc}",
+                           hint="it needs a preprocessor_config.json") from exc
+    tokenizer = _hf.load_tokenizer(ckpt, trust_remote_code=trust_remote_code)
+    return HFCaptioner(name, ckpt, model, processor, tokenizer, device, decoding or SUM_DECODING)
+
+
+def build_blip(arg: str | None, **kw: Any) -> HFCaptioner:
+    """``--sum blip[=PATH]`` (default Salesforce/blip-image-captioning-base)."""
+    return _build("blip", arg, **kw)
+
+
+def build_git(arg: str | None, **kw: Any) -> HFCaptioner:
+    """``--sum git[=PATH]`` (default microsoft/git-base-coco)."""
+    return _build("git", arg, **kw)
+
+
+def build_vision_encoder_decoder(arg: str | None, **kw: Any) -> HFCaptioner:
+    """``--sum vision-encoder-decoder[=PATH]`` (default nlpconnect/vit-gpt2-image-captioning)."""
+    return _build("vision-encoder-decoder", arg, **kw)
+
+
+def build_hf(arg: str | None, **kw: Any) -> HFCaptioner:
+    """``--sum hf=PATH|org/name``: any AutoModelForImageTextToText checkpoint."""
+    return _build("hf", arg, **kw)
