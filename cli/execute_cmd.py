@@ -8,7 +8,6 @@ from typing import Annotated, Any
 
 import typer
 from rich.table import Table
-
 from vheval_cli._common import DataOpt, JsonOpt, console
 
 SemanticsOpt = Annotated[
@@ -39,7 +38,6 @@ def check_cmd(
     """Print a step-by-step trace of one program; exit 1 when it is not executable."""
     from vheval.env.batch import load_graph_file
     from vheval.env.executor import execute
-
     from vheval.program import format_step, parse_program
 
     text = program.read_text(encoding="utf-8", errors="replace")

@@ -11,9 +11,10 @@ from __future__ import annotations
 
 import json
 from collections import OrderedDict
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Iterator
+from typing import Any
 
 from vheval.env.executor import execute
 from vheval.env.goals import Goal
@@ -21,7 +22,7 @@ from vheval.env.graph import EnvGraph
 from vheval.env.semantics import get_semantics
 from vheval.errors import DataError, VhevalError
 
-__all__ = ["BatchSummary", "execute_request", "execute_jsonl", "load_graph_file"]
+__all__ = ["BatchSummary", "execute_jsonl", "execute_request", "load_graph_file"]
 
 _OUTPUT_KEYS = ("executable", "first_failed_step", "error_category", "error", "n_steps",
                 "exec_rate", "success", "gcr")

@@ -171,9 +171,6 @@ def prepare(program: Program | str, g: EnvGraph, equivalence: Equivalence | None
     """Parse (leniently) and ground a program for execution; returns it and grounding warnings."""
     if not isinstance(program, Program):
         program = parse_program(program)
-    needs = any(ref.graph_id is None for s in program.steps for ref in s.args)
-    if not needs and not equivalence:
-        return program, ()
     gr = ground_program(program, g, equivalence=equivalence)
     return gr.program, gr.warnings
 

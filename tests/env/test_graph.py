@@ -1,0 +1,87 @@
+"""EnvGraph loading, errors, journal and copies."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from vheval.env import EnvGraph
+from vheval.errors import GraphError
+
+
+def _tiny(**over: Any) -> dict[str, Any]:
+    g: dict[str, Any] = {
+        "nodes": [
+            {"id": 1, "class_name": "kitchen", "category": "Rooms", "properties": [],
+             "states": []},
+            {"id": 2, "class_name": "character", "category": "Characters", "properties": [],
+             "states": []},
+            {"id": 3, "class_name": "cup", "category": "Props", "properties": ["GRABBABLE"],
+             "states": ["CLEAN"]},
+        ],
+        "edges": [{"from_id": 2, "relation_type": "INSIDE", "to_id": 1},
+                  {"from_id": 3, "relation_type": "inside", "to_id": 1}],
+    }
+    g.update(over)
+    return g
+
+
+def test_loads_and_indexes() -> None:
+    g = EnvGraph.from_dict(_tiny())
+    assert g.character == 2 and g.ids_of_class("cup") == [3]
+    assert g.out(3, "INSIDE") == {1} and g.inc(1, "INSIDE") == {2, 3}
+    assert g.states(3) == frozenset({"CLEAN"}) and g.rooms() == [1]
+    back = EnvGraph.from_dict(g.to_dict())
+    assert back.edge_set() == g.edge_set() and back.state_set() == g.state_set()
+
+
+def test_init_and_final_file_uses_init_graph() -> None:
+    g = EnvGraph.from_dict({"init_graph": _tiny(), "final_graph": {"nodes": [], "edges": []}})
+    assert g.character == 2
+
+
+@pytest.mark.parametrize(
+    ("graph", "fragment"),
+    [
+        (_tiny(edges=[{"from_id": 3, "relation_type": "NEAR", "to_id": 1}]), "NEAR"),
+        (_tiny(edges=[{"from_id": 3, "relation_type": "ON", "to_id": 99}]), "99"),
+        (_tiny(edges=[{"from_id": 98, "relation_type": "ON", "to_id": 1}]), "98"),
+        (_tiny(nodes=[{"id": 1, "class_name": "kitchen", "properties": [], "states": []}],
+               edges=[]), "character"),
+        (_tiny(nodes=[{"id": 2, "class_name": "character", "properties": [],
+                       "states": ["FLYING"]}], edges=[]), "FLYING"),
+        ({"nodes": "x"}, "nodes"),
+    ],
+)
+def test_malformed_graphs_name_the_culprit(graph: dict[str, Any], fragment: str) -> None:
+    with pytest.raises(GraphError, match=fragment):
+        EnvGraph.from_dict(graph)
+
+
+def test_duplicate_nodes_later_wins_and_edges_dedupe() -> None:
+    data = _tiny()
+    data["nodes"].append({"id": 3, "class_name": "mug", "properties": [], "states": []})
+    data["edges"].append({"from_id": 2, "relation_type": "INSIDE", "to_id": 1})
+    g = EnvGraph.from_dict(data)
+    assert g.nodes[3].class_name == "mug" and len(list(g.edges())) == 2
+
+
+def test_journal_rollback_and_copy_are_independent() -> None:
+    g = EnvGraph.from_dict(_tiny())
+    before = (g.edge_set(), g.state_set())
+    mark = g.begin()
+    g.add_edge(2, "CLOSE", 3)
+    g.remove_edge(3, "INSIDE", 1)
+    g.set_states(3, {"DIRTY"})
+    g.set_memory(("origin", 3), (1, "ON"))
+    changes = g.journal_since(mark)
+    assert len(changes) == 4
+    c = g.copy()
+    g.rollback(mark)
+    g.end()
+    assert (g.edge_set(), g.state_set()) == before and g.memory(("origin", 3)) is None
+    assert c.has_edge(2, "CLOSE", 3) and c.states(3) == frozenset({"DIRTY"})
+    replay = EnvGraph.from_dict(_tiny())
+    replay.apply(changes)
+    assert replay.edge_set() == c.edge_set() and replay.state_set() == c.state_set()

@@ -1,0 +1,68 @@
+"""Property tests: the lenient parser never raises; parse -> format -> parse is the identity."""
+
+from __future__ import annotations
+
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from vheval.errors import ProgramParseError
+from vheval.program import (
+    ARITY,
+    ObjectRef,
+    Program,
+    Step,
+    format_program,
+    parse_program,
+    program_to_words,
+)
+
+_SOUP = st.text(alphabet=st.sampled_from(list("[]<>()#. \t\n\r1234567890aWALKgrab_-+")),
+                max_size=300)
+_NAMES = st.text(alphabet=st.sampled_from(list("abcxyz_ -09")), min_size=1, max_size=12).map(
+    lambda s: s.lower().replace(" ", "_")).filter(lambda s: s.strip() != "")
+_IDS = st.one_of(st.none(), st.integers(min_value=0, max_value=10**6))
+
+
+@st.composite
+def _programs(draw: st.DrawFn) -> Program:
+    steps = []
+    for _ in range(draw(st.integers(0, 8))):
+        verb = draw(st.sampled_from(sorted(ARITY)))
+        args = []
+        for _ in range(ARITY[verb]):
+            sid = draw(_IDS)
+            gid = draw(_IDS)
+            args.append(ObjectRef(draw(_NAMES), sid, gid))
+        steps.append(Step(verb, tuple(args)))
+    return Program(steps=tuple(steps))
+
+
+def _check(text: str) -> None:
+    p = parse_program(text)
+    assert isinstance(p, Program)
+    assert p.n_steps >= sum(1 for pr in p.problems if pr.fatal and pr.step_index is not None)
+    program_to_words(p)
+    try:
+        parse_program(text, strict=True)
+    except ProgramParseError:
+        assert not p.ok
+
+
+@settings(max_examples=2500, deadline=None, database=None)
+@given(st.text(max_size=400))
+def test_lenient_parser_never_raises_on_arbitrary_text(text: str) -> None:
+    _check(text)
+
+
+@settings(max_examples=2500, deadline=None, database=None)
+@given(_SOUP)
+def test_lenient_parser_never_raises_on_bracket_soup(text: str) -> None:
+    _check(text)
+
+
+@settings(max_examples=1500, deadline=None, database=None)
+@given(_programs())
+def test_format_then_parse_is_the_identity(program: Program) -> None:
+    again = parse_program(format_program(program))
+    assert again.steps == program.steps
+    assert parse_program(format_program(again)).steps == again.steps
