@@ -56,9 +56,14 @@ def make_records(envs: Sequence[str], seeds: Sequence[int], episodes_per_env: in
 
 
 def scores_from(records: Sequence[dict[str, Any]], config: dict[str, Any], rng: random.Random,
-                *, spice: bool = False) -> dict[str, Any]:
-    """scores.json rows: execution means from the records, random text metrics."""
+                *, spice: bool = False, items: bool = False) -> dict[str, Any]:
+    """scores.json rows: execution means from the records, random text metrics.
+
+    ``items=True`` adds sentence-level ``items`` for the all/all cell: for ROUGE_L the corpus
+    value is their mean (as in pycocoevalcap), for Bleu_4 it is not.
+    """
     rows: list[dict[str, Any]] = []
+    item_rows: list[dict[str, Any]] = []
     envs = sorted({r["env_id"] for r in records})
     seeds = sorted({r["seed"] for r in records})
     for env in [*envs, "all"]:
@@ -83,16 +88,27 @@ def scores_from(records: Sequence[dict[str, Any]], config: dict[str, Any], rng: 
                 for target in ("program", "caption"):
                     for metric in TEXT:
                         value = None if metric == "SPICE" and not spice else rng.random()
+                        if items and env == split == "all" and metric in ("ROUGE_L", "Bleu_4"):
+                            sent = [rng.random() for _ in recs]
+                            item_rows += [{"episode_id": r["episode_id"], "seed": seed,
+                                           "target": target, "metric": metric, "value": v}
+                                          for r, v in zip(recs, sent, strict=True)]
+                            mean = sum(sent) / len(sent)
+                            value = mean if metric == "ROUGE_L" else min(1.0, mean + 0.05)
                         rows.append({"env": env, "seed": seed, "split": split, "target": target,
                                      "metric": metric, "value": value, "n": n})
-    return {"schema_version": 1, "config": config, "cider_scope": "per-env", "rows": rows}
+    doc = {"schema_version": 1, "config": config, "cider_scope": "per-env", "rows": rows}
+    if items:
+        doc["items"] = item_rows
+    return doc
 
 
 def build_run(root: Path, name: str, *, sum: str = "oracle", apm: str = "retrieval",
               objective: str = "il", regime: str = "fine-tuned",
               envs: Sequence[str] = ("env1", "env2", "env3"), seeds: Sequence[int] = (0, 1),
               episodes_per_env: int = 6, quality: float = 0.6, seed: int = 0,
-              records: list[dict[str, Any]] | None = None, spice: bool = False) -> Path:
+              records: list[dict[str, Any]] | None = None, spice: bool = False,
+              items: bool = False) -> Path:
     """Write ``root/name/{records.jsonl,scores.json,manifest.json}`` and return the run dir."""
     rng = random.Random(seed)
     recs = records if records is not None else make_records(
@@ -103,7 +119,7 @@ def build_run(root: Path, name: str, *, sum: str = "oracle", apm: str = "retriev
     run = root / name
     run.mkdir(parents=True)
     (run / "records.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
-    (run / "scores.json").write_text(json.dumps(scores_from(recs, config, rng, spice=spice)))
+    (run / "scores.json").write_text(json.dumps(scores_from(recs, config, rng, spice=spice, items=items)))
     (run / "manifest.json").write_text(json.dumps({"schema_version": 1, "config": config}))
     return run
 

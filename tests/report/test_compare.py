@@ -164,3 +164,24 @@ def test_same_seed_same_interval(make_run) -> None:
     b = make_run("b", records=_records(0.6, 2))
     r1, r2 = compare_runs(a, b, seed=5), compare_runs(a, b, seed=5)
     assert r1 == r2
+
+
+def test_text_metric_interval_only_when_corpus_is_mean_of_items(make_run) -> None:
+    recs = _records(0.6)
+    a = make_run("a", records=recs, seed=1, items=True)
+    b = make_run("b", records=copy.deepcopy(recs), seed=2, items=True)
+    res = compare_runs(a, b, metrics=["program.ROUGE_L", "program.Bleu_4"], seed=1)
+    rouge = _row(res, "ROUGE_L", target="program")
+    assert rouge.method == "paired-bootstrap" and rouge.n == 60
+    scores = {p: json.loads((p / "scores.json").read_text()) for p in (a, b)}
+
+    def corpus(p: Path) -> float:
+        vals = [r["value"] for r in scores[p]["rows"] if r["env"] == r["split"] == "all"
+                and r["target"] == "program" and r["metric"] == "ROUGE_L"]
+        return float(np.mean(vals))
+
+    assert rouge.delta == pytest.approx(corpus(b) - corpus(a), abs=1e-12)
+    assert rouge.low is not None and rouge.low <= rouge.delta <= (rouge.high or 0.0)
+    bleu = _row(res, "Bleu_4", target="program")
+    assert bleu.method == "delta-only" and bleu.low is None
+    assert _row(res, "ROUGE_L", "env1", "program").method == "delta-only"

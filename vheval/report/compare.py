@@ -21,7 +21,13 @@ import pandas as pd
 
 from vheval.errors import ConfigError
 from vheval.metrics.stats import paired_bootstrap
-from vheval.report.frame import RunSource, iter_records, read_scores, resolve_source
+from vheval.report.frame import (
+    RunSource,
+    iter_records,
+    read_items,
+    read_scores,
+    resolve_source,
+)
 
 __all__ = [
     "EPISODE_METRICS",
@@ -93,13 +99,14 @@ class _Side:
     source: RunSource
     scores: pd.DataFrame
     records: tuple[dict[str, Any], ...] | None
+    items: dict[tuple[str, str], dict[tuple[str, int], float]]
 
 
 def _load(path: str | Path) -> _Side:
     source = resolve_source(path)
     frame = read_scores(source.scores)
     records = None if source.records is None else tuple(iter_records(source.records))
-    return _Side(source, frame[frame["split"] == "all"], records)
+    return _Side(source, frame[frame["split"] == "all"], records, read_items(source.scores))
 
 
 _FRACTIONS = ("error:", "failure_stage:")
@@ -258,8 +265,9 @@ def compare_runs(
             continue
         rows.append(_row(key, b_vals[key], c_vals[key], base, cur, paired, tolerance, alpha,
                          seed, n_resamples))
-    note = ("paired bootstrap over episodes for per-episode metrics; corpus-level text metrics: "
-            "delta only" if paired else
+    note = ("paired bootstrap over episodes for per-episode metrics (and for text metrics whose "
+            "corpus value is the mean of their sentence scores, at env all); other corpus-level "
+            "text metrics: delta only" if paired else
             "delta only: at least one side has no records.jsonl, so no per-episode pairing")
     return Comparison(str(baseline), str(current), tuple(rows), tolerance, alpha, seed,
                       n_resamples, paired, note)
@@ -281,6 +289,16 @@ def _row(key: tuple[str, str, str], b: float | None, c: float | None, base: _Sid
                            + ("both runs" if b is None and c is None else
                               "the baseline" if b is None else "the current run"))
     episodic = target == "execution" and (metric in EPISODE_METRICS or _is_fraction(metric))
+    if paired and not episodic and env == "all":
+        texts = _text_episodes(base, cur, target, metric)
+        if texts is not None:
+            xb, xc = texts
+            res = paired_bootstrap(xc, xb, seed=seed, n_resamples=n_resamples, alpha=alpha)
+            return MetricDelta(target, metric, env, float(xb.mean()), float(xc.mean()),
+                               res.delta, res.low, res.high, res.n, "paired-bootstrap",
+                               higher, _verdict(res.delta, res.low, res.high, higher,
+                                                tolerance),
+                               "over sentence-level scores (their mean is the corpus value)")
     if not episodic or base.records is None or cur.records is None:
         note = ("corpus-level metric: delta only" if paired else
                 "scores only: delta only")
@@ -300,6 +318,38 @@ def _row(key: tuple[str, str, str], b: float | None, c: float | None, base: _Sid
     return MetricDelta(target, metric, env, bm, cm, res.delta, res.low, res.high, res.n,
                        "paired-bootstrap", higher,
                        _verdict(res.delta, res.low, res.high, higher, tolerance), "")
+
+
+def _text_episodes(base: _Side, cur: _Side, target: str, metric: str
+                   ) -> tuple[np.ndarray, np.ndarray] | None:
+    """Per-episode (seed-averaged) sentence scores of both sides, or ``None``.
+
+    Only when both files carry ``items`` for the metric on the same (episode, seed) pairs *and*
+    each seed's corpus value is the mean of its items (ROUGE_L, CIDEr, SPICE; not corpus BLEU
+    or METEOR): then the interval is about the very number the tables show.
+    """
+    sides = []
+    for side in (base, cur):
+        items = side.items.get((target, metric))
+        if not items:
+            return None
+        rows = side.scores[(side.scores["env"] == "all") & (side.scores["target"] == target)
+                           & (side.scores["metric"] == metric)]
+        for seed_value, value in zip(rows["seed"], rows["value"], strict=True):
+            vals = [v for (_, s), v in items.items() if s == seed_value]
+            if not vals or not np.isfinite(value) or abs(float(np.mean(vals)) - value) > 1e-9:
+                return None
+        sides.append(items)
+    if set(sides[0]) != set(sides[1]):
+        return None
+    per_ep: list[dict[str, list[float]]] = [defaultdict(list), defaultdict(list)]
+    for k, items in enumerate(sides):
+        for (episode, _), value in items.items():
+            per_ep[k][episode].append(value)
+    episodes = sorted(per_ep[0])
+    xb = np.array([np.mean(per_ep[0][e]) for e in episodes])
+    xc = np.array([np.mean(per_ep[1][e]) for e in episodes])
+    return xb, xc
 
 
 def render_comparison_markdown(result: Comparison) -> str:

@@ -26,6 +26,7 @@ __all__ = [
     "RunSource",
     "iter_records",
     "load_frame",
+    "read_items",
     "read_scores",
     "resolve_source",
 ]
@@ -179,6 +180,33 @@ def _check_row(row: Any, i: int, path: Path) -> None:
 def _typed(frame: pd.DataFrame) -> pd.DataFrame:
     frame = frame.astype({"seed": "int64", "n": "int64", "value": "float64"})
     return frame
+
+
+def read_items(path: str | Path) -> dict[tuple[str, str], dict[tuple[str, int], float]]:
+    """Sentence-level text scores of a ``scores.json`` (its optional ``items`` list).
+
+    Returns ``(target, metric) -> {(episode_id, seed): value}``; empty when the file has none.
+
+    Raises:
+        DataError: an item is malformed (names the file and the index).
+    """
+    path = Path(path)
+    obj = _load_json(path)
+    _check_version(obj, path)
+    raw = obj.get("items") or []
+    if not isinstance(raw, list):
+        raise DataError("expected 'items' to be a list", path=path)
+    out: dict[tuple[str, str], dict[tuple[str, int], float]] = {}
+    for i, item in enumerate(raw):
+        if not (isinstance(item, dict) and isinstance(item.get("target"), str)
+                and isinstance(item.get("metric"), str) and isinstance(item.get("seed"), int)
+                and isinstance(item.get("value"), int | float)
+                and not isinstance(item.get("value"), bool) and "episode_id" in item):
+            raise DataError(f"items[{i}]: expected episode_id, seed, target, metric and a "
+                            f"numeric value, got {item!r}"[:300], path=path)
+        key = (item["target"], item["metric"])
+        out.setdefault(key, {})[(str(item["episode_id"]), item["seed"])] = float(item["value"])
+    return out
 
 
 def iter_records(path: str | Path) -> Iterator[dict[str, Any]]:
