@@ -1,0 +1,35 @@
+"""``vheval report`` through the Typer app."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from typer.testing import CliRunner
+from vheval_cli.app import app
+
+runner = CliRunner()
+
+
+def test_report_writes_requested_formats(make_run, tmp_path: Path) -> None:
+    runs = [make_run("a"), make_run("b", apm="gold", seed=1)]
+    out = tmp_path / "out"
+    res = runner.invoke(app, ["report", *map(str, runs), "--out", str(out), "--format", "md,csv"])
+    assert res.exit_code == 0, res.output
+    assert (out / "report.md").is_file() and (out / "tidy.csv").is_file()
+    assert not (out / "report.html").exists() and not (out / "tables.tex").exists()
+    assert "skipped table3_exec_apm_sum" in res.output
+
+
+def test_report_usage_errors(make_run, tmp_path: Path) -> None:
+    run = make_run("a")
+    bad = runner.invoke(app, ["report", str(run), "--out", str(tmp_path / "o"), "--format", "pdf"])
+    assert bad.exit_code == 2 and "pdf" in bad.output
+    missing = runner.invoke(app, ["report", str(tmp_path / "nope"), "--out", str(tmp_path)])
+    assert missing.exit_code == 2
+
+
+def test_report_malformed_run_exit_1_names_file(make_run, tmp_path: Path) -> None:
+    run = make_run("a")
+    (run / "scores.json").write_text('{"schema_version": 9}')
+    res = runner.invoke(app, ["report", str(run), "--out", str(tmp_path / "o")])
+    assert res.exit_code == 1 and "scores.json" in res.output and "schema_version" in res.output
