@@ -33,3 +33,12 @@ def test_report_malformed_run_exit_1_names_file(make_run, tmp_path: Path) -> Non
     (run / "scores.json").write_text('{"schema_version": 9}')
     res = runner.invoke(app, ["report", str(run), "--out", str(tmp_path / "o")])
     assert res.exit_code == 1 and "scores.json" in res.output and "schema_version" in res.output
+
+
+def test_report_from_scores_only(make_run, tmp_path: Path) -> None:
+    run = make_run("a")
+    out = tmp_path / "o"
+    res = runner.invoke(app, ["report", str(run / "scores.json"), "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    html = (out / "report.html").read_text()
+    assert "(scores only)" in html and '<details class="episode"' not in html

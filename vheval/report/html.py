@@ -24,7 +24,13 @@ from markupsafe import Markup
 
 from vheval.metrics.stats import mean_std
 from vheval.report.frame import CONFIG_FIELDS, RunSource, iter_records
-from vheval.report.layouts import METRIC_LABELS, TableSet, env_label, objective_label
+from vheval.report.layouts import (
+    METRIC_LABELS,
+    TableSet,
+    env_label,
+    env_sort_key,
+    objective_label,
+)
 from vheval.report.render import TEMPLATES, html_env, render_html_table
 from vheval.report.svg import LineSeries, Series, bar_chart, line_chart
 
@@ -204,7 +210,7 @@ def _env_bars(frame: pd.DataFrame, labels: Mapping[str, str], metric: str) -> Ma
                 & (frame["split"] == "all") & (frame["env"] != "all")]
     if sel.empty:
         return None
-    envs = sorted(sel["env"].unique(), key=lambda e: (len(e), e))
+    envs = sorted(sel["env"].unique(), key=env_sort_key)
     series = []
     for run, group in sel.groupby("run", sort=False):
         vals: list[float | None] = []
@@ -220,7 +226,7 @@ def _env_bars(frame: pd.DataFrame, labels: Mapping[str, str], metric: str) -> Ma
             errs.append(stats.std)
         series.append(Series(labels[str(run)], tuple(vals), tuple(errs)))
     return bar_chart([env_label(e).replace("Environment ", "Env ") for e in envs], series,
-                     title=f"{METRIC_LABELS[metric]} per environment (mean ± std over seeds)",
+                     title=f"{METRIC_LABELS[metric]} per environment (mean ± std over seeds, ddof=1)",
                      y_label=f"{METRIC_LABELS[metric]} ×100", y_max=100.0)
 
 

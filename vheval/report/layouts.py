@@ -25,6 +25,7 @@ __all__ = [
     "build_tables",
     "env_label",
     "env_mean",
+    "env_sort_key",
     "objective_label",
 ]
 
@@ -59,7 +60,8 @@ def env_label(env: str) -> str:
     return f"Environment {int(m.group(1))}" if m else env
 
 
-def _env_key(env: str) -> tuple[int, str]:
+def env_sort_key(env: str) -> tuple[int, str]:
+    """Order env ids by their trailing number (``env2`` before ``env10``)."""
     m = re.search(r"(\d+)$", env)
     return (int(m.group(1)) if m else 10**9, env)
 
@@ -166,7 +168,7 @@ def table1(frame: pd.DataFrame, *, text_target: str = "program",
     fields = _cfg_fields(frame)
     columns = _metric_columns(frame)
     per_env = sel[sel["env"] != "all"]
-    envs = sorted(per_env["env"].unique(), key=_env_key)
+    envs = sorted(per_env["env"].unique(), key=env_sort_key)
     cells = _seed_cells(per_env, [*fields, "env", "metric"], decimals)
     avg = _seed_cells(env_mean(sel), [*fields, "metric"], decimals)
     blocks = []
@@ -257,7 +259,7 @@ def table3_envs(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
     others = _varying(sel, ("regime",))
     row_fields = ["sum", *others]
     per_env = sel[sel["env"] != "all"]
-    envs = sorted(per_env["env"].unique(), key=_env_key)
+    envs = sorted(per_env["env"].unique(), key=env_sort_key)
     columns = [Column(e, env_label(e).replace("Environment ", "Env-")) for e in envs]
     columns.append(Column("__average__", "Average", kind="average"))
     cells = _seed_cells(per_env, ["apm", *row_fields, "env"], decimals)
