@@ -24,11 +24,15 @@ def report(
     format: Annotated[str, typer.Option("--format", help="Comma list of latex,html,md,csv.")
                       ] = "latex,html,md,csv",
     title: Annotated[str, typer.Option(help="Report title.")] = "vheval report",
+    images_from: Annotated[list[Path] | None, typer.Option(
+        "--images-from", help="Folder of pre-rendered observations the HTML may inline "
+                              "(repeatable; run directories are always allowed).")] = None,
 ) -> None:
     """Tables (LaTeX, Markdown, CSV) and the self-contained HTML report from run directories."""
     from vheval.report import write_report
 
-    result = write_report(runs, out, formats=format.split(","), title=title)
+    result = write_report(runs, out, formats=format.split(","), title=title,
+                          image_roots=images_from or ())
     for path in result.files:
         console.print(str(path), highlight=False)
     for table_id, reason in result.skipped:

@@ -143,3 +143,14 @@ def test_plots_and_sortable_tables(make_run, tmp_path: Path) -> None:
     assert html.count("<svg") == 4  # exec per env, success per env, errors, exec vs length
     assert 'class="sortable"' in html and "Execution rate over gold program length" in html
     assert "<line" in html  # error bars
+
+
+def test_image_roots_allow_prerendered_folder(make_run, tmp_path: Path) -> None:
+    pre = tmp_path / "prerendered"
+    pre.mkdir()
+    Image.new("RGB", (32, 24), (0, 90, 200)).save(pre / "o.png")
+    run = hostile_run(make_run, observation=str(pre / "o.png"))
+    write_report([run], tmp_path / "a", formats=["html"])
+    assert "data:image/png" not in (tmp_path / "a" / "report.html").read_text()
+    write_report([run], tmp_path / "b", formats=["html"], image_roots=[pre])
+    assert "data:image/png;base64," in (tmp_path / "b" / "report.html").read_text()

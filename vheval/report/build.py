@@ -66,6 +66,7 @@ def write_report(
     title: str = "vheval report",
     decimals: int = 2,
     max_episodes: int = 2000,
+    image_roots: Sequence[str | Path] = (),
 ) -> ReportFiles:
     """Read runs and write every requested format under ``out``.
 
@@ -73,6 +74,7 @@ def write_report(
         paths: run directories or ``scores.json`` files.
         formats: any of :data:`FORMATS`.
         max_episodes: most episodes in the HTML episode browser (the page says when it cut).
+        image_roots: folders besides each run dir that observation images may come from.
 
     Raises:
         ConfigError: no runs or an unknown format. DataError: a malformed run file.
@@ -95,6 +97,7 @@ def write_report(
 
         sources = [resolve_source(p) for p in paths]
         _write(out / "report.html", render_report_html(
-            frame, tableset, sources, title=title, max_episodes=max_episodes), files)
+            frame, tableset, sources, title=title, max_episodes=max_episodes,
+            image_roots=[Path(p) for p in image_roots]), files)
     return ReportFiles(out, tuple(files), tuple(t.id for t in tableset.tables),
                        tableset.skipped)

@@ -93,13 +93,15 @@ def _str(value: Any) -> str:
     return "" if value is None else str(value)
 
 
-def _thumbnail(run_dir: Path | None, rel: Any, cache: dict[Path, str | None]) -> str | None:
-    """A PNG data URI of the observation, only for files inside the run directory."""
+def _thumbnail(run_dir: Path | None, rel: Any, cache: dict[Path, str | None],
+               roots: Sequence[Path]) -> str | None:
+    """A PNG data URI of the observation, only for files inside the run dir or ``roots``."""
     if run_dir is None or not isinstance(rel, str) or not rel:
         return None
     root = run_dir.resolve()
     path = (root / rel).resolve()
-    if not path.is_relative_to(root) or not path.is_file():
+    allowed = [root, *(r.resolve() for r in roots)]
+    if not any(path.is_relative_to(r) for r in allowed) or not path.is_file():
         return None
     if path not in cache:
         from PIL import Image, UnidentifiedImageError
@@ -152,8 +154,12 @@ _Lengths = dict[str, dict[int, list[float]]]
 
 
 def episode_views(sources: Sequence[RunSource], labels: Mapping[str, str], *,
-                  max_episodes: int) -> tuple[list[EpisodeView], int, _Lengths]:
+                  max_episodes: int, image_roots: Sequence[Path] = ()
+                  ) -> tuple[list[EpisodeView], int, _Lengths]:
     """Flatten records of every source (up to ``max_episodes``).
+
+    Observation images are read only inside each run directory or ``image_roots`` (e.g. the
+    folder of pre-rendered observations); other paths a record names are ignored.
 
     Returns:
         (views, total records, exec rate ×100 per run label and gold length over *all* records).
@@ -190,7 +196,8 @@ def episode_views(sources: Sequence[RunSource], labels: Mapping[str, str], *,
                 else str(rec["error_category"]),
                 failure_stage=None if rec.get("failure_stage") is None
                 else str(rec["failure_stage"]),
-                thumbnail=_thumbnail(source.run_dir, rec.get("observation"), cache),
+                thumbnail=_thumbnail(source.run_dir, rec.get("observation"), cache,
+                                     image_roots),
             ))
     return views, total, lengths
 
@@ -265,10 +272,12 @@ def _script() -> tuple[Markup, str]:
 
 
 def render_report_html(frame: pd.DataFrame, tableset: TableSet, sources: Sequence[RunSource],
-                       *, title: str = "vheval report", max_episodes: int = 2000) -> str:
+                       *, title: str = "vheval report", max_episodes: int = 2000,
+                       image_roots: Sequence[Path] = ()) -> str:
     """The whole page as one string (autoescaped template ``report.html.j2``)."""
     labels = _run_labels(frame)
-    views, total, lengths = episode_views(sources, labels, max_episodes=max_episodes)
+    views, total, lengths = episode_views(sources, labels, max_episodes=max_episodes,
+                                          image_roots=image_roots)
     plots = [p for p in (_env_bars(frame, labels, "exec_rate"),
                          _env_bars(frame, labels, "success"),
                          _error_bars(frame, labels), _length_lines(lengths)) if p is not None]
