@@ -107,3 +107,45 @@ def test_cli_tables_bad_grid_exit_2(tmp_path: Path) -> None:
     out = CliRunner().invoke(app, ["tables", "--grid", str(tmp_path / "x.toml"), "--out",
                                    str(tmp_path / "o")])
     assert out.exit_code == 2
+
+
+def _demo_missing() -> str | None:
+    from vheval.errors import VhevalError
+
+    try:
+        from vheval.data import load_benchmark
+
+        load_benchmark("demo")
+    except (ImportError, VhevalError) as exc:
+        return f"embedded demo benchmark not available yet: {exc}"
+    return None
+
+
+@pytest.mark.skipif(_demo_missing() is not None, reason=str(_demo_missing()))
+def test_real_pipeline_grid_on_demo(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The real ``vheval.pipeline.run`` behind the grid; the rerun reuses every cell."""
+    from vheval.report.compare import compare_runs
+
+    monkeypatch.setenv("VHEVAL_CACHE", str(tmp_path / "cache"))
+    grid = _grid(tmp_path, """
+[grid]
+sum = ["oracle"]
+apm = ["retrieval", "gold"]
+seeds = [0]
+[run]
+benchmark = "demo"
+limit = 4
+metrics = ["Bleu_1", "Bleu_4", "ROUGE_L", "CIDEr"]
+progress = false
+""")
+    first = run_grid(grid, tmp_path / "out", formats=["md", "csv", "html"])
+    assert first.n_reused == 0 and len(first.cells) == 2
+    sessions = [len(json.loads((c.run_dir / "manifest.json").read_text())["sessions"])
+                for c in first.cells]
+    second = run_grid(grid, tmp_path / "out", formats=["md"])
+    assert second.n_reused == 2
+    assert sessions == [len(json.loads((c.run_dir / "manifest.json").read_text())["sessions"])
+                        for c in second.cells]  # not run (nor scored) again
+    gold = next(c.run_dir for c in first.cells if c.config.apm == "gold")
+    assert compare_runs(gold, gold).ok
+    assert "Per-environment results" in (tmp_path / "out" / "report.md").read_text()
