@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-__all__ = ["Split", "GraphRef", "Episode"]
+__all__ = ["Episode", "GraphRef", "Split"]
 
 Split = Literal["in-distribution", "novel"]
 

@@ -27,19 +27,19 @@ import zlib
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
-from typing import IO, Protocol, runtime_checkable
+from typing import IO, Protocol, cast, runtime_checkable
 
 from vheval.errors import DataError
 from vheval.paths import cache_dir
 
 __all__ = [
+    "TAR_SUFFIXES",
     "DataSource",
     "DirSource",
-    "ZipSource",
     "TarSource",
-    "open_source",
+    "ZipSource",
     "is_archive",
-    "TAR_SUFFIXES",
+    "open_source",
 ]
 
 TAR_SUFFIXES = (".tar", ".tar.gz", ".tgz", ".tar.xz", ".txz", ".tar.bz2", ".tbz2")
@@ -206,7 +206,7 @@ class _Entry:
 class TarSource:
     """A ``.tar`` (optionally gz/xz/bz2-compressed) archive, streamed, never unpacked to disk."""
 
-    __slots__ = ("path", "_index")
+    __slots__ = ("_index", "path")
 
     def __init__(self, path: Path) -> None:
         self.path = path
@@ -315,7 +315,7 @@ def _open_decompressed(path: Path) -> IO[bytes]:
     if magic.startswith(b"\x1f\x8b"):
         import gzip
 
-        return gzip.open(path, "rb")
+        return cast(IO[bytes], gzip.open(path, "rb"))
     if magic.startswith(b"\xfd7zXZ"):
         return lzma.open(path, "rb")
     if magic.startswith(b"BZh"):
