@@ -10,7 +10,6 @@
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,13 +24,13 @@ from vheval.errors import DataError
 from vheval.paths import data_root, demo_root
 
 __all__ = [
-    "Benchmark",
-    "EnvInfo",
-    "load_benchmark",
-    "benchmark_from_layout",
-    "benchmark_path",
     "BENCHMARKS",
     "SCHEMA_VERSION",
+    "Benchmark",
+    "EnvInfo",
+    "benchmark_from_layout",
+    "benchmark_path",
+    "load_benchmark",
 ]
 
 SCHEMA_VERSION = 1

@@ -13,7 +13,7 @@ from typing import Any
 from vheval.data.graphs import read_json
 from vheval.errors import DataError
 
-__all__ = ["GoalSpec", "load_goal_specs", "GOAL_FILE"]
+__all__ = ["GOAL_FILE", "GoalSpec", "load_goal_specs"]
 
 GOAL_FILE = "task_state_LTL_formula_accurate.json"
 

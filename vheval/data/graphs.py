@@ -18,8 +18,14 @@ from vheval.data.episode import GraphRef
 from vheval.data.sources import DataSource, open_source
 from vheval.errors import DataError
 
-__all__ = ["load_graph", "read_json", "source_for", "check_graph_shape", "clear_graph_cache",
-           "GRAPH_CACHE_SIZE"]
+__all__ = [
+    "GRAPH_CACHE_SIZE",
+    "check_graph_shape",
+    "clear_graph_cache",
+    "load_graph",
+    "read_json",
+    "source_for",
+]
 
 GRAPH_CACHE_SIZE = 16
 _GRAPHS: OrderedDict[GraphRef, dict[str, Any]] = OrderedDict()

@@ -25,11 +25,11 @@ from vheval.errors import DataError
 
 __all__ = [
     "ProgramFile",
-    "ProgramRecord",
     "ProgramIndex",
-    "parse_program_file",
+    "ProgramRecord",
     "index_programs",
     "iter_program_records",
+    "parse_program_file",
     "scene_number",
 ]
 

@@ -9,7 +9,7 @@ from typing import Any
 from vheval.data.graphs import read_json
 from vheval.errors import DataError
 
-__all__ = ["Resources", "load_resources", "RESOURCE_FILES"]
+__all__ = ["RESOURCE_FILES", "Resources", "load_resources"]
 
 #: file name -> required?  (``object_script_placing.json`` and ``object_states.json`` are optional)
 RESOURCE_FILES = {
