@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any, Literal
 from vheval.errors import ConfigError
 
 from .data import ApmExample
+from .evaluate import EpisodeContext
 from .grammar import ProgramGrammar
 from .loop import StepOutput, batch_indices
 from .seq2seq import (
@@ -155,16 +156,9 @@ def reinforce_step_fn(
     return step
 
 
-@dataclass(frozen=True, slots=True)
-class _Context:
-    graph: Mapping[str, Any]
-    goal: Any
-    gold: Any
-
-
 def interpreter_reward(
     kind: RewardKind,
-    contexts: Mapping[str, tuple[Mapping[str, Any], Mapping[str, Any] | None, str | None]],
+    contexts: Mapping[str, EpisodeContext],
     *,
     semantics: str = "vh-dataset",
 ) -> RewardFn:
@@ -172,8 +166,8 @@ def interpreter_reward(
 
     Args:
         kind: ``exec`` (1 when the whole program executes), ``success`` (goal reached) or
-            ``gcr`` (goal-condition recall); unknown goals count as 0.
-        contexts: episode id -> (initial graph, EAI goal spec or None, gold program text or None).
+            ``gcr`` (goal-condition recall); episodes without a goal score 0 for the last two.
+        contexts: episode id -> initial graph, goal and gold (:func:`episode_contexts`).
         semantics: the executor semantics.
 
     Raises:
@@ -183,31 +177,13 @@ def interpreter_reward(
         raise ConfigError(f"reward must be exec, success or gcr, got {kind!r}")
     from vheval.env import execute
 
-    prepared: dict[str, _Context] = {}
     memo: dict[tuple[str, str], float] = {}
-
-    def context(episode_id: str) -> _Context:
-        if episode_id not in prepared:
-            graph, goal_spec, gold_text = contexts[episode_id]
-            goal = None
-            gold = None
-            if goal_spec is not None:
-                from vheval.env import Goal
-
-                goal = Goal.from_eai(dict(goal_spec))
-            if gold_text is not None:
-                from vheval.program.parser import parse_program
-
-                gold = parse_program(gold_text)
-            prepared[episode_id] = _Context(graph, goal, gold)
-        return prepared[episode_id]
 
     def reward(example: ApmExample, text: str) -> float:
         key = (example.episode_id, text)
         if key not in memo:
-            ctx = context(example.episode_id)
-            result = execute(text, dict(ctx.graph), semantics=semantics, goal=ctx.goal,
-                             gold=ctx.gold)
+            ctx = contexts[example.episode_id]
+            result = execute(text, ctx.graph, semantics=semantics, goal=ctx.goal, gold=ctx.gold)
             if kind == "exec":
                 value = 1.0 if result.executable else 0.0
             elif kind == "success":

@@ -1,0 +1,291 @@
+"""``vheval train apm``: fine-tune an APM by imitation or REINFORCE on a benchmark's train split.
+
+Data: :func:`split_episodes` (novel tasks never trained on, a held-out in-distribution set for
+validation), :func:`apm_examples` (oracle or reference summaries, the inference input template).
+Model: ``--init tiny`` builds a tiny checkpoint (:mod:`vheval.models.tiny`) whose tokenizer is
+trained on the training pairs plus the object classes of every scene (scene contents, not gold
+programs, so held-out scenes' objects can be named); ``--init DIR`` continues from a checkpoint
+(REINFORCE starts from the imitation checkpoint). Output: ``save_pretrained`` folder
+(safetensors) + tokenizer + :data:`~vheval.models.train.card.CARD_FILE`.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Literal
+
+from vheval.errors import ConfigError
+
+from .card import read_card, versions, write_card
+from .data import (
+    ApmExample,
+    EpisodeSplits,
+    SummarySource,
+    TargetMode,
+    apm_examples,
+    data_hash,
+    scene_classes,
+    split_episodes,
+)
+from .evaluate import EpisodeContext, episode_contexts, score_programs
+from .grammar import ProgramGrammar, arities_from_programs
+from .imitation import ImitationConfig, imitation_step_fn, predict_programs, validation_loss
+from .loop import LoopConfig, LoopResult, StepOutput, run_loop
+from .reinforce import ReinforceConfig, RewardKind, interpreter_reward, reinforce_step_fn
+
+if TYPE_CHECKING:
+    from vheval.data.episode import Episode
+
+__all__ = [
+    "APM_ARCHS",
+    "ApmTrainSettings",
+    "Objective",
+    "TrainReport",
+    "build_grammar",
+    "load_apm",
+    "train_apm",
+]
+
+APM_ARCHS = ("bart", "t5", "bert", "roberta")
+Objective = Literal["il", "reinforce"]
+_CLASSES = {"bart": "BartForConditionalGeneration", "t5": "T5ForConditionalGeneration",
+            "bert": "EncoderDecoderModel", "roberta": "EncoderDecoderModel"}
+_VERBS = ("WALK", "RUN", "GRAB", "PUTBACK", "PUTIN", "OPEN", "CLOSE", "SWITCHON", "SWITCHOFF",
+          "SIT", "STANDUP", "LOOKAT", "TURNTO", "FIND", "DRINK", "READ", "WATCH", "PUTON",
+          "PUTOFF", "TYPE", "PUSH", "PULL", "TOUCH", "WASH", "RINSE", "SCRUB", "POUR", "LIE",
+          "SLEEP", "WAKEUP", "POINTAT", "DROP", "GREET", "MOVE", "PLUGIN", "PLUGOUT", "CUT", "EAT",
+          "PUTOBJBACK", "WIPE", "RELEASE", "SQUEEZE", "END")
+
+
+@dataclass(frozen=True, slots=True)
+class ApmTrainSettings:
+    """Everything ``vheval train apm`` takes (recorded in the card)."""
+
+    out: Path
+    """Output folder (checkpoint, tokenizer, card, resumable state)."""
+    arch: str = "bart"
+    """``bart``, ``t5``, ``bert`` (bert2bert) or ``roberta`` (roberta2roberta)."""
+    init: str = "tiny"
+    """``tiny`` (random tiny model) or a checkpoint folder (e.g. the imitation output)."""
+    objective: Objective = "il"
+    """``il`` (cross-entropy on gold programs) or ``reinforce`` (interpreter rewards)."""
+    benchmark: str = "demo"
+    """Benchmark name for :func:`vheval.data.load_benchmark`."""
+    data: Path | None = None
+    """Data root for the benchmark (None: the embedded demo / default root)."""
+    summaries: SummarySource = "oracle"
+    """Summary in the APM input: ``oracle`` (from the graph) or ``reference``."""
+    mode: TargetMode = "program"
+    """``program`` (whole program, open loop) or ``next_step`` (closed loop)."""
+    reward: RewardKind = "exec"
+    """REINFORCE reward: ``exec``, ``success`` or ``gcr``."""
+    grammar: bool = True
+    """Grammar-constrained decoding (scene objects only) for sampling and validation."""
+    val_fraction: float = 0.25
+    """Share of in-distribution episodes held out for validation."""
+    split_seed: int = 0
+    """Seed of the held-out selection."""
+    loop: LoopConfig = field(default_factory=LoopConfig)
+    """Optimiser settings."""
+    imitation: ImitationConfig = field(default_factory=ImitationConfig)
+    """Imitation settings (``objective == "il"``)."""
+    reinforce: ReinforceConfig = field(default_factory=ReinforceConfig)
+    """REINFORCE settings (``objective == "reinforce"``)."""
+
+    def __post_init__(self) -> None:
+        if self.arch not in APM_ARCHS:
+            raise ConfigError(f"unknown APM architecture {self.arch!r}",
+                              hint=f"choose one of: {', '.join(APM_ARCHS)}")
+        if self.objective not in ("il", "reinforce"):
+            raise ConfigError(f"objective must be il or reinforce, got {self.objective!r}")
+        if self.objective == "reinforce" and self.mode != "program":
+            raise ConfigError("REINFORCE trains whole programs (--mode program): the interpreter "
+                              "rewards a complete program")
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-able form (paths as strings)."""
+        d = asdict(self)
+        d["out"] = str(self.out)
+        d["data"] = None if self.data is None else str(self.data)
+        return d
+
+
+@dataclass(frozen=True, slots=True)
+class TrainReport:
+    """What a finished training run reports."""
+
+    out: Path
+    """The checkpoint folder."""
+    card: dict[str, Any]
+    """The card as written."""
+    validation: dict[str, float]
+    """Final validation metrics (held-out episodes)."""
+    loop: LoopResult
+    """Curve and timings."""
+
+
+def build_grammar(tokenizer: Any, vocab_size: int, targets: Sequence[str], *,
+                  mode: TargetMode = "program") -> ProgramGrammar:
+    """The decoding grammar for ``tokenizer`` with verb arities learned from ``targets``."""
+    return ProgramGrammar.from_vocab(
+        tokenizer.get_vocab(), vocab_size=vocab_size, eos_id=int(tokenizer.eos_token_id),
+        special_ids=tokenizer.all_special_ids, arities=arities_from_programs(targets),
+        max_steps=1 if mode == "next_step" else None)
+
+
+def load_apm(arch: str, folder: str | Path) -> tuple[Any, Any]:
+    """``(model, tokenizer)`` from a local safetensors checkpoint folder (offline).
+
+    Raises:
+        ConfigError: unknown architecture.
+        AdapterError: missing folder or weights (via :func:`resolve_checkpoint`).
+    """
+    import transformers
+
+    from vheval.models.checkpoint import resolve_checkpoint
+
+    if arch not in _CLASSES:
+        raise ConfigError(f"unknown APM architecture {arch!r}")
+    ckpt = resolve_checkpoint(arch, str(folder), role="apm")
+    cls = getattr(transformers, _CLASSES[arch])
+    model = cls.from_pretrained(str(ckpt.path), local_files_only=True, use_safetensors=True)
+    tokenizer = transformers.AutoTokenizer.from_pretrained(str(ckpt.path), local_files_only=True)
+    return model, tokenizer
+
+
+def _tokenizer_texts(train: Sequence[ApmExample], graphs: Sequence[Mapping[str, Any]]) -> list[str]:
+    objects = sorted({c for g in graphs for c in scene_classes(g)})
+    return ([e.source for e in train] + [e.target for e in train]
+            + [" ".join(f"<{c}>" for c in objects), " ".join(f"[{v}]" for v in _VERBS)])
+
+
+def _load_episodes(settings: ApmTrainSettings) -> Sequence[Episode]:
+    from vheval.data import load_benchmark
+
+    return load_benchmark(settings.benchmark, data=settings.data).episodes
+
+
+def train_apm(
+    settings: ApmTrainSettings,
+    *,
+    episodes: Sequence[Episode] | None = None,
+    graph_of: Callable[[Episode], Mapping[str, Any]] | None = None,
+    progress: bool = True,
+) -> TrainReport:
+    """Train an APM and write checkpoint + card to ``settings.out``; resumes when interrupted.
+
+    Args:
+        settings: what to train.
+        episodes: the benchmark's episodes (default: :func:`vheval.data.load_benchmark`).
+        graph_of: episode -> initial graph (default: :func:`vheval.data.load_graph`).
+        progress: show the progress bar.
+
+    Raises:
+        ConfigError: bad settings, no training pairs, or ``out`` holding another run's state.
+        TrainingDiverged: NaN/inf loss.
+    """
+    import torch
+
+    t0 = time.perf_counter()
+    if settings.loop.threads:
+        torch.set_num_threads(settings.loop.threads)
+    if graph_of is None:
+        from vheval.data import load_graph
+
+        def graph_of(e: Episode) -> Mapping[str, Any]:
+            return load_graph(e.graph)
+
+    all_eps = list(episodes if episodes is not None else _load_episodes(settings))
+    splits = split_episodes(all_eps, val_fraction=settings.val_fraction, seed=settings.split_seed)
+    if not splits.train:
+        raise ConfigError("the benchmark has no in-distribution episodes to train on")
+    train = apm_examples(splits.train, summaries=settings.summaries, mode=settings.mode,
+                         graph_of=graph_of)
+    val = apm_examples(splits.val, summaries=settings.summaries, mode=settings.mode,
+                       graph_of=graph_of)
+    val_programs = (val if settings.mode == "program" else
+                    apm_examples(splits.val, summaries=settings.summaries, graph_of=graph_of))
+    model, tokenizer, init_info = _init_model(settings, train, [graph_of(e) for e in all_eps])
+    vocab_size = int(model.get_output_embeddings().weight.shape[0])
+    grammar = (build_grammar(tokenizer, vocab_size, [e.target for e in train], mode=settings.mode)
+               if settings.grammar else None)
+    val_ctx = episode_contexts(splits.val, graph_of)
+
+    def evaluate() -> dict[str, float]:
+        metrics = {"val_loss": validation_loss(model, tokenizer, val, settings.imitation)} \
+            if val else {}
+        if settings.mode == "program" and val_programs:
+            programs = predict_programs(model, tokenizer, val_programs, grammar=grammar)
+            metrics.update(score_programs(val_programs, programs, val_ctx))
+        return metrics
+
+    step_fn = _step_fn(settings, model, tokenizer, train, splits, graph_of, grammar)
+    fingerprint = {"settings": {k: v for k, v in settings.to_dict().items() if k != "out"},
+                   "data": data_hash(train), "init": init_info}
+    result = run_loop(model, step_fn, settings.loop, out=settings.out, fingerprint=fingerprint,
+                      evaluate=evaluate if (val or val_programs) else None, progress=progress,
+                      description=f"train apm {settings.arch} {settings.objective}")
+    final = {k: v for k, v in (result.validation[-1] if result.validation else {}).items()
+             if k != "step"}
+    model.save_pretrained(settings.out, safe_serialization=True)
+    tokenizer.save_pretrained(settings.out)
+    card = {
+        "kind": "apm",
+        "arch": settings.arch,
+        "objective": settings.objective,
+        "regime": "fine-tuned",
+        "init": init_info,
+        "settings": settings.to_dict(),
+        "seed": settings.loop.seed,
+        "data": {"benchmark": settings.benchmark, "hash": data_hash(train),
+                 "n_train": len(train), "n_val": len(val), "summaries": settings.summaries,
+                 "mode": settings.mode, "train_episodes": [e.id for e in splits.train],
+                 "val_episodes": [e.id for e in splits.val],
+                 "novel_episodes_excluded": len(splits.novel)},
+        "decoding": {"grammar": grammar is not None, "scene_objects": "graph",
+                     "arities": arities_from_programs(e.target for e in train),
+                     "max_steps": 1 if settings.mode == "next_step" else None,
+                     "strategy": "greedy"},
+        "curve": result.curve,
+        "validation": result.validation,
+        "final_validation": final,
+        "resumed_from_step": result.resumed_from,
+        "elapsed_s": round(time.perf_counter() - t0, 2),
+        "versions": versions(),
+    }
+    write_card(settings.out, card)
+    return TrainReport(settings.out, card, final, result)
+
+
+def _init_model(settings: ApmTrainSettings, train: Sequence[ApmExample],
+                graphs: Sequence[Mapping[str, Any]]) -> tuple[Any, Any, dict[str, Any]]:
+    if settings.init != "tiny":
+        model, tokenizer = load_apm(settings.arch, settings.init)
+        card = read_card(settings.init) or {}
+        info = {"checkpoint": str(settings.init), "objective": card.get("objective"),
+                "data_hash": (card.get("data") or {}).get("hash")}
+        return model, tokenizer, info
+    from vheval.models.tiny import build_tiny
+
+    with tempfile.TemporaryDirectory(prefix="vheval-tiny-") as tmp:
+        folder = build_tiny(settings.arch, Path(tmp), texts=_tokenizer_texts(train, graphs),
+                            seed=settings.loop.seed)
+        model, tokenizer = load_apm(settings.arch, folder)
+    return model, tokenizer, {"checkpoint": "tiny", "seed": settings.loop.seed}
+
+
+def _step_fn(settings: ApmTrainSettings, model: Any, tokenizer: Any,
+             train: Sequence[ApmExample], splits: EpisodeSplits,
+             graph_of: Callable[[Episode], Mapping[str, Any]],
+             grammar: ProgramGrammar | None) -> Callable[[int], StepOutput]:
+    if settings.objective == "il":
+        return imitation_step_fn(model, tokenizer, train, settings.imitation,
+                                 seed=settings.loop.seed)
+    contexts: Mapping[str, EpisodeContext] = episode_contexts(splits.train, graph_of)
+    reward = interpreter_reward(settings.reward, contexts)
+    return reinforce_step_fn(model, tokenizer, train, reward, settings.reinforce,
+                             seed=settings.loop.seed, grammar=grammar)
