@@ -74,11 +74,13 @@ def bench_interpreter(
     table = Table("measure", "vheval", "reference", title=f"interpreter ({r['programs']} programs)")
     rows: list[tuple[str, Any, Any]] = [
         ("median ms / program", r["median_ms_per_program"], r["reference_median_ms_per_program"]),
-        ("median ms / program + state history", r["median_ms_per_program_with_full_state_history"],
+        ("median ms / program (with per-step history)", r["median_ms_per_program"],
          r["reference_median_ms_per_program_with_history"]),
+        ("median ms to rebuild one step's state", r["median_ms_state_snapshot"], None),
         ("ms / step", r["ms_per_step"], r["reference_ms_per_step"]),
         ("programs / s", r["programs_per_s"], None),
-        ("median graph load ms", r["median_graph_load_ms"], None),
+        ("median graph load ms (JSON + index)", r["median_graph_load_ms"], None),
+        ("median graph index ms", r["median_graph_index_ms"], None),
     ]
     for name, ours, ref in rows:
         table.add_row(name, f"{ours:.4g}", "" if ref is None else f"{ref:.4g}")

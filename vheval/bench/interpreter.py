@@ -7,6 +7,7 @@ kept in memory, so the 375 MB of graphs never sit in RAM at once.
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import statistics
@@ -273,22 +274,33 @@ def run_benchmark(root: Path, *, repeats: int = 3, limit: int | None = None) -> 
     """Time graph loading and execution on the originals and the mutated records.
 
     Programs are parsed and graphs loaded outside the timed execution (as the reference's
-    14 ms/program was measured); graph loading (``json.loads`` + :meth:`EnvGraph.from_dict`) is
-    timed separately. Each program's best of ``repeats`` runs is kept.
+    14 ms/program was measured); every timed run also records its per-step state history
+    (deltas). Graph loading is timed separately: ``median_graph_load_ms`` parses the
+    init_and_final file (both graphs) and indexes ``init_graph``; ``median_graph_index_ms`` is
+    :meth:`EnvGraph.from_dict` alone. ``median_ms_state_snapshot`` rebuilds one mid-program
+    state from the deltas. Each program's best of ``repeats`` runs is kept.
     """
     from vheval.program.parser import parse_program
 
     load_ms: list[float] = []
+    index_ms: list[float] = []
     per_prog: dict[str, list[float]] = {"original": [], "mutated": []}
     steps: dict[str, int] = {"original": 0, "mutated": 0}
-    history_ms: list[float] = []
+    snapshot_ms: list[float] = []
     for n_case, case in enumerate(iter_cases(root, profiles=("vh-dataset",))):
         if limit is not None and n_case >= limit:
             break
         t0 = time.perf_counter()
-        data = json.loads(case.raw)
+        gc.disable()  # as vheval.env.batch.load_graph_file does
+        try:
+            data = json.loads(case.raw)
+        finally:
+            gc.enable()
+        t1 = time.perf_counter()
         g = EnvGraph.from_dict(data["init_graph"])
-        load_ms.append((time.perf_counter() - t0) * 1000)
+        t2 = time.perf_counter()
+        load_ms.append((t2 - t0) * 1000)
+        index_ms.append((t2 - t1) * 1000)
         del data
         for _, rec in case.records["vh-dataset"]:
             prog = parse_program(rec["program_text"])
@@ -299,14 +311,14 @@ def run_benchmark(root: Path, *, repeats: int = 3, limit: int | None = None) -> 
                 t = time.perf_counter()
                 res = execute(prog, g)
                 best = min(best, time.perf_counter() - t)
-            assert res is not None
+            if res is None:  # repeats < 1
+                continue
             per_prog[kind].append(best * 1000)
             steps[kind] += max(1, len(res.steps))
-            if kind == "original":
+            if kind == "original" and res.n_executed:
                 t = time.perf_counter()
-                for k in range(res.n_executed + 1):
-                    res.state_at(k)
-                history_ms.append((time.perf_counter() - t) * 1000 + best * 1000)
+                res.state_at(res.n_executed // 2)
+                snapshot_ms.append((time.perf_counter() - t) * 1000)
     allp = per_prog["original"] + per_prog["mutated"]
     total_ms = sum(allp)
     n_steps = steps["original"] + steps["mutated"]
@@ -321,9 +333,9 @@ def run_benchmark(root: Path, *, repeats: int = 3, limit: int | None = None) -> 
         if per_prog["mutated"] else 0.0,
         "ms_per_step": (total_ms / n_steps) if n_steps else 0.0,
         "median_graph_load_ms": statistics.median(load_ms) if load_ms else 0.0,
+        "median_graph_index_ms": statistics.median(index_ms) if index_ms else 0.0,
         "graphs": len(load_ms),
-        "median_ms_per_program_with_full_state_history": statistics.median(history_ms)
-        if history_ms else 0.0,
+        "median_ms_state_snapshot": statistics.median(snapshot_ms) if snapshot_ms else 0.0,
         "reference_median_ms_per_program": REFERENCE_MS_PER_PROGRAM,
         "reference_median_ms_per_program_with_history": REFERENCE_MS_PER_PROGRAM_WITH_HISTORY,
         "reference_ms_per_step": REFERENCE_MS_PER_STEP,

@@ -9,6 +9,7 @@ Output line: ``{"id", "executable", "first_failed_step", "error_category", "erro
 
 from __future__ import annotations
 
+import gc
 import json
 from collections import OrderedDict
 from collections.abc import Iterable, Iterator
@@ -45,7 +46,14 @@ def load_graph_file(path: str | Path) -> EnvGraph:
     """Load a bare graph or an init_and_final_graphs file (``init_graph``) as an EnvGraph."""
     p = Path(path)
     try:
-        data = json.loads(p.read_bytes())
+        raw = p.read_bytes()
+        was_enabled = gc.isenabled()
+        gc.disable()  # json.loads of a multi-MB graph: collection passes would dominate
+        try:
+            data = json.loads(raw)
+        finally:
+            if was_enabled:
+                gc.enable()
     except OSError as exc:
         raise DataError(f"cannot read graph file: {exc.strerror}", path=p) from None
     except json.JSONDecodeError as exc:

@@ -8,6 +8,7 @@ and each step's changes form a small delta (the per-step history) instead of a g
 
 from __future__ import annotations
 
+import gc
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -140,6 +141,16 @@ class EnvGraph:
         """
         if not isinstance(graph, Mapping):
             raise GraphError(f"a graph must be a JSON object, got {type(graph).__name__}")
+        was_enabled = gc.isenabled()
+        gc.disable()  # thousands of small containers: collection passes would dominate
+        try:
+            return cls._build(graph, require_character)
+        finally:
+            if was_enabled:
+                gc.enable()
+
+    @classmethod
+    def _build(cls, graph: Mapping[str, Any], require_character: bool) -> EnvGraph:
         if "nodes" not in graph and isinstance(graph.get("init_graph"), Mapping):
             graph = graph["init_graph"]
         nodes_json = graph.get("nodes")
@@ -177,26 +188,42 @@ class EnvGraph:
             g.by_class.setdefault(g.nodes[nid].class_name, []).append(nid)
             g._out[nid] = {}
             g._in[nid] = {}
+        nodes = g.nodes
+        edges, out_idx, in_idx = g._edges, g._out, g._in
         for pos, ej in enumerate(edges_json):
-            if not isinstance(ej, Mapping):
-                raise GraphError(f"edge #{pos}: expected an object, got {type(ej).__name__}")
             try:
-                f, rel, t = int(ej["from_id"]), str(ej["relation_type"]).upper(), int(ej["to_id"])
+                f, rel, t = ej["from_id"], ej["relation_type"], ej["to_id"]
+                if type(f) is not int or type(t) is not int:
+                    f, t = int(f), int(t)
+                if rel not in RELATIONS:
+                    rel = str(rel).upper()
             except (KeyError, TypeError, ValueError):
                 raise GraphError(
-                    f"edge #{pos} {dict(ej)!r}: needs integer 'from_id', 'to_id' and a "
-                    "'relation_type'"
+                    f"edge #{pos} {ej!r}: needs integer 'from_id', 'to_id' and a 'relation_type'"
                 ) from None
             if rel not in RELATIONS:
                 raise GraphError(
                     f"edge #{pos} {f} -{ej['relation_type']}-> {t}: unknown relation "
                     f"{ej['relation_type']!r}; expected one of {', '.join(sorted(RELATIONS))}"
                 )
-            if t not in g.nodes:
+            if t not in nodes:
                 raise GraphError(f"edge #{pos} {f} -{rel}-> {t}: to_id {t} is not a node")
-            if f not in g.nodes:
+            if f not in nodes:
                 raise GraphError(f"edge #{pos} {f} -{rel}-> {t}: from_id {f} is not a node")
-            g._add(f, rel, t)
+            key = (f, rel, t)
+            if key in edges:
+                continue
+            edges[key] = None
+            o = out_idx[f].get(rel)
+            if o is None:
+                out_idx[f][rel] = {t}
+            else:
+                o.add(t)
+            i = in_idx[t].get(rel)
+            if i is None:
+                in_idx[t][rel] = {f}
+            else:
+                i.add(f)
         chars = tuple(nid for nid in order if g.nodes[nid].class_name == "character")
         if not chars and require_character:
             raise GraphError("the graph has no node with class_name 'character'")

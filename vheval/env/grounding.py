@@ -4,7 +4,8 @@
 the node's class is only a warning). ``(script_id)`` alone is grounded consistently within the
 program: the same (name, script id) always gets the same node, different script ids of one name
 get different nodes while candidates last. Candidates are nodes whose class is the name, then
-its class-name equivalents (``class_name_equivalence.json``), then the dataset's room chain
+its class-name equivalents (``class_name_equivalence.json``, both directions), then the
+dataset's room chain
 (kitchen<->dining_room, living_room<->home_office, entrance_hall->living_room,
 kids_bedroom->bedroom). A name with no candidate in the scene is a hallucinated object.
 """
@@ -14,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from types import MappingProxyType
+from typing import Literal
 
 from vheval.env.graph import EnvGraph
 from vheval.program.model import ObjectRef, Program, Step
@@ -61,6 +63,9 @@ def candidate_classes(name: str, equivalence: Equivalence | None) -> list[str]:
     for c in ROOM_EQUIVALENCE.get(name, ()):
         if c not in out:
             out.append(c)
+    for cls, names in (equivalence or {}).items():  # reverse: "tv" is listed under television
+        if name in names and cls not in out:
+            out.append(cls)
     return out
 
 
@@ -76,6 +81,9 @@ def ground_program(
     *,
     equivalence: Equivalence | None = None,
     keep_graph_ids: bool = True,
+    strategy: Literal["first", "executable"] = "first",
+    semantics: str = "vh-dataset",
+    max_candidates: int = 24,
 ) -> GroundingResult:
     """Ground a program's references in a graph.
 
@@ -85,60 +93,95 @@ def ground_program(
         equivalence: script name -> equivalent graph class names.
         keep_graph_ids: False drops every graph id first and re-grounds all references by
             (name, script id) - how scene-1 programs are moved into the other apartments.
+        strategy: ``first``: each (name, script id) takes the first unused candidate in file
+            order. ``executable``: for each reference in order of first use, try its candidates
+            (up to ``max_candidates``) with the others at their ``first`` choice and keep the one
+            that lets the program run furthest under ``semantics`` (the first that executes it
+            wins) - the dataset's own grounding searched in the same spirit.
+        semantics: executor profile for the ``executable`` strategy.
+        max_candidates: candidates tried per reference by the ``executable`` strategy.
     """
     g = graph if isinstance(graph, EnvGraph) else EnvGraph.from_dict(graph)
-    bindings: dict[tuple[str, int | None], int] = {}
-    used: set[int] = set()
     hallucinated: list[str] = []
     warnings: list[str] = []
-    if keep_graph_ids:
-        for step in program.steps:
-            for ref in step.args:
-                if ref.graph_id is not None:
-                    used.add(ref.graph_id)
+    kept: set[int] = set()
+    keys: list[tuple[str, int | None]] = []
+    for step in program.steps:
+        for ref in step.args:
+            if keep_graph_ids and ref.graph_id is not None:
+                kept.add(ref.graph_id)
+                node = g.nodes.get(ref.graph_id)
+                if node is not None and not _name_matches(ref.name, node.class_name,
+                                                          equivalence):
+                    msg = (f"<{ref.name}> ({ref.id_text().strip('()')}) is bound to node "
+                           f"{ref.graph_id} of class {node.class_name!r}")
+                    if msg not in warnings:
+                        warnings.append(msg)
+            elif (ref.name, ref.script_id) not in keys:
+                keys.append((ref.name, ref.script_id))
+    cands: dict[tuple[str, int | None], list[int]] = {}
+    for key in keys:
+        if key[0] == "character" and g.character >= 0:
+            cands[key] = [g.character]
+            continue
+        cands[key] = [nid for cls in candidate_classes(key[0], equivalence)
+                      for nid in g.ids_of_class(cls)]
+        if not cands[key] and key[0] not in hallucinated:
+            hallucinated.append(key[0])
 
-    def bind(ref: ObjectRef) -> ObjectRef:
-        if keep_graph_ids and ref.graph_id is not None:
-            node = g.nodes.get(ref.graph_id)
-            if node is not None and not _name_matches(ref.name, node.class_name, equivalence):
-                msg = (f"<{ref.name}> ({ref.id_text().strip('()')}) is bound to node "
-                       f"{ref.graph_id} of class {node.class_name!r}")
-                if msg not in warnings:
-                    warnings.append(msg)
-            return ref
-        key = (ref.name, ref.script_id)
-        if key in bindings:
-            return replace(ref, graph_id=bindings[key])
-        if ref.name == "character" and g.character >= 0:
-            bindings[key] = g.character
-            return replace(ref, graph_id=g.character)
-        first: int | None = None
-        chosen: int | None = None
-        for cls in candidate_classes(ref.name, equivalence):
-            for nid in g.ids_of_class(cls):
-                if first is None:
-                    first = nid
-                if nid not in used:
-                    chosen = nid
+    def assign(fixed: Mapping[tuple[str, int | None], int]) -> dict[tuple[str, int | None], int]:
+        used = set(kept) | set(fixed.values())
+        out: dict[tuple[str, int | None], int] = {}
+        for key in keys:
+            if key in fixed:
+                out[key] = fixed[key]
+                continue
+            options = cands[key]
+            if not options:
+                continue
+            choice = next((n for n in options if n not in used), options[0])
+            used.add(choice)
+            out[key] = choice
+        return out
+
+    def build(binding: Mapping[tuple[str, int | None], int]) -> Program:
+        def bind(ref: ObjectRef) -> ObjectRef:
+            if keep_graph_ids and ref.graph_id is not None:
+                return ref
+            return replace(ref, graph_id=binding.get((ref.name, ref.script_id)))
+
+        steps = tuple(Step(s.action, tuple(bind(r) for r in s.args), s.line)
+                      for s in program.steps)
+        return replace(program, steps=steps)
+
+    fixed: dict[tuple[str, int | None], int] = {}
+    if strategy == "executable" and keys and not hallucinated:
+        from vheval.env.executor import execute
+
+        for key in keys:
+            best: tuple[bool, int] | None = None
+            best_node = None
+            for cand in cands[key][:max_candidates]:
+                trial = dict(fixed)
+                trial[key] = cand
+                res = execute(build(assign(trial)), g, semantics=semantics)
+                score = (res.executable, res.n_executed)
+                if best is None or score > best:
+                    best, best_node = score, cand
+                if res.executable:
                     break
-            if chosen is not None:
-                break
-        if chosen is None and first is not None:
-            chosen = first
-            warnings.append(f"<{ref.name}> ({ref.script_id}) shares node {first} "
-                            "(no unused node of that class)")
-        if chosen is None:
-            if ref.name not in hallucinated:
-                hallucinated.append(ref.name)
-            return replace(ref, graph_id=None)
-        bindings[key] = chosen
-        used.add(chosen)
-        return replace(ref, graph_id=chosen)
-
-    steps = tuple(Step(s.action, tuple(bind(r) for r in s.args), s.line) for s in program.steps)
+            if best_node is not None:
+                fixed[key] = best_node
+    binding = assign(fixed)
+    seen: dict[int, tuple[str, int | None]] = {}
+    for key, nid in binding.items():
+        if nid in seen and cands[key] and len(cands[key]) > 0 and key[0] != "character":
+            warnings.append(f"<{key[0]}> ({key[1]}) shares node {nid} with "
+                            f"<{seen[nid][0]}> ({seen[nid][1]}) (no unused node of that class)")
+        seen.setdefault(nid, key)
     return GroundingResult(
-        program=replace(program, steps=steps),
-        bindings=MappingProxyType(bindings),
+        program=build(binding),
+        bindings=MappingProxyType(binding),
         hallucinated=tuple(hallucinated),
         warnings=tuple(warnings),
     )

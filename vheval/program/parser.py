@@ -187,9 +187,8 @@ def _parse(text: str, *, lenient: bool) -> Program:
             continue
         index = n_candidates
         n_candidates += 1
-        if stopped:
-            if not lenient:
-                continue
+        if stopped and not lenient:
+            continue
         offset = len(raw) - len(raw.lstrip())
         try:
             step = _strict_step(stripped, offset)
