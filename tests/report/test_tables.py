@@ -25,7 +25,7 @@ from vheval.report.render import (
     render_markdown,
     tex_escape,
 )
-from vheval.report.table import Table
+from vheval.report.table import Block, Column, Row, Table, highlight, make_cell
 
 GOLDEN = Path(__file__).parent / "golden"
 NASTY = "blip_v2 & co #1 {x} 50% $~^\\"
@@ -99,9 +99,9 @@ def test_bold_within_block_and_top_across_blocks(hand_table: Table) -> None:
     assert _cell(hand_table, "oracle", "Environment 1", "Bleu_1").best
     assert not _cell(hand_table, "oracle", "Environment 2", "Bleu_1").best
     assert _cell(hand_table, NASTY, "Environment 2", "Bleu_1").best
-    # ties are all bold
-    assert _cell(hand_table, NASTY, "Environment 1", "exec_rate").best
-    assert _cell(hand_table, NASTY, "Environment 2", "exec_rate").best
+    # all rows tie (50.00 both): nothing to single out
+    assert not _cell(hand_table, NASTY, "Environment 1", "exec_rate").best
+    assert not _cell(hand_table, NASTY, "Environment 2", "exec_rate").best
     # Average rows compete across blocks: 50.00 (nasty) > 45.00 (oracle) for BLEU-1
     assert _cell(hand_table, NASTY, "Average", "Bleu_1").top
     assert not _cell(hand_table, "oracle", "Average", "Bleu_1").top
@@ -109,6 +109,15 @@ def test_bold_within_block_and_top_across_blocks(hand_table: Table) -> None:
     tex = render_latex(hand_table)
     assert r"\textcolor{orange}{\textbf{50.00$\pm$0.00}}" in tex
     assert r"\textbf{60.00$\pm$14.14}" in tex
+
+
+def test_partial_ties_all_marked() -> None:
+    cols = (Column("m", "M"),)
+    rows = tuple(Row(f"r{i}", (make_cell([v]),)) for i, v in enumerate((0.5, 0.5, 0.4)))
+    (block,) = highlight([Block("b", rows)], cols, top_rows="all")
+    assert [r.cells[0].best for r in block.rows] == [True, True, False]
+    (block,) = highlight([Block("b", rows[:2])], cols, top_rows="all")
+    assert not any(r.cells[0].best or r.cells[0].top for r in block.rows)
 
 
 def test_latex_escapes_every_name(hand_table: Table) -> None:

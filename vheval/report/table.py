@@ -177,17 +177,18 @@ def highlight(
             or none (no ``top`` marks).
         top_columns: whether every column gets a ``top`` mark or only Average columns.
 
-    Higher is better for every table metric. Ties are all marked. A column with one row in a
-    block gets no bold (nothing to compare).
+    Higher is better for every table metric. Ties are all marked, but when every candidate
+    ties there is nothing to single out and nothing is marked; likewise a lone candidate.
     """
     out = [list(b.rows) for b in blocks]
     for j, col in enumerate(columns):
         for rows in out:
             items = [i for i, r in enumerate(rows) if r.kind == "item"
                      and r.cells[j].status == "ok"]
-            if len(items) < 2:
+            shown = {_display(rows[i].cells[j]) for i in items}
+            if len(shown) < 2:
                 continue
-            best = max(_display(rows[i].cells[j]) for i in items)
+            best = max(shown)
             for i in items:
                 if _display(rows[i].cells[j]) == best:
                     rows[i] = _set(rows[i], j, best=True)
@@ -195,9 +196,10 @@ def highlight(
             continue
         cand = [(b, i) for b, rows in enumerate(out) for i, r in enumerate(rows)
                 if (top_rows == "all" or r.kind == "average") and r.cells[j].status == "ok"]
-        if len(cand) < 2:
+        values = {_display(out[b][i].cells[j]) for b, i in cand}
+        if len(values) < 2:
             continue
-        top = max(_display(out[b][i].cells[j]) for b, i in cand)
+        top = max(values)
         for b, i in cand:
             if _display(out[b][i].cells[j]) == top:
                 out[b][i] = _set(out[b][i], j, top=True)
