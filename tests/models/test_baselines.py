@@ -197,3 +197,12 @@ def test_retrieval_equivalence_table(tmp_path: Path, kitchen_graph: dict) -> Non
     apm = build_predictor(f"retrieval={tmp_path}")
     apm.fit([_ep("t", "Watch", "", "[SWITCHON] <television> (1.3)")])
     assert apm.predict([_req("q", "Watch", graph=kitchen_graph)]) == ["[SWITCHON] <television> (1.14)"]
+
+
+def test_retrieval_follows_the_room_chain(kitchen_graph: dict) -> None:
+    graph = {**kitchen_graph, "nodes": [
+        {**n, "class_name": "dining_room"} if n["id"] == 1 else n for n in kitchen_graph["nodes"]
+    ]}
+    apm = build_predictor("retrieval")
+    apm.fit([_ep("t", "Eat", "", "[WALK] <kitchen> (1.7)")])
+    assert apm.predict([_req("q", "Eat", graph=graph)]) == ["[WALK] <kitchen> (1.1)"]

@@ -120,3 +120,18 @@ def test_digest_depends_on_content_not_path(tmp_path: Path) -> None:
     (b / "model.safetensors").write_bytes(b"\x01" * 32)
     assert checkpoint_digest(a) != checkpoint_digest(b)
     assert resolve_checkpoint("bart", str(a), role="apm").digest == checkpoint_digest(a)
+
+
+def test_entry_point_plugins_build_like_builtins(monkeypatch: pytest.MonkeyPatch) -> None:
+    from importlib.metadata import EntryPoint
+
+    import vheval.models.registry as reg
+    from vheval.registry import Registry
+
+    plugin = EntryPoint("my-oracle", "vheval.models.oracle:build", "vheval.sum")
+    monkeypatch.setattr("vheval.registry.entry_points",
+                        lambda group: [plugin] if group == "vheval.sum" else [])
+    fresh: Registry[reg.SummarizerFactory] = Registry("summarizer", "vheval.sum")
+    monkeypatch.setattr(reg, "SUMMARIZERS", fresh)
+    assert "my-oracle" in fresh.names()
+    assert build_summarizer("my-oracle=3").describe()["args"] == {"max_items": 3}

@@ -9,9 +9,11 @@ Used by the ``retrieval`` APM: a program retrieved from a training episode names
    (initially the character's room);
 3. else any not-yet-bound node of that class, then any node of that class (lowest id first).
 
-Classes match after normalisation (case, spaces, hyphens) and, when given, through the
-class-name equivalence table. A class absent from the scene keeps its reference unchanged, so
-the interpreter reports it as a hallucinated object.
+Classes match after normalisation (case, spaces, hyphens), then through the class-name
+equivalence table when given, then the dataset's room chain (kitchen <-> dining_room...), in the
+order of :func:`vheval.env.grounding.candidate_classes` (the interpreter's own grounding). A
+class absent from the scene keeps its reference unchanged, so the interpreter reports it as a
+hallucinated object.
 """
 
 from __future__ import annotations
@@ -19,6 +21,8 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping, Sequence
 from typing import Any
+
+from vheval.env.grounding import candidate_classes
 
 from ._scene import scene_facts
 
@@ -57,8 +61,8 @@ def reground_program(
     current_room = facts.room
 
     def candidates(cls: str) -> list[int]:
-        found = list(by_class.get(cls, ()))
-        for alt in equiv.get(cls, ()):
+        found: list[int] = []
+        for alt in candidate_classes(cls, equiv):
             found += [i for i in by_class.get(alt, ()) if i not in found]
         return found
 
