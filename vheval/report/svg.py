@@ -52,9 +52,9 @@ def _nice_max(value: float) -> float:
 def _axes(y_max: float, y_label: str, title: str) -> list[str]:
     parts = [f'<text x="{_L}" y="16" class="t">{escape(title)}</text>']
     plot_h = _H - _T - _B
-    for k in range(5):
-        v = y_max * k / 4
-        y = _T + plot_h - plot_h * k / 4
+    for k in range(6):  # five intervals: 0..100 by 20, 0..25 by 5, 0..10 by 2
+        v = y_max * k / 5
+        y = _T + plot_h - plot_h * k / 5
         parts.append(f'<line x1="{_L}" y1="{y:.1f}" x2="{_W - _R}" y2="{y:.1f}" class="g"/>')
         parts.append(f'<text x="{_L - 6}" y="{y + 4:.1f}" class="yl">{v:g}</text>')
     parts.append(f'<text x="14" y="{_T + plot_h / 2:.1f}" class="ax" '
@@ -99,7 +99,7 @@ def bar_chart(groups: Sequence[str], series: Sequence[Series], *, title: str, y_
             parts.append(f'<rect x="{x:.1f}" y="{y:.1f}" width="{bw * 0.92:.1f}" '
                          f'height="{h:.1f}" fill="{PALETTE[s % len(PALETTE)]}">'
                          f'<title>{escape(tip)}</title></rect>')
-            if err:
+            if err is not None and err > 1e-9:
                 cx = x + bw * 0.46
                 lo = _T + plot_h - plot_h * max(value - err, 0.0) / ymax
                 hi = _T + plot_h - plot_h * min(value + err, ymax) / ymax
