@@ -133,8 +133,9 @@ def test_real_trimmed_scene_with_testscene_geometry(shared_vh: Path) -> None:
     for image in images.values():
         assert len(image.getcolors(maxcolors=1 << 16) or []) > 8  # objects drawn, not blank
     assert len({png(i) for i in images.values()}) == 3
-    bare = render(graph, view="auto")  # trimmed nodes carry no boxes: only the header
+    bare = render(graph, view="auto")  # trimmed nodes carry no boxes: a grid layout instead
     assert png(bare) != png(images["auto"])
+    assert len(bare.getcolors(maxcolors=1 << 16) or []) > 8
     assert png(render(graph, view="auto", geometry=geometry)) == png(images["auto"])
 
 
@@ -151,3 +152,16 @@ def test_cli_render(tmp_path: Path, shared_vh: Path) -> None:
     assert Image.open(out).size == (200, 150)
     bad = CliRunner().invoke(app, [*args[:-2], "--size", "big"])
     assert bad.exit_code == 2
+
+
+def test_graph_without_any_boxes_gets_a_layout() -> None:
+    g = house()
+    for n in g["nodes"]:
+        n.pop("bounding_box", None)
+    plain = render(g, view="auto")
+    assert len(plain.getcolors(maxcolors=1 << 16) or []) > 8
+    assert png(render(house(fridge="OPEN"), view="auto")) != png(plain)
+    g_open = copy.deepcopy(g)
+    g_open["nodes"][2]["states"] = ["OPEN"]
+    assert png(render(g_open, view="auto")) != png(plain)
+    assert png(render(copy.deepcopy(g), view="auto")) == png(plain)

@@ -10,7 +10,8 @@ image ("SCHEMATIC"). Three views mirror VirtualHome's camera modes:
 Geometry: a node's own ``bounding_box`` ({center, size}, metres, y up) or, failing that, the
 box of the node with the same id and category in ``geometry`` (the TestScene graphs, whose ids
 below 1000 match the trimmed graphs for most objects). Objects without a box that are ON or
-INSIDE a boxed object are drawn as small boxes on it; others are not drawn.
+INSIDE another object are drawn as small boxes on it; rooms without a box are laid out in a
+row and their free-standing objects on a grid inside them, so any graph renders.
 
 The agent's position comes from the state, not from the static geometry: the centroid of the
 objects it is CLOSE to in its room, else its own box if inside that room, else the room centre.
@@ -36,7 +37,13 @@ from PIL import Image, ImageDraw, ImageFont
 
 from vheval.errors import ConfigError, DataError, GraphError
 
-__all__ = ["CATEGORY_COLOURS", "VIEWS", "Box", "View", "render", "render_file", "render_to_file"]
+#: bump when the drawing changes (observation cache keys include it)
+RENDER_VERSION = 2
+
+__all__ = [
+    "CATEGORY_COLOURS", "RENDER_VERSION", "VIEWS", "Box", "View", "render", "render_file",
+    "render_to_file",
+]
 
 View = Literal["auto", "first-person", "front-person"]
 VIEWS: tuple[str, ...] = ("auto", "first-person", "front-person")
@@ -151,11 +158,7 @@ def _index(graph: Mapping[str, Any], geometry: Mapping[str, Any] | None) -> _Sce
             elif rel in ("HOLDS_RH", "HOLDS_LH"):
                 held.append((rel != "HOLDS_RH", dst))
     held_ids = tuple(dict.fromkeys(i for _, i in sorted(held)))
-    for i in sorted(nodes):  # unboxed objects resting on/in a boxed one: a small box on top
-        if i not in boxes and i in parent and parent[i] in boxes and i not in held_ids:
-            (px, py, pz), (sx, sy, _) = boxes[parent[i]].center, boxes[parent[i]].size
-            k = i % 5 - 2
-            boxes[i] = Box((px + k * min(sx, 1.0) / 6, py + sy / 2 + 0.1, pz), (0.2, 0.2, 0.2))
+    _layout_missing(nodes, boxes, rooms, room_of, parent, set(held_ids))
     room_box = boxes.get(room) if room is not None else None
 
     def xz(i: int) -> tuple[float, float]:
@@ -182,6 +185,55 @@ def _index(graph: Mapping[str, Any], geometry: Mapping[str, Any] | None) -> _Sce
     norm = math.hypot(dx, dz)
     direction = (dx / norm, dz / norm) if norm > 1e-6 else (0.0, 1.0)
     return _Scene(nodes, boxes, room, agent, direction, held_ids, room_of)
+
+
+def _on_parent(nodes: Mapping[int, Any], boxes: dict[int, Box], parent: Mapping[int, int],
+               skip: set[int]) -> None:
+    """Unboxed objects ON/INSIDE a boxed one get a 0.2 m box on top of it (chains: repeat)."""
+    for _ in range(4):
+        placed = False
+        for i in sorted(nodes):
+            if i not in boxes and i not in skip and parent.get(i) in boxes:
+                (px, py, pz), (sx, sy, _) = boxes[parent[i]].center, boxes[parent[i]].size
+                k = i % 5 - 2
+                boxes[i] = Box((px + k * min(sx, 1.0) / 6, py + sy / 2 + 0.1, pz), (0.2, 0.2, 0.2))
+                placed = True
+        if not placed:
+            return
+
+
+def _layout_missing(nodes: Mapping[int, Mapping[str, Any]], boxes: dict[int, Box],
+                    rooms: set[int], room_of: Mapping[int, int], parent: Mapping[int, int],
+                    skip: set[int]) -> None:
+    """Give every drawable node a box when geometry lacks one (deterministic, by id).
+
+    Rooms without a box are laid out in a row of 6 x 6 m squares east of the known ones; objects
+    standing in a room without a box are put on a grid inside it; objects on or in another
+    object sit on top of it.
+    """
+    known = [boxes[r] for r in rooms if r in boxes]
+    east = max((b.center[0] + b.size[0] / 2 for b in known), default=-1.0) + 1.0
+    for r in sorted(rooms):
+        if r not in boxes:
+            boxes[r] = Box((east + 3.0, 1.25, 3.0), (6.0, 2.5, 6.0))
+            east += 7.0
+    _on_parent(nodes, boxes, parent, skip)
+    free: dict[int, list[int]] = {}
+    for i in sorted(nodes):
+        if (i not in boxes and i not in skip and i in room_of and i not in parent
+                and nodes[i].get("category") not in _SKIP):
+            free.setdefault(room_of[i], []).append(i)
+    for r, ids in free.items():
+        (cx, _, cz), (sx, _, sz) = boxes[r].center, boxes[r].size
+        cols = math.ceil(math.sqrt(len(ids)))
+        rows = math.ceil(len(ids) / cols)
+        cw, ch = sx / cols, sz / rows
+        for k, i in enumerate(ids):
+            height = 0.9 if nodes[i].get("category") in ("Furniture", "Appliances") else 0.5
+            x = cx - sx / 2 + (k % cols + 0.5) * cw
+            z = cz + sz / 2 - (k // cols + 0.5) * ch
+            boxes[i] = Box((x, height / 2, z), (0.6 * cw, height, 0.6 * ch))
+    _on_parent(nodes, boxes, parent, skip)
 
 
 def _font(size: int) -> ImageFont.FreeTypeFont | ImageFont.ImageFont:
