@@ -17,6 +17,7 @@ def run(
     benchmark: Annotated[str | None, typer.Option(help="Benchmark name (demo, vh7).")] = None,
     envs: Annotated[str | None, typer.Option(help="Environments: 1,2,.. or env1,.. (default all).")] = None,
     split: Annotated[str | None, typer.Option(help="in-distribution | novel | all.")] = None,
+    eval_set: Annotated[str | None, typer.Option(help="held-out (never trained on) | all.")] = None,
     sum_: Annotated[str | None, typer.Option("--sum", help="SUM: NAME or NAME=CHECKPOINT (oracle, blip..).")] = None,
     apm: Annotated[str | None, typer.Option("--apm", help="APM: NAME or NAME=CHECKPOINT (retrieval, bart..).")] = None,
     mode: Annotated[str | None, typer.Option(help="open | closed loop.")] = None,
@@ -45,7 +46,7 @@ def run(
     from vheval.pipeline import run as run_pipeline
 
     flags: dict[str, Any] = {
-        "data": data, "benchmark": benchmark, "envs": envs, "split": split, "sum": sum_,
+        "data": data, "benchmark": benchmark, "envs": envs, "split": split, "eval_set": eval_set, "sum": sum_,
         "apm": apm, "mode": mode, "view": view, "seeds": seeds, "batch_size": batch_size,
         "num_beams": num_beams, "device": device, "limit": limit, "output": output,
         "observations": observations, "metrics": metrics, "max_steps": max_steps, "threads": threads,
@@ -57,8 +58,10 @@ def run(
     cfg = RunConfig.from_toml(config, **flags) if config else RunConfig.from_mapping(flags)
     result = run_pipeline(cfg)
     console.print(summary_table(result.scores, title=f"vheval run: {cfg.sum} -> {cfg.apm} ({cfg.mode} loop)"))
-    console.print(f"{result.n_records} records ({result.n_new} new, cache {result.cache_hits} hits / "
-                  f"{result.cache_misses} misses) in {result.elapsed_s:.1f}s")
+    seen = "not evaluated (--eval-set all adds them)" if cfg.eval_set == "held-out" else "included"
+    console.print(f"{result.n_records} records ({result.n_new} new; cache {result.cache_hits} hits, "
+                  f"{result.cache_misses} misses) in {result.elapsed_s:.1f}s; "
+                  f"{result.n_train} training episodes {seen}", highlight=False)
     console.print(f"run directory: [bold]{result.run_dir}[/]", highlight=False)
 
 

@@ -21,7 +21,7 @@ def _inputs(scene1: tuple[Path, dict[str, Any]], n: int, goal: bool = True) -> l
     final = execute(GOLD, graph).final_graph()
     return [EpisodeInput(make_episode(path, i), 0, graph,
                          Goal.from_graphs(graph, final) if goal else None,
-                         parse_program(GOLD), "reference") for i in range(n)]
+                         parse_program(GOLD), ("reference",)) for i in range(n)]
 
 
 def _models(tmp_path: Path, predictor: Any, manifest_kinds: dict[str, str | None],

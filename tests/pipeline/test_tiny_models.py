@@ -39,7 +39,7 @@ def test_open_loop_with_tiny_models_hits_the_cache(
 ) -> None:
     path, graph = scene1
     goal = Goal.from_graphs(graph, execute(GOLD, graph).final_graph())
-    inputs = [EpisodeInput(make_episode(path, i), 0, graph, goal, parse_program(GOLD), "ref")
+    inputs = [EpisodeInput(make_episode(path, i), 0, graph, goal, parse_program(GOLD), ("ref",))
               for i in range(4)]
     manifest = write_manifest(tmp_path, {f"t/{i}": "ok" for i in range(4)})
     db = tmp_path / "cache.sqlite"
@@ -60,7 +60,7 @@ def test_closed_loop_with_tiny_models_runs_and_classifies(
     tiny_specs: tuple[str, str], scene1: tuple[Path, dict[str, Any]], tmp_path: Path
 ) -> None:
     path, graph = scene1
-    inputs = [EpisodeInput(make_episode(path, i), 0, graph, None, parse_program(GOLD), "ref")
+    inputs = [EpisodeInput(make_episode(path, i), 0, graph, None, parse_program(GOLD), ("ref",))
               for i in range(2)]
 
     class Everywhere(PrerenderedObservations):

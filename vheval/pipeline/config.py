@@ -23,10 +23,12 @@ __all__ = ["DEFAULT_METRICS", "VIEWS", "Mode", "RunConfig", "SplitChoice"]
 Mode = Literal["open", "closed"]
 SplitChoice = Literal["in-distribution", "novel", "all"]
 Device = Literal["cpu", "cuda"]
+EvalSet = Literal["held-out", "all"]
 
 MODES: tuple[str, ...] = ("open", "closed")
 SPLITS: tuple[str, ...] = ("in-distribution", "novel", "all")
 DEVICES: tuple[str, ...] = ("cpu", "cuda")
+EVAL_SETS: tuple[str, ...] = ("held-out", "all")
 VIEWS: tuple[str, ...] = ("auto", "first-person", "front-person")
 DEFAULT_METRICS: tuple[str, ...] = (
     "Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "METEOR", "ROUGE_L", "CIDEr", "SPICE",
@@ -51,6 +53,9 @@ class RunConfig:
     """Environment ids to run (``("env1", "env2")``); None = all of the benchmark's."""
     split: SplitChoice = "all"
     """Which episodes: in-distribution, novel or all."""
+    eval_set: EvalSet = "held-out"
+    """``held-out``: only episodes no APM was fitted on (the held-out in-distribution episodes of
+    ``split_episodes`` plus novel tasks); ``all``: every episode (records say which were seen)."""
     sum: str = "oracle"
     """SUM spec: a registry name or ``name=CHECKPOINT_DIR``."""
     apm: str = "retrieval"
@@ -105,6 +110,7 @@ class RunConfig:
         _check_choice("split", self.split, SPLITS)
         _check_choice("mode", self.mode, MODES)
         _check_choice("device", self.device, DEVICES)
+        _check_choice("eval_set", self.eval_set, EVAL_SETS)
         _check_choice("view", self.view, VIEWS)
         for key in ("batch_size", "num_beams", "max_steps", "max_output_chars"):
             value = getattr(self, key)

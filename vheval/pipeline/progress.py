@@ -68,10 +68,10 @@ def summary_table(scores: Mapping[str, Any], *, title: str = "") -> Table:
     program, caption CIDEr, execution rate, executability, success (all x100)."""
     rows = scores.get("rows", [])
     columns = [
-        ("program", "Bleu_4", "BLEU-4"), ("program", "ROUGE_L", "ROUGE-L"),
-        ("program", "METEOR", "METEOR"), ("program", "CIDEr", "CIDEr"),
-        ("caption", "CIDEr", "SUM CIDEr"), ("execution", "exec_rate", "Exec rate"),
-        ("execution", "executable", "Executable"), ("execution", "success", "Success"),
+        ("program", "Bleu_4", "B4"), ("program", "ROUGE_L", "R-L"),
+        ("program", "METEOR", "MET"), ("program", "CIDEr", "CIDEr"),
+        ("caption", "CIDEr", "SUM\nCIDEr"), ("execution", "exec_rate", "Exec\nrate"),
+        ("execution", "executable", "Exec-\nutable"), ("execution", "success", "Succ-\ness"),
     ]
     acc: dict[tuple[str, str, str], list[float | None]] = {}
     ns: dict[str, int] = {}
@@ -82,7 +82,9 @@ def summary_table(scores: Mapping[str, Any], *, title: str = "") -> Table:
         ns[row["env"]] = row["n"]
     envs = sorted({env for env, _, _ in acc if env != "all"},
                   key=lambda e: (len(e), e)) + ["all"]
-    table = Table(title=title or None, show_lines=False)
+    table = Table(title=title or None, show_lines=False,
+                  caption="x100; program metrics: APM vs gold; SUM: captions vs references; "
+                  "CIDEr per env")
     table.add_column("env")
     table.add_column("n", justify="right")
     for target, metric, label in columns:

@@ -77,9 +77,12 @@ class EpisodeInput:
     """``vheval.env.Goal`` or None."""
     gold: Any
     """The parsed gold program."""
-    reference_summary: str
-    """What a perfect SUM would say about the initial observation (caption target)."""
+    reference_summaries: tuple[str, ...]
+    """Caption targets for the initial observation (the first is ``reference_summary``)."""
     state_hash: str = ""
+    """Hash of ``graph`` (computed when empty)."""
+    seen_in_training: bool = False
+    """The episode is in the training split the APM was fitted on (``--eval-set all``)."""
 
     def __post_init__(self) -> None:
         if not self.state_hash:
@@ -161,10 +164,12 @@ def _base_record(inp: EpisodeInput, mode: str) -> dict[str, Any]:
         "env_id": ep.env_id,
         "seed": inp.seed,
         "split": ep.split,
+        "seen_in_training": inp.seen_in_training,
         "task_title": ep.task_title,
         "mode": mode,
         "summary": None,
-        "reference_summary": inp.reference_summary,
+        "reference_summary": inp.reference_summaries[0] if inp.reference_summaries else "",
+        "reference_summaries": list(inp.reference_summaries),
         "predicted_program": "",
         "gold_program": format_program(inp.gold).rstrip("\n"),
         "steps": [],

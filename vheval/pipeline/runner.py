@@ -63,6 +63,8 @@ class RunResult:
     """Seconds spent rolling out episodes (excludes loading and scoring)."""
     elapsed_s: float
     """Seconds for the whole call."""
+    n_train: int = 0
+    """Episodes in the training split (excluded from evaluation with ``eval_set="held-out"``)."""
 
 
 @dataclass(slots=True)
@@ -75,6 +77,8 @@ class Plan:
     train: list[Episode]
     models: Models
     geometry: dict[str, dict[str, Any] | None] = field(default_factory=dict)
+    equivalence: dict[str, tuple[str, ...]] | None = None
+    """Class-name equivalence for grounding ``(script_id)`` references (benchmark resources)."""
 
 
 def cache_path() -> Path:
@@ -84,7 +88,7 @@ def cache_path() -> Path:
     return cache_dir() / "outputs.sqlite"
 
 
-def _select(config: RunConfig, benchmark: Any) -> list[Episode]:
+def _select(config: RunConfig, benchmark: Any, train_ids: set[str]) -> list[Episode]:
     episodes = list(benchmark.episodes)
     known = sorted({ep.env_id for ep in episodes} | set(getattr(benchmark, "envs", {}) or {}))
     if config.envs is not None:
@@ -96,6 +100,8 @@ def _select(config: RunConfig, benchmark: Any) -> list[Episode]:
             )
         wanted = set(config.envs)
         episodes = [ep for ep in episodes if ep.env_id in wanted]
+    if config.eval_set == "held-out":
+        episodes = [ep for ep in episodes if ep.id not in train_ids]
     if config.split != "all":
         episodes = [ep for ep in episodes if ep.split == config.split]
     if config.limit is not None:
@@ -103,20 +109,24 @@ def _select(config: RunConfig, benchmark: Any) -> list[Episode]:
     if not episodes:
         raise ConfigError(
             f"no episode of benchmark {config.benchmark!r} matches envs={config.envs or 'all'} "
-            f"split={config.split}",
+            f"split={config.split} eval_set={config.eval_set}",
         )
     return episodes
 
 
-def training_episodes(benchmark: Any, selected: Sequence[Episode]) -> list[Episode]:
-    """The episodes a fitting APM (retrieval) may learn from: the benchmark's training split."""
-    train = getattr(benchmark, "train", None)
-    if train is not None:
-        return list(train)
-    marked = [ep for ep in benchmark.episodes if (ep.meta or {}).get("role") == "train"]
-    if marked:
-        return marked
-    return [ep for ep in benchmark.episodes if ep.split == "in-distribution"]
+#: the held-out share and seed of ``vheval train`` (``split_episodes`` defaults): a run's
+#: training split is exactly the one fine-tuned checkpoints were trained on
+VAL_FRACTION = 0.25
+SPLIT_SEED = 0
+
+
+def training_episodes(benchmark: Any) -> list[Episode]:
+    """The training split: in-distribution episodes not held out by ``split_episodes``, the same
+    partition ``vheval train`` uses. Fitting APMs (retrieval) index only these."""
+    from vheval.models.train.data import split_episodes
+
+    splits = split_episodes(list(benchmark.episodes), val_fraction=VAL_FRACTION, seed=SPLIT_SEED)
+    return list(splits.train)
 
 
 def _fit(predictor: Any, train: Sequence[Episode], evaluated: Sequence[Episode]) -> None:
@@ -150,7 +160,8 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None) -> Plan:
 
         set_threads(config.threads)
     benchmark = load_benchmark(config.benchmark, data=config.data)
-    episodes = _select(config, benchmark)
+    train = training_episodes(benchmark)
+    episodes = _select(config, benchmark, {ep.id for ep in train})
     summarizer = build_summarizer(config.sum, device=config.device,
                                   allow_pickle=config.allow_pickle,
                                   trust_remote_code=config.trust_remote_code)
@@ -159,7 +170,6 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None) -> Plan:
                                 trust_remote_code=config.trust_remote_code)
     _apply_beams(summarizer, config.num_beams)
     _apply_beams(predictor, config.num_beams)
-    train = training_episodes(benchmark, episodes)
     _fit(predictor, train, episodes)
     geometry: dict[str, dict[str, Any] | None] = {}
     source: ObservationSource
@@ -173,10 +183,21 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None) -> Plan:
     if cache is None:
         cache = OutputCache(cache_path(), enabled=config.cache)
     models = Models(summarizer, predictor, cache, source, config.view, config.max_output_chars)
-    return Plan(config, benchmark, episodes, train, models, geometry)
+    return Plan(config, benchmark, episodes, train, models, geometry, _equivalence(benchmark))
 
 
-def episode_inputs(episodes: Sequence[Episode], seed: int) -> Iterator[EpisodeInput]:
+def _equivalence(benchmark: Any) -> dict[str, tuple[str, ...]] | None:
+    """The benchmark's class-name equivalence, when its data root has ``resources/``."""
+    from vheval.data import load_resources
+
+    root = getattr(benchmark, "root", "")
+    if not root or not (Path(root) / "resources").is_dir():
+        return None
+    return load_resources(root).equivalence
+
+
+def episode_inputs(episodes: Sequence[Episode], seed: int,
+                   train_ids: frozenset[str] = frozenset()) -> Iterator[EpisodeInput]:
     """Load each episode's initial graph, goal and gold program (goal errors -> no goal)."""
     from vheval.data import load_graph
     from vheval.env import Goal
@@ -194,20 +215,24 @@ def episode_inputs(episodes: Sequence[Episode], seed: int) -> Iterator[EpisodeIn
         except VhevalError as exc:
             _log.warning("episode %s: goal unusable (%s); success is not scored", ep.id, exc)
         yield EpisodeInput(ep, seed, graph, goal, parse_program(ep.program_text),
-                           reference_summary(ep, graph, oracle_summary))
+                           reference_summaries(ep, graph, oracle_summary),
+                           seen_in_training=ep.id in train_ids)
 
 
-def reference_summary(ep: Episode, graph: dict[str, Any], oracle: Any) -> str:
-    """The caption target: the benchmark's reference summary, else the oracle text of the
-    initial state (what a perfect SUM would say)."""
+def reference_summaries(ep: Episode, graph: dict[str, Any], oracle: Any) -> tuple[str, ...]:
+    """The caption targets: the benchmark's reference summaries (``meta["reference_summaries"]``
+    or ``meta["reference_summary"]``), else the oracle text of the initial state (what a perfect
+    SUM would say)."""
     meta = ep.meta or {}
+    refs = meta.get("reference_summaries")
+    if isinstance(refs, (list, tuple)):
+        kept = tuple(str(r) for r in refs if isinstance(r, str) and r.strip())
+        if kept:
+            return kept
     for key in ("reference_summary", "summary"):
         if isinstance(meta.get(key), str) and meta[key].strip():
-            return str(meta[key])
-    refs = meta.get("reference_summaries")
-    if isinstance(refs, (list, tuple)) and refs and isinstance(refs[0], str):
-        return refs[0]
-    return str(oracle(graph))
+            return (str(meta[key]),)
+    return (str(oracle(graph)),)
 
 
 def _saver(plan: Plan, run_dir: Path) -> Any:
@@ -242,9 +267,10 @@ def rollout(plan: Plan, inputs: Sequence[EpisodeInput], save: Any = None) -> lis
     """Roll out one batch in the configured mode."""
     cfg = plan.config
     if cfg.mode == "open":
-        return rollout_open(plan.models, inputs, semantics=cfg.semantics, save_observation=save)
-    return rollout_closed(plan.models, inputs, semantics=cfg.semantics,
-                          max_steps=cfg.max_steps, save_observation=save)
+        return rollout_open(plan.models, inputs, semantics=cfg.semantics,
+                            equivalence=plan.equivalence, save_observation=save)
+    return rollout_closed(plan.models, inputs, semantics=cfg.semantics, max_steps=cfg.max_steps,
+                          equivalence=plan.equivalence, save_observation=save)
 
 
 def run(config: RunConfig, *, progress: bool | None = None,
@@ -285,12 +311,14 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
         session = manifest["sessions"][-1]
         rd.write_manifest(manifest)
         save = _saver(plan, run_dir)
+        train_ids = frozenset(ep.id for ep in plan.train)
         new: list[dict[str, Any]] = []
         t0 = time.perf_counter()
         try:
             with RunProgress(len(todo), enabled=show) as bar:
                 for seed, chunk in _batches(todo, config.batch_size):
-                    for record in rollout(plan, list(episode_inputs(chunk, seed)), save):
+                    inputs = list(episode_inputs(chunk, seed, train_ids))
+                    for record in rollout(plan, inputs, save):
                         rd.append(record)
                         new.append(record)
                     bar.advance(len(chunk))
@@ -313,7 +341,7 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
                        rollout_s=round(rollout_s, 3))
         rd.write_manifest(manifest)
     return RunResult(run_dir, scores, len(records), len(new), stats.hits, stats.misses,
-                     rollout_s, time.perf_counter() - started)
+                     rollout_s, time.perf_counter() - started, len(plan.train))
 
 
 def _batches(todo: Sequence[tuple[int, Episode]], size: int

@@ -65,7 +65,11 @@ def _text_pairs(members: Sequence[Mapping[str, Any]], target: str
             refs[key] = [program_to_words(str(rec.get("gold_program") or ""))]
             hyps[key] = program_to_words(str(rec.get("predicted_program") or ""))
         else:
-            refs[key] = [str(rec.get("reference_summary") or "")]
+            many = rec.get("reference_summaries")
+            if isinstance(many, list) and many:
+                refs[key] = [str(r) for r in many]
+            else:
+                refs[key] = [str(rec.get("reference_summary") or "")]
             hyps[key] = str(rec.get("summary") or "")
     return refs, hyps
 
