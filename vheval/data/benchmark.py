@@ -10,6 +10,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,7 +23,7 @@ from vheval.data.graphs import read_json, source_for
 from vheval.data.layout import DataLayout, find_layout
 from vheval.data.programs import index_programs, iter_program_records
 from vheval.errors import DataError
-from vheval.paths import data_root, demo_root
+from vheval.paths import cache_dir, data_root, demo_root
 
 __all__ = [
     "BENCHMARKS",
@@ -31,6 +33,7 @@ __all__ = [
     "benchmark_from_layout",
     "benchmark_path",
     "load_benchmark",
+    "writable_benchmark_dir",
 ]
 
 SCHEMA_VERSION = 1
@@ -195,9 +198,38 @@ def benchmark_from_layout(
     return Benchmark(name, tuple(episodes), _envs_of(layout), str(layout.root.resolve()))
 
 
+def _cache_benchmark_dir(name: str, root: Path) -> Path:
+    digest = hashlib.sha256(str(root.resolve()).encode()).hexdigest()[:16]
+    return cache_dir() / "benchmarks" / f"{root.name}-{digest}" / name
+
+
 def benchmark_path(name: str, data: str | Path | None = None) -> Path:
-    """Where a built benchmark lives: ``<data root>/benchmarks/<name>/benchmark.json``."""
-    return data_root(data) / "benchmarks" / name / "benchmark.json"
+    """Where a built benchmark is read from: ``<data root>/benchmarks/<name>/benchmark.json``,
+    or, for a read-only data root, the same under ``vheval.paths.cache_dir()``."""
+    root = data_root(data)
+    primary = root / "benchmarks" / name / "benchmark.json"
+    if primary.is_file():
+        return primary
+    fallback = _cache_benchmark_dir(name, root) / "benchmark.json"
+    return fallback if fallback.is_file() else primary
+
+
+def writable_benchmark_dir(name: str, root: Path) -> Path:
+    """The folder a build writes to: under the data root, else (read-only root) the cache."""
+    primary = root / "benchmarks" / name
+    try:
+        # a folder without write bits is read-only by intent, even for root (who could write)
+        if not root.stat().st_mode & 0o222:
+            raise PermissionError(f"{root} is read-only")
+        primary.mkdir(parents=True, exist_ok=True)
+        probe = primary / f".write-probe-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+        return primary
+    except OSError:
+        fallback = _cache_benchmark_dir(name, root)
+        fallback.mkdir(parents=True, exist_ok=True)
+        return fallback
 
 
 def _load_demo() -> Benchmark:

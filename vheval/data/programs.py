@@ -34,7 +34,7 @@ __all__ = [
 ]
 
 DATASET_DIR = "programs_processed_precond_nograb_morepreconds"
-_PROGRAM_RE = re.compile(
+PROGRAM_RE = re.compile(
     r"^(?P<prefix>(?:.*/)?)executable_programs/(?P<scene>[^/]+)/(?P<batch>[^/]+)/"
     r"(?P<file>file\d+_\d+)\.txt$"
 )
@@ -163,7 +163,7 @@ def index_programs(source: DataSource, *, names: list[str] | None = None) -> Pro
     records: list[ProgramRecord] = []
     problems: list[str] = []
     for name in all_names:
-        m = _PROGRAM_RE.match(name)
+        m = PROGRAM_RE.match(name)
         if m is None:
             continue
         prefix, scene, batch, stem = m["prefix"], m["scene"], m["batch"], m["file"]

@@ -1,0 +1,85 @@
+"""``vheval data info | fetch | build``: inspect, download and build VirtualHome data."""
+
+from __future__ import annotations
+
+import json
+from typing import Annotated, Any
+
+import typer
+from rich.table import Table
+from vheval_cli._common import DataOpt, JsonOpt, console
+
+
+def info_cmd(data: DataOpt = None, as_json: JsonOpt = False) -> None:
+    """Inventory a data root: scenes, programs, goal specs, and files that fail to parse."""
+    from vheval.data.inventory import inventory
+    from vheval.paths import data_root
+
+    inv = inventory(data_root(data))
+    if as_json:
+        typer.echo(json.dumps(inv.to_json(), indent=1))
+        return
+    table = Table("scene", "env", "nodes", "edges", "rooms", "geometry nodes",
+                  title=f"data root {inv.root}")
+    for s in inv.scenes:
+        table.add_row(str(s.scene), s.env_id, str(s.nodes), str(s.edges), ", ".join(s.rooms),
+                      "-" if s.geometry_nodes is None else str(s.geometry_nodes))
+    console.print(table)
+    per_scene = ", ".join(f"{k}: {v}" for k, v in inv.programs_per_scene.items()) or "-"
+    console.print(f"programs: {inv.programs} ({per_scene}); {inv.titles} task titles; "
+                  f"graph files: {inv.graph_files}; goal specs: {inv.goal_specs} "
+                  f"({inv.goal_specs_matched} match a program); resources: "
+                  f"{', '.join(f'{k} ({v})' for k, v in inv.resources.items()) or '-'}",
+                  highlight=False)
+    for p in inv.problems:
+        console.print(f"[red]problem:[/] {p.path}{'' if p.line is None else f':{p.line}'}: "
+                      f"{p.reason}", highlight=False)
+    console.print(f"{len(inv.problems)} problem(s); {inv.seconds:.1f} s", highlight=False)
+
+
+def fetch_cmd(
+    data: DataOpt = None,
+    timeout: Annotated[float, typer.Option("--timeout", help="Connect/read timeout (s).")] = 5.0,
+) -> None:
+    """Download the official VirtualHome releases (programs, scene graphs, resources), verified."""
+    from vheval.data.fetch import fetch
+    from vheval.paths import data_root
+
+    root = data_root(data)
+    for r in fetch(root, timeout=timeout):
+        console.print(f"{r.status:>10}  {r.target}  {r.size} B  sha256 {r.sha256[:12]}",
+                      highlight=False)
+    console.print(f"data root: {root}", highlight=False)
+
+
+def build_cmd(
+    benchmark: Annotated[str, typer.Option("--benchmark", help="Benchmark to build (vh7).")],
+    data: DataOpt = None,
+    seed: Annotated[int, typer.Option("--seed", help="Seed of the novel-title split.")] = 0,
+    as_json: JsonOpt = False,
+) -> None:
+    """Build a benchmark from the data root (vh7: every task in each of the 7 apartments)."""
+    from vheval.data.build import build_benchmark
+    from vheval.paths import data_root
+
+    report = build_benchmark(benchmark, data_root(data), seed=seed)
+    if as_json:
+        typer.echo(json.dumps(report.to_json(), indent=1))
+        return
+    table = Table("env", "programs", "kept", "dropped", "why dropped (top)",
+                  title=f"{benchmark} -> {report.path}")
+    for env, row in report.per_env.items():
+        reasons: dict[str, Any] = row["dropped_by_reason"]
+        top = ", ".join(f"{k} {v}" for k, v in sorted(reasons.items(), key=lambda kv: -kv[1])[:3])
+        table.add_row(env, str(row["programs"]), str(row["kept"]), str(row["dropped"]), top)
+    console.print(table)
+    console.print(f"{report.kept} episodes kept ({report.novel} novel), {report.dropped} dropped;"
+                  f" counts saved to {report.counts_path}", highlight=False)
+
+
+def register(app: typer.Typer, *, data: typer.Typer, bench: typer.Typer, setup: typer.Typer,
+             train: typer.Typer) -> None:
+    """Add ``data info``, ``data fetch`` and ``data build``."""
+    data.command("info")(info_cmd)
+    data.command("fetch")(fetch_cmd)
+    data.command("build")(build_cmd)
