@@ -172,3 +172,12 @@ def test_program_objects_and_text_give_the_same_verdict(scene1: EnvGraph) -> Non
     a, b = execute(text, scene1), execute(parse_program(text), scene1)
     assert (a.executable, a.first_failed_step, a.error_category) == (
         b.executable, b.first_failed_step, b.error_category) == (False, 1, "parse_error")
+
+
+def test_simulator_grounds_script_ids_across_steps(scene1: EnvGraph) -> None:
+    sim = Simulator(scene1)
+    first = sim.step("[WALK] <chair> (1)")
+    second = sim.step("[WALK] <chair> (2)")
+    again = sim.step("[FIND] <chair> (1)")
+    assert first.ok and second.ok and again.ok
+    assert first.node_ids == again.node_ids == (103,) and second.node_ids == (106,)

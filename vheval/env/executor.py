@@ -27,7 +27,7 @@ from vheval.env.rules import (
     walk_effect,
 )
 from vheval.env.semantics import Semantics, get_semantics
-from vheval.program.model import Program, Step
+from vheval.program.model import ObjectRef, Program, Step
 from vheval.program.parser import parse_program
 from vheval.program.verbs import ARITY
 
@@ -320,19 +320,17 @@ class Simulator:
         self.actions: list[str] = []
 
     def _ground(self, step: Step) -> Step:
+        """Ground ``(script)`` refs consistently with the episode's earlier steps."""
         if all(r.graph_id is not None for r in step.args):
             return step
-        prog = Program(steps=(step,))
+        known = [ObjectRef(n, s, gid) for (n, s), gid in self._grounding.items()]
+        prog = Program(steps=(Step("WALK", tuple(known)), step))
         gr = ground_program(prog, self.graph, equivalence=self.equivalence)
-        out = []
-        for ref, new in zip(step.args, gr.program.steps[0].args):
-            key = (ref.name, ref.script_id)
-            if ref.graph_id is None and key in self._grounding:
-                new = type(ref)(ref.name, ref.script_id, self._grounding[key])
-            elif new.graph_id is not None and ref.graph_id is None:
-                self._grounding[key] = new.graph_id
-            out.append(new)
-        return Step(step.action, tuple(out), step.line)
+        grounded = gr.program.steps[1]
+        for ref, new in zip(step.args, grounded.args, strict=True):
+            if ref.graph_id is None and new.graph_id is not None:
+                self._grounding.setdefault((ref.name, ref.script_id), new.graph_id)
+        return Step(step.action, grounded.args, step.line)
 
     def step(self, step: Step | str) -> StepResult:
         """Execute one step (a Step or one line of text); a failed step changes nothing."""

@@ -2,7 +2,8 @@
 
 ``(script_id.graph_id)`` keeps its graph id (as the reference does; a name that disagrees with
 the node's class is only a warning). ``(script_id)`` alone is grounded consistently within the
-program: the same (name, script id) always gets the same node, different script ids of one name
+program: the same (name, script id) always gets the same node (also when another of its references
+carries a graph id), different script ids of one name
 get different nodes while candidates last. Candidates are nodes whose class is the name, then
 its class-name equivalents (``class_name_equivalence.json``, both directions), then the
 dataset's room chain
@@ -42,7 +43,7 @@ class GroundingResult:
     program: Program
     """The program; every groundable reference carries a graph id."""
     bindings: Mapping[tuple[str, int | None], int]
-    """(name, script_id) -> node id for references grounded here."""
+    """(name, script_id) -> node id (including pairs that already carried a graph id)."""
     hallucinated: tuple[str, ...]
     """Names with no candidate node in the scene (their refs keep graph_id None)."""
     warnings: tuple[str, ...]
@@ -106,10 +107,13 @@ def ground_program(
     warnings: list[str] = []
     kept: set[int] = set()
     keys: list[tuple[str, int | None]] = []
+    pre: dict[tuple[str, int | None], int] = {}  # (name, script id) already carrying a graph id
     for step in program.steps:
         for ref in step.args:
             if keep_graph_ids and ref.graph_id is not None:
                 kept.add(ref.graph_id)
+                if ref.script_id is not None:
+                    pre.setdefault((ref.name, ref.script_id), ref.graph_id)
                 node = g.nodes.get(ref.graph_id)
                 if node is not None and not _name_matches(ref.name, node.class_name,
                                                           equivalence):
@@ -119,6 +123,7 @@ def ground_program(
                         warnings.append(msg)
             elif (ref.name, ref.script_id) not in keys:
                 keys.append((ref.name, ref.script_id))
+    keys = [k for k in keys if k not in pre]
     cands: dict[tuple[str, int | None], list[int]] = {}
     for key in keys:
         if key[0] == "character" and g.character >= 0:
@@ -131,7 +136,7 @@ def ground_program(
 
     def assign(fixed: Mapping[tuple[str, int | None], int]) -> dict[tuple[str, int | None], int]:
         used = set(kept) | set(fixed.values())
-        out: dict[tuple[str, int | None], int] = {}
+        out: dict[tuple[str, int | None], int] = dict(pre)
         for key in keys:
             if key in fixed:
                 out[key] = fixed[key]
@@ -175,6 +180,8 @@ def ground_program(
     binding = assign(fixed)
     seen: dict[int, tuple[str, int | None]] = {}
     for key, nid in binding.items():
+        if key in pre:
+            continue
         if nid in seen and cands[key] and len(cands[key]) > 0 and key[0] != "character":
             warnings.append(f"<{key[0]}> ({key[1]}) shares node {nid} with "
                             f"<{seen[nid][0]}> ({seen[nid][1]}) (no unused node of that class)")
