@@ -128,6 +128,16 @@ def test_different_episodes_is_usage_error(make_run) -> None:
         compare_runs(a / "scores.json", b / "scores.json")
 
 
+def test_scores_only_different_envs_or_seeds(make_run) -> None:
+    a = make_run("a", envs=("env1", "env2"))
+    b = make_run("b", envs=("env1", "env3"))
+    with pytest.raises(ConfigError, match="different environments"):
+        compare_runs(a / "scores.json", b / "scores.json")
+    c = make_run("c", envs=("env1", "env2"), seeds=(0, 5))
+    with pytest.raises(ConfigError, match="different seeds"):
+        compare_runs(a / "scores.json", c / "scores.json")
+
+
 def test_unknown_metric_is_usage_error(make_run) -> None:
     a = make_run("a", records=_records(0.6))
     out = runner.invoke(app, ["compare", str(a), str(a), "--metric", "nope"])

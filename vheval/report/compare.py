@@ -170,6 +170,11 @@ def _check_same_episodes(base: _Side, cur: _Side) -> None:
         return
     keys = ["env", "seed", "target", "metric"]
     merged = base.scores.merge(cur.scores, on=keys, suffixes=("_b", "_c"))
+    envs_b, envs_c = set(base.scores["env"]), set(cur.scores["env"])
+    if envs_b != envs_c:
+        raise ConfigError(
+            f"runs on different environments: only in the baseline {sorted(envs_b - envs_c)}, "
+            f"only in the current run {sorted(envs_c - envs_b)}")
     if set(base.scores["seed"]) != set(cur.scores["seed"]):
         raise ConfigError(
             f"runs on different seeds: baseline {sorted(set(base.scores['seed']))}, current "
