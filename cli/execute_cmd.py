@@ -10,6 +10,10 @@ import typer
 from rich.table import Table
 from vheval_cli._common import DataOpt, JsonOpt, console
 
+EquivalenceOpt = Annotated[
+    Path | None,
+    typer.Option("--equivalence", help="class_name_equivalence.json, used to ground (script) ids."),
+]
 SemanticsOpt = Annotated[
     str,
     typer.Option("--semantics", help="Executor profile: vh-dataset (2019, default) or vh-current."),
@@ -21,11 +25,13 @@ def execute_cmd(
     output: Annotated[Path, typer.Option("--output", help="JSONL verdicts, one per input line.")],
     semantics: SemanticsOpt = "vh-dataset",
     jobs: Annotated[int, typer.Option("--jobs", min=1, help="Worker processes.")] = 1,
+    equivalence: EquivalenceOpt = None,
 ) -> None:
     """Execute programs from a JSONL file; bad lines are reported in their output line."""
-    from vheval.env.batch import execute_jsonl
+    from vheval.env.batch import execute_jsonl, load_equivalence
 
-    s = execute_jsonl(input, output, semantics=semantics, jobs=jobs)
+    eq = load_equivalence(equivalence) if equivalence else None
+    s = execute_jsonl(input, output, semantics=semantics, jobs=jobs, equivalence=eq)
     console.print(f"{s.n} programs: {s.n_executable} executable, {s.n_input_errors} input errors"
                   f" -> {output}", highlight=False)
 
@@ -34,14 +40,16 @@ def check_cmd(
     program: Annotated[Path, typer.Argument(help="Program text file.")],
     graph: Annotated[Path, typer.Option("--graph", help="Graph JSON (bare or init_and_final).")],
     semantics: SemanticsOpt = "vh-dataset",
+    equivalence: EquivalenceOpt = None,
 ) -> None:
     """Print a step-by-step trace of one program; exit 1 when it is not executable."""
-    from vheval.env.batch import load_graph_file
+    from vheval.env.batch import load_equivalence, load_graph_file
     from vheval.env.executor import execute
     from vheval.program import format_step, parse_program
 
     text = program.read_text(encoding="utf-8", errors="replace")
-    res = execute(text, load_graph_file(graph), semantics=semantics)
+    eq = load_equivalence(equivalence) if equivalence else None
+    res = execute(text, load_graph_file(graph), semantics=semantics, equivalence=eq)
     table = Table("#", "step", "verdict", "why", title=f"{program.name} ({res.semantics})")
     for s in res.steps:
         style = "" if s.ok else "bold red"

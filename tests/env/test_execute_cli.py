@@ -54,6 +54,20 @@ def test_execute_reports_bad_lines_without_aborting(tmp_path: Path, scene1_file:
     assert rows2[3]["error_category"] == "precondition:not_close"
 
 
+def test_execute_grounds_script_ids_with_equivalence(tmp_path: Path, scene1_file: Path,
+                                                    shared_vh: Path) -> None:
+    inp, out = tmp_path / "in.jsonl", tmp_path / "out.jsonl"
+    inp.write_text(json.dumps({"id": 1, "program_text": "[WALK] <tv> (1)\n[SWITCHON] <tv> (1)",
+                               "graph": str(scene1_file)}) + "\n")
+    eq = shared_vh / "resources" / "class_name_equivalence.json"
+    assert runner.invoke(app, ["execute", "--input", str(inp), "--output", str(out)]
+                         ).exit_code == 0
+    assert json.loads(out.read_text())["error_category"] == "hallucinated_object"
+    assert runner.invoke(app, ["execute", "--input", str(inp), "--output", str(out),
+                               "--equivalence", str(eq)]).exit_code == 0
+    assert json.loads(out.read_text())["executable"] is True
+
+
 def test_execute_rejects_unknown_semantics(tmp_path: Path) -> None:
     inp = tmp_path / "in.jsonl"
     inp.write_text("")

@@ -65,3 +65,30 @@ def test_executor_never_raises(scene: int, scene_graphs: dict[int, dict[str, Any
 
     run()
     assert len(g.edge_set()) == n_edges
+
+
+_TEXT_PER_SCENE = 150  # parsed text, x 7 scenes
+
+
+@pytest.mark.parametrize("scene", range(1, 8))
+def test_executor_never_raises_on_parsed_text(scene: int,
+                                              scene_graphs: dict[int, dict[str, Any]]) -> None:
+    g = EnvGraph.from_dict(scene_graphs[scene])
+    names = sorted(g.by_class)[:40] + ["unicorn"]
+    ids = [str(i) for i in sorted(g.nodes)[:60]] + ["1.abc", "-3", "99999", ""]
+    line = st.builds(
+        lambda v, n, i, j, junk: f"{v} <{n}> ({i}.{j}){junk}",
+        st.sampled_from([f"[{v}]" for v in sorted(ARITY)] + ["[walk]", "[ WALK ]", "WALK", "[X"]),
+        st.sampled_from(names), st.sampled_from(["1", "2", ""]), st.sampled_from(ids),
+        st.sampled_from(["", " <floor> (1.2)", " extra words", " [3]"]),
+    )
+    text = st.lists(st.one_of(line, st.text(max_size=30)), max_size=12).map("\n".join)
+
+    @settings(max_examples=_TEXT_PER_SCENE, deadline=None, database=None)
+    @given(text, st.sampled_from(["vh-dataset", "vh-current"]))
+    def run(program_text: str, semantics: str) -> None:
+        res = execute(program_text, g, semantics=semantics)
+        assert res.error_category != "internal_error", res.error
+        assert res.executable == (res.first_failed_step is None)
+
+    run()

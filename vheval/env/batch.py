@@ -20,10 +20,12 @@ from typing import Any
 from vheval.env.executor import execute
 from vheval.env.goals import Goal
 from vheval.env.graph import EnvGraph
+from vheval.env.grounding import Equivalence
 from vheval.env.semantics import get_semantics
 from vheval.errors import DataError, VhevalError
 
-__all__ = ["BatchSummary", "execute_jsonl", "execute_request", "load_graph_file"]
+__all__ = ["BatchSummary", "execute_jsonl", "execute_request", "load_equivalence",
+           "load_graph_file"]
 
 _OUTPUT_KEYS = ("executable", "first_failed_step", "error_category", "error", "n_steps",
                 "exec_rate", "success", "gcr")
@@ -89,8 +91,8 @@ def _input_error(rid: Any, message: str) -> dict[str, Any]:
 
 
 def execute_request(line: str, *, semantics: str = "vh-dataset",
-                    cache: _GraphCache | None = None, base_dir: Path | None = None
-                    ) -> dict[str, Any]:
+                    cache: _GraphCache | None = None, base_dir: Path | None = None,
+                    equivalence: Equivalence | None = None) -> dict[str, Any]:
     """Run one input line; always returns an output record."""
     try:
         req = json.loads(line)
@@ -115,7 +117,7 @@ def execute_request(line: str, *, semantics: str = "vh-dataset",
             if not isinstance(req["goal"], dict):
                 return _input_error(rid, "'goal' must be an EAI vh_goal object")
             goal = Goal.from_eai(req["goal"])
-        res = execute(text, g, semantics=semantics, goal=goal)
+        res = execute(text, g, semantics=semantics, goal=goal, equivalence=equivalence)
     except VhevalError as exc:
         return _input_error(rid, exc.message)
     out = {"id": rid}
@@ -123,12 +125,26 @@ def execute_request(line: str, *, semantics: str = "vh-dataset",
     return out
 
 
-def _worker(args: tuple[list[str], str, str | None]) -> list[str]:
-    lines, semantics, base = args
+def _worker(args: tuple[list[str], str, str | None, Equivalence | None]) -> list[str]:
+    lines, semantics, base, equivalence = args
     cache = _GraphCache()
     base_dir = Path(base) if base else None
-    return [json.dumps(execute_request(ln, semantics=semantics, cache=cache, base_dir=base_dir))
+    return [json.dumps(execute_request(ln, semantics=semantics, cache=cache, base_dir=base_dir,
+                                       equivalence=equivalence))
             for ln in lines]
+
+
+def load_equivalence(path: Path) -> dict[str, list[str]]:
+    """Read ``class_name_equivalence.json`` (script name -> equivalent graph class names)."""
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise DataError(f"cannot read equivalence file: {exc.strerror}", path=path) from None
+    except json.JSONDecodeError as exc:
+        raise DataError(f"equivalence file is not JSON: {exc}", path=path) from None
+    if not isinstance(data, dict) or not all(isinstance(v, list) for v in data.values()):
+        raise DataError("expected a JSON object {name: [class, ...]}", path=path)
+    return {str(k): [str(x) for x in v] for k, v in data.items()}
 
 
 def _chunks(lines: Iterable[str], size: int) -> Iterator[list[str]]:
@@ -145,7 +161,8 @@ def _chunks(lines: Iterable[str], size: int) -> Iterator[list[str]]:
 
 
 def execute_jsonl(input_path: Path, output_path: Path, *, semantics: str = "vh-dataset",
-                  jobs: int = 1, chunk_size: int = 64) -> BatchSummary:
+                  jobs: int = 1, chunk_size: int = 64,
+                  equivalence: Equivalence | None = None) -> BatchSummary:
     """Execute every request of a JSONL file into an output JSONL file, in input order.
 
     Relative graph paths are resolved against the input file's folder. ``jobs > 1`` runs chunks
@@ -158,7 +175,7 @@ def execute_jsonl(input_path: Path, output_path: Path, *, semantics: str = "vh-d
     n = n_exec = n_err = 0
     with input_path.open(encoding="utf-8", errors="replace") as fin, \
             output_path.open("w", encoding="utf-8") as fout:
-        tasks = ((chunk, semantics, base) for chunk in _chunks(fin, chunk_size))
+        tasks = ((chunk, semantics, base, equivalence) for chunk in _chunks(fin, chunk_size))
         if jobs > 1:
             import multiprocessing as mp
 

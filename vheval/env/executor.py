@@ -381,5 +381,5 @@ class Simulator:
 
     def character_room(self) -> str | None:
         """Class name of the character's room, or None."""
-        r = self._ctx.room(self.graph.character)
+        r = self._ctx.room(self._ctx.c)
         return None if r is None else self.graph.nodes[r].class_name

@@ -57,7 +57,7 @@ class Ctx:
 
     def __init__(self, g: EnvGraph, sem: Semantics) -> None:
         self.g = g
-        self.c = g.character
+        self.c = min(g.characters) if sem.character_lowest_id and g.characters else g.character
         self.sem = sem
         self.o = -1
         self.d = -1

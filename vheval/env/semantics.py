@@ -39,6 +39,9 @@ class Semantics:
     """H5: room(N) follows a single INSIDE chain through containers."""
     putobjback_lenient: bool
     """H7: a PUTOBJBACK whose put check fails succeeds with the state unchanged."""
+    character_lowest_id: bool = False
+    """H8: with several ``character`` nodes, the acting one is the lowest id (2019: the first in
+    file order)."""
 
 
 PROFILES: Final[Mapping[str, Semantics]] = MappingProxyType({
@@ -47,7 +50,7 @@ PROFILES: Final[Mapping[str, Semantics]] = MappingProxyType({
                             putobjback_lenient=False),
     "vh-current": Semantics("vh-current", binding=False, walk_current=True,
                             regrab_refused=True, doors=False, room_climbs=True,
-                            putobjback_lenient=True),
+                            putobjback_lenient=True, character_lowest_id=True),
 })
 """The named profiles."""
 
