@@ -198,3 +198,16 @@ def test_thread_setting(monkeypatch: pytest.MonkeyPatch) -> None:
         requested_threads()
     monkeypatch.delenv("VHEVAL_THREADS")
     set_threads(1)
+
+
+def test_generation_errors_become_adapter_errors() -> None:
+    from vheval.models import _hf
+
+    def broken(rows: slice, kwargs: dict[str, Any]) -> Any:
+        raise RuntimeError("shape mismatch")
+
+    with pytest.raises(AdapterError, match="generation failed .*shape mismatch"):
+        _hf.generate(broken, 2, Decoding(), [b"a", b"b"])
+    assert _hf.generation_kwargs(Decoding("sample", seed=1, temperature=0.7)) == {
+        "max_new_tokens": 64, "do_sample": True, "num_beams": 1, "temperature": 0.7,
+        "top_k": 0, "top_p": 1.0}

@@ -165,3 +165,21 @@ def test_graph_without_any_boxes_gets_a_layout() -> None:
     g_open["nodes"][2]["states"] = ["OPEN"]
     assert png(render(g_open, view="auto")) != png(plain)
     assert png(render(copy.deepcopy(g), view="auto")) == png(plain)
+
+
+def test_render_file_reads_bare_and_init_and_final_graphs(tmp_path: Path) -> None:
+    from vheval.env.render import render_file
+    from vheval.errors import DataError
+
+    (tmp_path / "bare.json").write_text(json.dumps(house()))
+    (tmp_path / "pair.json").write_text(json.dumps({"init_graph": house(), "final_graph": {}}))
+    a = render_file(tmp_path / "bare.json", tmp_path / "a.png", view="first-person")
+    b = render_file(tmp_path / "pair.json", tmp_path / "out" / "b.png", view="first-person")
+    assert a.read_bytes() == b.read_bytes() == png(render(house(), view="first-person"))
+    (tmp_path / "bad.json").write_text('{"nodes": [}')
+    with pytest.raises(DataError, match="not JSON") as info:
+        render_file(tmp_path / "bad.json", tmp_path / "c.png")
+    assert info.value.line == 1
+    (tmp_path / "list.json").write_text("[1, 2]")
+    with pytest.raises(GraphError):
+        render_file(tmp_path / "list.json", tmp_path / "c.png")

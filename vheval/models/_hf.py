@@ -106,15 +106,23 @@ def generate(
 
     ``run`` returns a tensor of token ids (rows = items); sampling seeds torch per item from
     ``(decoding.seed, keys[i])``.
+
+    Raises:
+        AdapterError: ``generate`` itself failed (shape, dtype or missing-input errors).
     """
     import torch
 
     kwargs = generation_kwargs(decoding)
-    with torch.inference_mode():
-        if decoding.strategy != "sample":
-            return list(run(slice(0, n), kwargs))
-        rows = []
-        for i in range(n):
-            torch.manual_seed(item_seed(int(decoding.seed or 0), keys[i]))
-            rows.extend(list(run(slice(i, i + 1), kwargs)))
-        return rows
+    try:
+        with torch.inference_mode():
+            if decoding.strategy != "sample":
+                return list(run(slice(0, n), kwargs))
+            rows = []
+            for i in range(n):
+                torch.manual_seed(item_seed(int(decoding.seed or 0), keys[i]))
+                rows.extend(list(run(slice(i, i + 1), kwargs)))
+            return rows
+    except (RuntimeError, ValueError, TypeError, IndexError) as exc:
+        raise AdapterError(f"generation failed ({decoding.strategy}): {exc}",
+                           hint="the checkpoint may need inputs this adapter does not give it "
+                           "(a text prompt, another processor)") from exc
