@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
@@ -242,13 +243,13 @@ def run_metrics_bench(data: Path | None = None, *, n_pairs: int = 500, n_cells: 
 
     def tick(n: int) -> None:
         if progress:
-            print(f"\rnaive loop: cell {n}/{len(cells)}", end="", flush=True)
+            print(f"\rnaive loop: cell {n}/{len(cells)}", end="", file=sys.stderr, flush=True)
 
     start = time.perf_counter()
     naive = naive_scores(cells, on_cell=tick)
     naive_s = time.perf_counter() - start
     if progress:
-        print()
+        print(file=sys.stderr)
     diff = _max_diff(naive, grid)
     return MetricsBenchResult(n_pairs, len(cells), naive_s, grid_s, naive_s / grid_s, diff,
                               diff <= 1e-12, BENCH_METRICS, 3 * len(cells), 2)
