@@ -116,3 +116,12 @@ def test_records_schema_checked_per_line(tmp_path: Path) -> None:
     with pytest.raises(DataError) as info:
         next(it)
     assert info.value.line == 2 and "records.jsonl:2" in str(info.value)
+
+
+def test_record_field_types_checked(tmp_path: Path) -> None:
+    path = tmp_path / "records.jsonl"
+    path.write_text(json.dumps({"schema_version": 1, "episode_id": "e", "env_id": "env1",
+                                "seed": "zero"}) + "\n")
+    with pytest.raises(DataError, match="seed must be an integer") as info:
+        list(iter_records(path))
+    assert info.value.line == 1

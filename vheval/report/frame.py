@@ -232,6 +232,12 @@ def iter_records(path: str | Path) -> Iterator[dict[str, Any]]:
             for key in ("episode_id", "env_id", "seed"):
                 if key not in obj:
                     raise DataError(f"record is missing {key!r}", path=path, line=lineno)
+            if not isinstance(obj["seed"], int) or isinstance(obj["seed"], bool):
+                raise DataError(f"record seed must be an integer, got {obj['seed']!r}",
+                                path=path, line=lineno)
+            if not isinstance(obj["env_id"], str) or not isinstance(obj["episode_id"], str | int):
+                raise DataError("record env_id must be a string and episode_id a string or "
+                                "integer", path=path, line=lineno)
             yield obj
 
 
