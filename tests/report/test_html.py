@@ -10,11 +10,13 @@ from html.parser import HTMLParser
 from pathlib import Path
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 from PIL import Image
 
 from vheval.report import write_report
 
-from .conftest import make_records
+from .conftest import build_run, make_records
 
 PAYLOADS = (
     "<script>alert(1)</script>",
@@ -154,3 +156,25 @@ def test_image_roots_allow_prerendered_folder(make_run, tmp_path: Path) -> None:
     assert "data:image/png" not in (tmp_path / "a" / "report.html").read_text()
     write_report([run], tmp_path / "b", formats=["html"], image_roots=[pre])
     assert "data:image/png;base64," in (tmp_path / "b" / "report.html").read_text()
+
+
+_HOSTILE = st.text(alphabet=st.sampled_from(list("<>\"'&/=;:(){}[] \n\tscriptimgonerrorx")),
+                   max_size=40)
+
+
+@settings(max_examples=12, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(text=_HOSTILE)
+def test_any_output_text_stays_text(make_run, tmp_path_factory, text: str) -> None:
+    root = tmp_path_factory.mktemp("h")
+    recs = make_records(("env1",), (0,), 1, random.Random(0))
+    recs[0].update(predicted_program=text, summary=text, task_title=text,
+                   steps=[{"index": 0, "text": text, "ok": False, "error_category": text,
+                           "error": text}], first_failed_step=0)
+    run = build_run(root, "r", records=recs)
+    write_report([run], root / "out", formats=["html"])
+    page = _Collect()
+    page.feed((root / "out" / "report.html").read_text())
+    assert len(page.scripts) == 1
+    assert not any(a.lower().startswith("on") for _, attrs in page.tags for a in attrs)
+    assert not any(t in ("img", "iframe", "textarea") for t, _ in page.tags)
