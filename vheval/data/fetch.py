@@ -127,8 +127,9 @@ def verify_file(path: Path, size: int | None, sha256: str | None) -> str | None:
 
 def _probe(urls: list[str], timeout: float) -> None:
     """Fail fast (seconds) when a host cannot be reached."""
+    parts = [u for u in map(urlsplit, urls) if u.scheme in ("http", "https")]
     for host, port in sorted({(u.hostname or "", u.port or (443 if u.scheme == "https" else 80))
-                              for u in map(urlsplit, urls)}):
+                              for u in parts}):
         try:
             socket.create_connection((host, port), timeout=timeout).close()
         except OSError as exc:
