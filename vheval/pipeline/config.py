@@ -107,6 +107,15 @@ class RunConfig:
     0: torch's own choice)."""
 
     def __post_init__(self) -> None:
+        # direct construction may pass str paths or lists: normalise to the declared types
+        for key in ("data", "output", "observations"):
+            value = getattr(self, key)
+            if isinstance(value, str):
+                object.__setattr__(self, key, Path(value).expanduser())
+        for key in ("envs", "seeds", "metrics"):
+            value = getattr(self, key)
+            if isinstance(value, list):
+                object.__setattr__(self, key, tuple(value))
         _check_choice("split", self.split, SPLITS)
         _check_choice("mode", self.mode, MODES)
         _check_choice("device", self.device, DEVICES)

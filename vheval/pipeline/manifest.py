@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import platform
 import subprocess
 import sys
@@ -103,6 +104,5 @@ def describe_models(summarizer: Any, predictor: Any) -> dict[str, Any]:
 
 
 def _safe_describe(model: Any) -> Any:
-    described = model.describe()
-    return {k: (v if isinstance(v, (str, int, float, bool, type(None), list, dict)) else str(v))
-            for k, v in dict(described).items()}
+    """``describe()`` as plain JSON (tuples become lists, other objects their ``str``)."""
+    return json.loads(json.dumps(dict(model.describe()), default=str, sort_keys=True))

@@ -9,6 +9,10 @@ from __future__ import annotations
 
 import hashlib
 import json
+import logging
+import os
+import re
+import shutil
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,8 +22,11 @@ from vheval.errors import DataError
 from vheval.pipeline.cache import stable_hash
 from vheval.pipeline.calls import InputFailure
 
+_log = logging.getLogger(__name__)
+
 __all__ = [
     "ObservationFailure",
+    "ObservationSaver",
     "ObservationSource",
     "PrerenderedObservations",
     "RenderedObservations",
@@ -187,3 +194,49 @@ class PrerenderedObservations:
             raise ObservationFailure(
                 "observation:corrupt", f"image {path} cannot be decoded: {exc}"
             ) from exc
+
+
+class ObservationSaver:
+    """Writes each episode's initial observation into the run directory (report thumbnails).
+
+    Rendered images are content-addressed in ``store`` (the cache dir) by observation key, so a
+    rerun into a new directory links the file instead of rendering and encoding it again.
+    Pre-rendered images are not copied: the record points at the user's file.
+    """
+
+    def __init__(self, source: ObservationSource, view: str, run_dir: Path,
+                 store: Path | None) -> None:
+        self.source = source
+        self.view = view
+        self.run_dir = run_dir
+        self.store = store
+
+    def __call__(self, episode_id: str, env_id: str, step: int, graph: dict[str, Any],
+                 state_hash: str) -> str | None:
+        """The saved image's path relative to the run dir (or the user's file), or None."""
+        if isinstance(self.source, PrerenderedObservations):
+            path = self.source.entries.get((episode_id, step, self.view))
+            return None if path is None else str(path)
+        safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", episode_id).strip("_") or "episode"
+        target = self.run_dir / "observations" / f"{safe}-{step}.png"
+        if target.exists():
+            return str(target.relative_to(self.run_dir))
+        key = self.source.key(episode_id, step, self.view, state_hash, env_id)
+        stored = None if self.store is None else self.store / key[:2] / f"{key}.png"
+        target.parent.mkdir(parents=True, exist_ok=True)
+        if stored is None or not stored.exists():
+            try:
+                image, _ = self.source.image(episode_id, step, self.view, graph, env_id)
+            except ObservationFailure:
+                return None  # the summary stage records why
+            out = stored if stored is not None else target
+            out.parent.mkdir(parents=True, exist_ok=True)
+            tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp")
+            image.save(tmp, format="PNG", compress_level=1)
+            os.replace(tmp, out)
+        if stored is not None:
+            try:
+                os.link(stored, target)
+            except OSError:  # another filesystem, or links not allowed
+                shutil.copyfile(stored, target)
+        return str(target.relative_to(self.run_dir))

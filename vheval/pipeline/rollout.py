@@ -18,7 +18,6 @@ from __future__ import annotations
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 from vheval.data.episode import Episode
@@ -28,6 +27,9 @@ from vheval.pipeline.cache import OutputCache, cache_key, stable_hash
 from vheval.pipeline.calls import Outcome, cached_batch
 from vheval.pipeline.observe import ObservationSource, graph_hash
 from vheval.pipeline.rundir import SCHEMA_VERSION
+
+#: ``(episode_id, env_id, step, graph, state_hash) -> saved path or None``
+SaveObservation = Callable[[str, str, int, dict[str, Any], str], "str | None"]
 
 __all__ = ["ACTION_ERRORS", "EpisodeInput", "Models", "failure_stage", "rollout_closed", "rollout_open"]
 
@@ -211,7 +213,7 @@ def rollout_open(
     *,
     semantics: str,
     equivalence: Any = None,
-    save_observation: Callable[[EpisodeInput, int, dict[str, Any]], str | None] | None = None,
+    save_observation: SaveObservation | None = None,
 ) -> list[dict[str, Any]]:
     """One observation of the initial state -> one summary -> a whole program -> execute."""
     from vheval.env import execute
@@ -220,7 +222,8 @@ def rollout_open(
     records = [_base_record(inp, "open") for inp in batch]
     if save_observation is not None:
         for inp, rec in zip(batch, records, strict=True):
-            rec["observation"] = save_observation(inp, 0, inp.graph)
+            rec["observation"] = save_observation(inp.episode.id, inp.episode.env_id, 0,
+                                                  inp.graph, inp.state_hash)
     sums = _summaries(models, [(inp, 0, inp.graph, inp.state_hash) for inp in batch])
     todo: list[int] = []
     for i, outcome in enumerate(sums):
@@ -288,7 +291,7 @@ def rollout_closed(
     semantics: str,
     max_steps: int,
     equivalence: Any = None,
-    save_observation: Callable[[EpisodeInput, int, dict[str, Any]], str | None] | None = None,
+    save_observation: SaveObservation | None = None,
 ) -> list[dict[str, Any]]:
     """Step by step: observe the current state, summarise, predict the next action, execute it.
 
@@ -314,7 +317,8 @@ def rollout_closed(
             continue
         lv.record["executable"] = True
         if save_observation is not None:
-            lv.record["observation"] = save_observation(lv.inp, 0, lv.inp.graph)
+            lv.record["observation"] = save_observation(
+                lv.inp.episode.id, lv.inp.episode.env_id, 0, lv.inp.graph, lv.inp.state_hash)
     for t in range(max_steps):
         active = [lv for lv in live if not lv.done]
         if not active:
@@ -402,9 +406,3 @@ def _stop_failed(lv: _Live, category: str, error: str | None, t: int, *, summary
     rec["error_category"] = category
     rec["error"] = error
     lv.done = True
-
-
-def observation_path(run_dir: Path, episode_id: str, step: int) -> Path:
-    """Where a saved observation goes inside the run directory."""
-    safe = re.sub(r"[^A-Za-z0-9_.-]+", "_", episode_id).strip("_") or "episode"
-    return run_dir / "observations" / f"{safe}-{step}.png"

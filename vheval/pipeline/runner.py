@@ -8,6 +8,7 @@ episode is run. After that, failures are per episode and recorded. See docs/desi
 from __future__ import annotations
 
 import itertools
+import json
 import logging
 import time
 from collections.abc import Iterator, Sequence
@@ -17,7 +18,7 @@ from typing import Any
 
 from vheval.data.episode import Episode
 from vheval.errors import ConfigError, VhevalError
-from vheval.pipeline.cache import OutputCache
+from vheval.pipeline.cache import OutputCache, stable_hash
 from vheval.pipeline.config import RunConfig
 from vheval.pipeline.manifest import (
     data_hash,
@@ -26,12 +27,16 @@ from vheval.pipeline.manifest import (
     now_iso,
     package_versions,
 )
-from vheval.pipeline.observe import ObservationSource, PrerenderedObservations, RenderedObservations
+from vheval.pipeline.observe import (
+    ObservationSaver,
+    ObservationSource,
+    PrerenderedObservations,
+    RenderedObservations,
+)
 from vheval.pipeline.progress import RunProgress
 from vheval.pipeline.rollout import (
     EpisodeInput,
     Models,
-    observation_path,
     rollout_closed,
     rollout_open,
 )
@@ -235,32 +240,15 @@ def reference_summaries(ep: Episode, graph: dict[str, Any], oracle: Any) -> tupl
     return (str(oracle(graph)),)
 
 
-def _saver(plan: Plan, run_dir: Path) -> Any:
+def _saver(plan: Plan, run_dir: Path) -> ObservationSaver | None:
     if not plan.config.save_observations:
         return None
-    source = plan.models.source
+    store = None
+    if plan.config.cache:
+        from vheval.paths import cache_dir
 
-    def save(inp: EpisodeInput, step: int, graph: dict[str, Any]) -> str | None:
-        if isinstance(source, PrerenderedObservations):
-            path = source.entries.get((inp.episode.id, step, plan.config.view))
-            return None if path is None else str(path)
-        target = observation_path(run_dir, inp.episode.id, step)
-        if not target.exists():
-            try:
-                image, _ = source.image(inp.episode.id, step, plan.config.view, graph,
-                                        inp.episode.env_id)
-            except VhevalError:
-                return None
-            except Exception as exc:  # noqa: BLE001 - the summary stage records it; thumbnails are optional
-                _log.warning("observation of %s not saved: %s", inp.episode.id, exc)
-                return None
-            target.parent.mkdir(parents=True, exist_ok=True)
-            tmp = target.with_suffix(".tmp.png")
-            image.save(tmp, format="PNG")
-            tmp.replace(target)
-        return str(target.relative_to(run_dir))
-
-    return save
+        store = cache_dir() / "observations"
+    return ObservationSaver(plan.models.source, plan.config.view, run_dir, store)
 
 
 def rollout(plan: Plan, inputs: Sequence[EpisodeInput], save: Any = None) -> list[dict[str, Any]]:
@@ -307,7 +295,14 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
         order = {ep.id: i for i, ep in enumerate(plan.episodes)}
         todo = [(seed, ep) for seed in config.seeds for ep in plan.episodes
                 if (ep.id, seed) not in finished]
-        manifest = _manifest(plan, name, rd.read_manifest() or {})
+        old = rd.read_manifest() or {}
+        manifest = _manifest(plan, name, old)
+        if finished and old.get("models") not in (None, manifest["models"]):
+            raise ConfigError(
+                f"{run_dir} was written with other model checkpoints or settings "
+                f"(describe() differs: {old.get('models')} vs {manifest['models']})",
+                hint="use another --output directory, or delete that one to start over",
+            )
         session = manifest["sessions"][-1]
         rd.write_manifest(manifest)
         save = _saver(plan, run_dir)
@@ -326,7 +321,10 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
             wanted = {(ep.id, seed) for seed in config.seeds for ep in plan.episodes}
             records = [r for k, r in finished.items() if k in wanted] + new
             records.sort(key=lambda r: (int(r["seed"]), order.get(str(r["episode_id"]), 0)))
-            scores = score_records(records, config, name=name)
+            digest = stable_hash(records)
+            scores = _previous_scores(rd, old, digest) if not new else None
+            if scores is None:
+                scores = score_records(records, config, name=name)
         except BaseException as exc:  # Ctrl-C or a crash: finished records stay; say so
             session.update(ended_at=now_iso(), new_records=len(new),
                            status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
@@ -335,13 +333,25 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
             raise
         rd.write_scores(scores)
         stats = plan.models.cache
-        manifest.update(ended_at=now_iso(), status="complete", n_records=len(records))
+        manifest.update(ended_at=now_iso(), status="complete", n_records=len(records),
+                        records_digest=digest)
         session.update(ended_at=manifest["ended_at"], status="complete", new_records=len(new),
                        cache_hits=stats.hits, cache_misses=stats.misses,
                        rollout_s=round(rollout_s, 3))
         rd.write_manifest(manifest)
     return RunResult(run_dir, scores, len(records), len(new), stats.hits, stats.misses,
                      rollout_s, time.perf_counter() - started, len(plan.train))
+
+
+def _previous_scores(rd: RunDir, old: dict[str, Any], digest: str) -> dict[str, Any] | None:
+    """scores.json of a complete run over exactly these records (a rerun re-scores nothing)."""
+    if old.get("status") != "complete" or old.get("records_digest") != digest:
+        return None
+    try:
+        scores = json.loads(rd.scores_path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+        return None
+    return scores if isinstance(scores, dict) else None
 
 
 def _batches(todo: Sequence[tuple[int, Episode]], size: int
