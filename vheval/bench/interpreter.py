@@ -1,6 +1,7 @@
 """The interpreter's fidelity harness and speed benchmark on the shared VirtualHome files.
 
-One pass over the program archive (``tarfile`` streaming, or an unpacked directory) yields each
+One pass over the program archive (``vheval.data.open_source`` streaming, plain ``tarfile`` when
+the data layer is absent, or an unpacked directory) yields each
 program's init/final graphs with the reference verdict records that use them; nothing else is
 kept in memory, so the 375 MB of graphs never sit in RAM at once.
 """
@@ -123,6 +124,17 @@ def _iter_graph_bytes(root: Path, wanted: set[str]) -> Iterator[tuple[str, bytes
     archive = root / ARCHIVE_NAME
     if not archive.is_file():
         raise DataError(f"program archive not found: {archive}")
+    try:
+        from vheval.data.sources import open_source
+    except ImportError:  # the data layer is optional for this harness
+        open_source = None  # type: ignore[assignment]
+    if open_source is not None:
+        prefix = len(_ROOT_PREFIX)
+        src = open_source(archive)
+        for name, data in src.iter_members(lambda n: n[prefix:] in wanted
+                                           and n.startswith(_ROOT_PREFIX)):
+            yield name[prefix:], data
+        return
     with tarfile.open(archive, "r|xz") as tar:
         for member in tar:
             if not member.isfile() or not member.name.startswith(_ROOT_PREFIX):
@@ -245,7 +257,11 @@ def evaluate_fidelity(root: Path, *, goals: Mapping[str, Any] | None = None) -> 
         final_sig: tuple[Any, Any] | None = None
         for prof, recs in case.records.items():
             for idx, rec in recs:
-                res = execute(rec["program_text"], init, semantics=prof)
+                goal = None
+                key = Path(rec["program_file"]).stem.removeprefix("file")
+                if prof == "vh-dataset" and rec["mutation"] is None and key in eai:
+                    goal = Goal.from_eai(eai[key])
+                res = execute(rec["program_text"], init, semantics=prof, goal=goal)
                 final_matches: bool | None = None
                 if rec["mutation"] is None and res.executable:
                     if final_sig is None:
@@ -258,15 +274,11 @@ def evaluate_fidelity(root: Path, *, goals: Mapping[str, Any] | None = None) -> 
                     rec["n_steps"], res.n_steps, rec["error"], res.error, res.error_category,
                     rec.get("final_state_matches_dataset"), final_matches,
                 ))
-                if prof == "vh-dataset" and rec["mutation"] is None and eai:
-                    key = Path(rec["program_file"]).stem.removeprefix("file")
-                    if key in eai:
-                        report.goals_checked += 1
-                        gres = execute(rec["program_text"], init, semantics=prof,
-                                       goal=Goal.from_eai(eai[key]))
-                        if not gres.success:
-                            failed = [c for c, ok in gres.goal_detail if not ok]
-                            report.goal_failures.append((key, ", ".join(failed)))
+                if goal is not None:
+                    report.goals_checked += 1
+                    if not res.success:
+                        failed = [c for c, ok in res.goal_detail if not ok]
+                        report.goal_failures.append((key, ", ".join(failed)))
     return report
 
 
