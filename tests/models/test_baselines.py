@@ -127,6 +127,7 @@ PROG = "[WALK] <kitchen> (1.1)\n\n[GRAB] <cup> (1.15)\n"
 def test_gold_returns_program_and_steps_then_end() -> None:
     apm = build_predictor("gold")
     assert isinstance(apm, ActionPredictor)
+    assert apm.fit_on == "eval"  # the runner fits it on the evaluated episodes
     apm.fit([_ep("a", "Get cup", "", PROG)])
     out = apm.predict([
         _req("a", "Get cup"),

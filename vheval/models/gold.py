@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from vheval.errors import AdapterError
 
@@ -29,6 +29,8 @@ def program_lines(text: str) -> list[str]:
 class GoldPredictor:
     """ActionPredictor that looks the gold program up by episode id."""
 
+    fit_on: ClassVar[str] = "eval"
+    """Tells the runner to fit it on the evaluated episodes, not the training split."""
     programs: dict[str, str] = field(default_factory=dict)
     name: str = "gold"
     decoding: Decoding = field(default_factory=Decoding)
