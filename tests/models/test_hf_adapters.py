@@ -211,3 +211,24 @@ def test_generation_errors_become_adapter_errors() -> None:
     assert _hf.generation_kwargs(Decoding("sample", seed=1, temperature=0.7)) == {
         "max_new_tokens": 64, "do_sample": True, "num_beams": 1, "temperature": 0.7,
         "top_k": 0, "top_p": 1.0}
+
+
+def test_every_builtin_describes_itself_in_one_json_shape(tiny_dirs: dict[str, Path],
+                                                          tmp_path: Path) -> None:
+    import json
+
+    from vheval.models import PREDICTORS, SUMMARIZERS
+
+    jsonl = tmp_path / "s.jsonl"
+    jsonl.write_text('{"episode_id": "a", "step": 0, "summary": "x"}\n')
+    sum_args = {"precomputed": str(jsonl), "hf": str(tiny_dirs["blip"])}
+    apm_args = {"hf": str(tiny_dirs["bart"])}
+    built = [build_summarizer(f"{n}={sum_args.get(n, tiny_dirs.get(n, ''))}".rstrip("="))
+             for n in SUMMARIZERS.names()]
+    built += [build_predictor(f"{n}={apm_args.get(n, tiny_dirs.get(n, ''))}".rstrip("="))
+              for n in PREDICTORS.names()]
+    for model in built:
+        d = model.describe()
+        assert set(d) == {"name", "args", "checkpoint_digest", "decoding"}, model.name
+        assert d["name"] == model.name and isinstance(d["checkpoint_digest"], str)
+        json.dumps(d)
