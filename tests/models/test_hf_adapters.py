@@ -183,6 +183,14 @@ def test_captioner_without_image_and_bad_device(tiny_dirs: dict[str, Path]) -> N
     sum_ = build_summarizer(f"git={tiny_dirs['git']}")
     with pytest.raises(AdapterError, match="needs an image"):
         sum_.summarize([Observation("e", 0, "auto")])
+    corrupt = tiny_dirs["git"].parent / "corrupt.png"
+    corrupt.write_bytes(b"\x89PNG not really")
+    with pytest.raises(AdapterError, match="cannot read image"):
+        sum_.summarize([Observation("e", 0, "auto", image_path=str(corrupt))])
+    good = tiny_dirs["git"].parent / "good.png"
+    IMAGES[0].save(good)
+    assert sum_.summarize([Observation("e", 0, "auto", image_path=str(good))]) == \
+        sum_.summarize([Observation("e", 0, "auto", image=IMAGES[0])])
     if not torch.cuda.is_available():
         with pytest.raises(AdapterError, match="CUDA is not available"):
             build_predictor(f"t5={tiny_dirs['t5']}", device="cuda")

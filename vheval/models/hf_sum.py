@@ -57,14 +57,7 @@ class HFCaptioner:
     def summarize(self, observations: Sequence[Observation]) -> list[str]:
         if not observations:
             return []
-        images = []
-        for obs in observations:
-            if obs.image is None:
-                raise AdapterError(
-                    f"SUM {self.name!r} needs an image (episode {obs.episode_id!r}, step "
-                    f"{obs.step}) and got none"
-                )
-            images.append(obs.image.convert("RGB"))
+        images = [_image_of(obs, self.name) for obs in observations]
         pixels = self.processor(images=images, return_tensors="pt")["pixel_values"].to(self.device)
         keys = [hashlib.sha256(im.tobytes()).digest() for im in images]
 
@@ -73,6 +66,24 @@ class HFCaptioner:
 
         out = _hf.generate(run, len(images), self.decoding, keys)
         return [t.strip() for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
+
+
+def _image_of(obs: Observation, name: str) -> Any:
+    """The observation's image as RGB: ``image``, else the file at ``image_path``."""
+    if obs.image is not None:
+        return obs.image.convert("RGB")
+    if obs.image_path:
+        from PIL import Image, UnidentifiedImageError
+
+        try:
+            with Image.open(obs.image_path) as im:
+                return im.convert("RGB")
+        except (OSError, UnidentifiedImageError) as exc:
+            raise AdapterError(f"cannot read image {obs.image_path!r} (episode "
+                               f"{obs.episode_id!r}, step {obs.step}): {exc}") from exc
+    raise AdapterError(
+        f"SUM {name!r} needs an image (episode {obs.episode_id!r}, step {obs.step}) and got none"
+    )
 
 
 def _build(

@@ -140,6 +140,10 @@ def _select(frame: pd.DataFrame, text_target: str, split: str = "all") -> pd.Dat
 def _caption(what: str, frame: pd.DataFrame, averaged: bool, cider: bool = False) -> str:
     seeds = sorted(frame["seed"].unique().tolist())
     parts = [what, f"Values ×100, mean ± std over seeds {seeds} (ddof={DDOF})."]
+    per_env = frame.loc[frame["env"] != "all", "n"]
+    ns = per_env if len(per_env) else frame["n"]
+    lo, hi = int(ns.min()), int(ns.max())
+    parts.append(f"Episodes per environment and seed: {lo if lo == hi else f'{lo}–{hi}'}.")
     if averaged:
         parts.append("Average = unweighted mean over environments, per seed.")
     scope = frame.attrs.get("cider_scope")

@@ -37,7 +37,7 @@ _TEX = {
     "\\": r"\textbackslash{}", "&": r"\&", "%": r"\%", "$": r"\$", "#": r"\#", "_": r"\_",
     "{": r"\{", "}": r"\}", "~": r"\textasciitilde{}", "^": r"\textasciicircum{}",
     "<": r"\textless{}", ">": r"\textgreater{}", "|": r"\textbar{}",
-    "×": r"$\times$", "±": r"$\pm$", "\n": " ", "\r": " ", "\t": " ",
+    "×": r"$\times$", "±": r"$\pm$", "–": "--", "−": "$-$", "\n": " ", "\r": " ", "\t": " ",
 }
 _TEX_RE = re.compile("|".join(re.escape(k) for k in _TEX))
 
