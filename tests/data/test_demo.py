@@ -90,7 +90,7 @@ def test_final_graphs_are_the_interpreters(demo) -> None:  # type: ignore[no-unt
         assert e.final_graph is not None
         final = execute(e.program_text, load_graph(e.graph)).final_graph()
         want = load_graph(e.final_graph)
-        key = lambda g: ({(n["id"], tuple(sorted(n["states"]))) for n in g["nodes"]},  # noqa: E731
+        key = lambda g: ({(n["id"], tuple(sorted(n["states"]))) for n in g["nodes"]},
                          {(x["from_id"], x["relation_type"], x["to_id"]) for x in g["edges"]})
         assert key(final) == key(want), e.id
 
