@@ -66,3 +66,26 @@ def test_cider_idf_is_per_cell(vh_cells: Any, vh_reference: Any) -> None:
     per_cell = [vh_reference["cell0"]["CIDEr"][0], vh_reference["cell1"]["CIDEr"][0]]
     assert merged is not None
     assert all(abs(merged - x) > 1e-6 for x in per_cell)
+
+
+def test_one_tokenizer_pass_and_one_meteor_jvm_for_a_grid(monkeypatch: pytest.MonkeyPatch,
+                                                          vh_cells: Any) -> None:
+    from vheval.metrics import java as J
+
+    calls: list[int] = []
+    real = J.ptb_tokenize
+
+    def counting(lines: Any, **kw: Any) -> Any:
+        calls.append(len(lines))
+        return real(lines, **kw)
+
+    monkeypatch.setattr(J, "ptb_tokenize", counting)
+    session = J.meteor_session()
+    session.score([("warm up", ["warm up"])])
+    starts = session.starts
+    small = {k: v for k, v in list(vh_cells.items())[:4]}
+    got = score_grid_detailed(small, metrics="METEOR,CIDEr")
+    assert len(got) == 4
+    n_lines = sum(len(r) + 1 for refs, _ in small.values() for r in refs.values())
+    assert calls == [n_lines]
+    assert session.starts == starts

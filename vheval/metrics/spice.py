@@ -181,7 +181,7 @@ class SetupResult:
     """False when the jars were already there and verified"""
 
 
-def setup_spice(dest: Path | None = None, *, timeout_s: float = 60.0) -> SetupResult:
+def setup_spice(dest: Path | None = None, *, timeout_s: float = 20.0) -> SetupResult:
     """Fetch the CoreNLP 3.6.0 jars from Maven Central into vheval's cache, checking hashes.
 
     Each jar is checked against the SHA-1 that Maven Central publishes next to it and must
