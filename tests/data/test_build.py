@@ -10,11 +10,11 @@ from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
+from vheval_cli.app import app
 
 from vheval.data import load_benchmark, load_graph
 from vheval.data.build import build_vh7, novel_titles
 from vheval.data.sources import open_source
-from vheval_cli.app import app
 
 N = 12
 

@@ -8,9 +8,9 @@ from pathlib import Path
 
 import pytest
 from typer.testing import CliRunner
+from vheval_cli.app import app
 
 from vheval.paths import demo_root
-from vheval_cli.app import app
 
 runner = CliRunner()
 
