@@ -5,6 +5,8 @@ Needs Debian's ``chromium`` package (``apt-get install -y chromium``); skipped w
 
 from __future__ import annotations
 
+import base64
+import hashlib
 import os
 import re
 import shutil
@@ -80,3 +82,36 @@ def test_console_error_detector_works(tmp_path: Path) -> None:
     bad.write_text("<html><body><script>null.x;</script></body></html>")
     proc = _chromium(tmp_path, "--dump-dom", bad.as_uri())
     assert [ln for ln in proc.stderr.splitlines() if _BAD.search(ln)]
+
+
+_PROBE = """(function () {
+  var th = document.querySelector("#table2_apm_sum thead tr:last-child th:nth-child(11)");
+  function column() {
+    return Array.prototype.map.call(document.querySelectorAll("#table2_apm_sum tbody tr"),
+      function (r) { return r.cells[10].getAttribute("data-sort"); }).join(",");
+  }
+  th.click(); var first = column();
+  th.click(); var second = column();
+  document.body.setAttribute("data-first", first);
+  document.body.setAttribute("data-second", second);
+})();"""
+
+
+def test_clicking_a_header_sorts(make_run, tmp_path: Path) -> None:
+    runs = [make_run(f"r{q}", apm=f"apm{q}", quality=q / 10, seed=q) for q in (3, 9, 6)]
+    write_report(runs, tmp_path / "out", formats=["html"])
+    html = (tmp_path / "out" / "report.html").read_text()
+    # test-only copy: our probe script is allowed by adding its hash to the page's CSP
+    digest = base64.b64encode(hashlib.sha256(_PROBE.encode()).digest()).decode()
+    html = html.replace("script-src ", f"script-src 'sha256-{digest}' ", 1)
+    html = html.replace("</body>", f"<script>{_PROBE}</script></body>")
+    probe = tmp_path / "probe.html"
+    probe.write_text(html)
+    proc = _chromium(tmp_path, "--virtual-time-budget=3000", "--dump-dom", probe.as_uri())
+    first = re.search(r'data-first="([^"]*)"', proc.stdout)
+    second = re.search(r'data-second="([^"]*)"', proc.stdout)
+    assert first and second, proc.stderr[-2000:]
+    down = [float(x) for x in first.group(1).split(",")]
+    up = [float(x) for x in second.group(1).split(",")]
+    assert len(down) == 3 and down == sorted(down, reverse=True)  # numbers: best first
+    assert up == sorted(up)
