@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import base64
 import hashlib
+import json
 import os
 import re
 import shutil
@@ -94,6 +95,13 @@ _PROBE = """(function () {
   th.click(); var second = column();
   document.body.setAttribute("data-first", first);
   document.body.setAttribute("data-second", second);
+  var box = document.getElementById("ep-filter");
+  box.value = "env1";
+  box.dispatchEvent(new Event("input"));
+  var status = document.getElementById("ep-status");
+  status.value = "failed";
+  status.dispatchEvent(new Event("change"));
+  document.body.setAttribute("data-shown", document.getElementById("ep-count").textContent);
 })();"""
 
 
@@ -115,3 +123,11 @@ def test_clicking_a_header_sorts(make_run, tmp_path: Path) -> None:
     up = [float(x) for x in second.group(1).split(",")]
     assert len(down) == 3 and down == sorted(down, reverse=True)  # numbers: best first
     assert up == sorted(up)
+    # filter box + status select: env1 episodes that failed, counted from the records
+    failed_env1 = 0
+    for run in runs:
+        for line in (run / "records.jsonl").read_text().splitlines():
+            rec = json.loads(line)
+            failed_env1 += rec["env_id"] == "env1" and not rec["executable"]
+    shown = re.search(r'data-shown="(\d+)"', proc.stdout)
+    assert shown and int(shown.group(1)) == failed_env1 > 0
