@@ -85,6 +85,11 @@ class ApmTrainSettings:
     """REINFORCE reward: ``exec``, ``success`` or ``gcr``."""
     grammar: bool = True
     """Grammar-constrained decoding (scene objects only) for sampling and validation."""
+    untie_embeddings: bool = True
+    """Give the output layer its own weights instead of sharing the input embeddings: with
+    tied weights every input-only word (task words) is pushed towards the same "never
+    predicted" direction, the encoder's input loses its identity and the model collapses to
+    one program (measured in docs/design/training.md)."""
     val_fraction: float = 0.25
     """Share of in-distribution episodes held out for validation."""
     split_seed: int = 0
@@ -135,6 +140,21 @@ def build_grammar(tokenizer: Any, vocab_size: int, targets: Sequence[str], *,
         tokenizer.get_vocab(), vocab_size=vocab_size, eos_id=int(tokenizer.eos_token_id),
         special_ids=tokenizer.all_special_ids, arities=arities_from_programs(targets),
         max_steps=1 if mode == "next_step" else None)
+
+
+def untie_output_embeddings(model: Any) -> bool:
+    """Copy the input embeddings into a separate output layer (returns True when they were
+    tied); the config records it so ``from_pretrained`` keeps them apart."""
+    import torch
+
+    out, inp = model.get_output_embeddings(), model.get_input_embeddings()
+    if out is None or inp is None or out.weight.data_ptr() != inp.weight.data_ptr():
+        return False
+    out.weight = torch.nn.Parameter(inp.weight.detach().clone())
+    for cfg in (model.config, getattr(model.config, "decoder", None)):
+        if cfg is not None:
+            cfg.tie_word_embeddings = False
+    return True
 
 
 def load_apm(arch: str, folder: str | Path) -> tuple[Any, Any]:
@@ -210,6 +230,8 @@ def train_apm(
     val_programs = (val if settings.mode == "program" else
                     apm_examples(splits.val, summaries=settings.summaries, graph_of=graph_of))
     model, tokenizer, init_info = _init_model(settings, train, [graph_of(e) for e in all_eps])
+    if settings.untie_embeddings:
+        untie_output_embeddings(model)
     vocab_size = int(model.get_output_embeddings().weight.shape[0])
     grammar = (build_grammar(tokenizer, vocab_size, [e.target for e in train], mode=settings.mode)
                if settings.grammar else None)

@@ -31,6 +31,7 @@ __all__ = [
     "apm_examples",
     "caption_examples",
     "data_hash",
+    "episode_summary",
     "normalise_program",
     "program_lines",
     "reference_summary",
@@ -164,7 +165,8 @@ def reference_summary(episode: Episode) -> str | None:
     return None
 
 
-def _summary(episode: Episode, graph: Mapping[str, Any], source: SummarySource) -> str:
+def episode_summary(episode: Episode, graph: Mapping[str, Any], source: SummarySource) -> str:
+    """The summary an APM input carries: the reference summary or the oracle text of ``graph``."""
     if source == "reference":
         ref = reference_summary(episode)
         if ref is None:
@@ -212,7 +214,7 @@ def apm_examples(
         lines = program_lines(ep.program_text)
         if not lines:
             raise DataError(f"episode {ep.id} has no readable program steps", path=ep.source)
-        summary = _summary(ep, graph, summaries)
+        summary = episode_summary(ep, graph, summaries)
         objects = scene_classes(graph)
         if mode == "program":
             req = ActionRequest(ep.id, ep.env_id, ep.task_title, ep.description, summary,
@@ -255,7 +257,7 @@ def caption_examples(
         geometry = geometry_of(ep) if geometry_of is not None else None
         image = render(dict(graph), view=view, geometry=None if geometry is None else dict(geometry),
                        size=size)
-        out.append(CaptionExample(ep.id, 0, view, image, _summary(ep, graph, summaries)))
+        out.append(CaptionExample(ep.id, 0, view, image, episode_summary(ep, graph, summaries)))
     return out
 
 

@@ -39,12 +39,18 @@ class ImitationConfig:
     """Encoder truncation (tokens)."""
     max_target_length: int = 128
     """Decoder truncation (tokens, including eos)."""
+    decoder_dropout: float = 0.0
+    """Probability of replacing each teacher-forced decoder input token (not the start token)
+    with ``<unk>``: the decoder can then not predict a program from its own prefix alone and
+    must read the encoder (word dropout, a remedy for collapse to one program)."""
 
     def __post_init__(self) -> None:
         if self.batch_size < 1:
             raise ConfigError(f"batch_size must be >= 1, got {self.batch_size}")
         if not 0 <= self.label_smoothing < 1:
             raise ConfigError(f"label_smoothing must be in [0, 1), got {self.label_smoothing}")
+        if not 0 <= self.decoder_dropout < 1:
+            raise ConfigError(f"decoder_dropout must be in [0, 1), got {self.decoder_dropout}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -62,6 +68,17 @@ def _encode(tokenizer: Any, examples: Sequence[ApmExample], ids: SpecialIds,
     dec, lab = encode_targets(tokenizer, [e.target for e in examples], ids,
                               max_length=config.max_target_length)
     return _Encoded(src, mask, dec, lab)
+
+
+def _word_dropout(enc: _Encoded, p: float, unk: int) -> _Encoded:
+    import torch
+
+    dec = enc.decoder_input_ids.clone()
+    drop = torch.rand(dec.shape) < p  # seeded per step by the loop
+    drop[:, 0] = False
+    drop &= enc.labels != -100  # real positions only (the decoder input at t is label t-1)
+    dec[drop] = unk
+    return _Encoded(enc.input_ids, enc.attention_mask, dec, enc.labels)
 
 
 def _loss(model: Any, enc: _Encoded, label_smoothing: float) -> torch.Tensor:
@@ -82,10 +99,14 @@ def imitation_step_fn(model: Any, tokenizer: Any, examples: Sequence[ApmExample]
     ids = special_ids(model, tokenizer)
     data = list(examples)
 
+    unk = tokenizer.unk_token_id if tokenizer.unk_token_id is not None else ids.pad
+
     def step(i: int) -> StepOutput:
         batch = [data[j] for j in batch_indices(len(data), config.batch_size, i, seed)]
-        return StepOutput(_loss(model, _encode(tokenizer, batch, ids, config),
-                                config.label_smoothing))
+        enc = _encode(tokenizer, batch, ids, config)
+        if config.decoder_dropout > 0:
+            enc = _word_dropout(enc, config.decoder_dropout, int(unk))
+        return StepOutput(_loss(model, enc, config.label_smoothing))
 
     return step
 

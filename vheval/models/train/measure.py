@@ -1,0 +1,114 @@
+"""Held-out comparison of APMs: zero-shot, retrieval, fine-tuned (greedy, with/without grammar).
+
+``heldout_table`` reproduces the acceptance numbers of docs/design/training.md: each system
+predicts programs for the held-out episodes of a benchmark (the same split as training) and
+:func:`score_programs` executes them. Retrieval is fitted on the training split only.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from .apm import build_grammar, load_apm
+from .data import ApmExample, SummarySource, apm_examples, episode_summary, split_episodes
+from .evaluate import episode_contexts, score_programs
+from .imitation import predict_programs
+
+if TYPE_CHECKING:
+    from vheval.data.episode import Episode
+
+__all__ = ["Row", "format_table", "heldout_table"]
+
+
+@dataclass(frozen=True, slots=True)
+class Row:
+    """One system's scores on one held-out set."""
+
+    system: str
+    """Label (``retrieval``, ``zero-shot tiny``, ``il``, ``il+grammar``...)."""
+    split: str
+    """``val`` (held-out in-distribution episodes) or ``novel``."""
+    scores: dict[str, float]
+    """:func:`score_programs` output."""
+    programs: list[str]
+    """The predicted programs, in episode order."""
+
+
+def _retrieval(train: Sequence[Episode], examples: Sequence[ApmExample],
+               episodes: Sequence[Episode],
+               graph_of: Callable[[Episode], Mapping[str, Any]],
+               summaries: Mapping[str, str]) -> list[str]:
+    from vheval.models import build_predictor
+    from vheval.models.types import ActionRequest
+
+    model = build_predictor("retrieval")
+    model.fit(train)
+    reqs = [ActionRequest(e.id, e.env_id, e.task_title, e.description, summaries[e.id],
+                          graph=dict(graph_of(e))) for e in episodes]
+    return model.predict(reqs)
+
+
+def heldout_table(
+    systems: Mapping[str, tuple[str, str | Path]],
+    *,
+    episodes: Sequence[Episode],
+    graph_of: Callable[[Episode], Mapping[str, Any]],
+    summaries: SummarySource = "oracle",
+    val_fraction: float = 0.25,
+    split_seed: int = 0,
+    zero_shot: str | Path | None = None,
+) -> list[Row]:
+    """Scores of retrieval and of each checkpoint (greedy, unconstrained and grammar-constrained)
+    on the held-out and novel episodes.
+
+    Args:
+        systems: label -> (arch, checkpoint folder).
+        episodes: the benchmark's episodes.
+        graph_of: episode -> initial graph.
+        summaries: the summaries the APMs were trained with.
+        val_fraction, split_seed: the training split (must match the checkpoints' cards).
+        zero_shot: an untrained tiny checkpoint folder (arch bart) to score as "zero-shot".
+    """
+    splits = split_episodes(episodes, val_fraction=val_fraction, seed=split_seed)
+    train_targets = [e.target for e in apm_examples(splits.train, summaries=summaries,
+                                                    graph_of=graph_of)]
+    rows: list[Row] = []
+    all_systems = dict(systems)
+    if zero_shot is not None:
+        all_systems = {"zero-shot tiny": ("bart", zero_shot), **all_systems}
+    for split_name, eps in (("val", splits.val), ("novel", splits.novel)):
+        if not eps:
+            continue
+        examples = apm_examples(eps, summaries=summaries, graph_of=graph_of)
+        contexts = episode_contexts(eps, graph_of)
+        by_id = {e.id: episode_summary(e, graph_of(e), summaries) for e in eps}
+        progs = _retrieval(splits.train, examples, eps, graph_of, by_id)
+        rows.append(Row("retrieval", split_name, score_programs(examples, progs, contexts), progs))
+        for label, (arch, folder) in all_systems.items():
+            model, tokenizer = load_apm(arch, folder)
+            vocab = int(model.get_output_embeddings().weight.shape[0])
+            grammar = build_grammar(tokenizer, vocab, train_targets)
+            for constrained in (False, True):
+                progs = predict_programs(model, tokenizer, examples,
+                                         grammar=grammar if constrained else None)
+                name = label + (" +grammar" if constrained else "")
+                rows.append(Row(name, split_name, score_programs(examples, progs, contexts),
+                                progs))
+    return rows
+
+
+def format_table(rows: Sequence[Row]) -> str:
+    """A Markdown table of the rows (fractions x100)."""
+    head = ("| split | system | n | executable | exec rate | success | GCR | distinct/gold |\n"
+            "|---|---|---|---|---|---|---|---|")
+    lines = [head]
+    for r in rows:
+        s = r.scores
+        lines.append(
+            f"| {r.split} | {r.system} | {int(s['n'])} | {100 * s['executable']:.1f} | "
+            f"{100 * s['exec_rate']:.1f} | {100 * s['success']:.1f} | {100 * s['gcr']:.1f} | "
+            f"{int(s['distinct_outputs'])}/{int(s['distinct_gold'])} |")
+    return "\n".join(lines)
