@@ -126,7 +126,7 @@ def _configs(frame: pd.DataFrame, fields: Sequence[str]) -> list[dict[str, str]]
     return [dict(zip(fields, map(str, r), strict=True)) for r in rows.itertuples(index=False)]
 
 
-def _metric_columns(frame: pd.DataFrame) -> list[Column]:
+def _metric_columns() -> list[Column]:
     return [Column(m, METRIC_LABELS[m]) for m in TEXT_METRICS] + [
         Column("exec_rate", METRIC_LABELS["exec_rate"])]
 
@@ -170,7 +170,7 @@ def table1(frame: pd.DataFrame, *, text_target: str = "program",
     if sel.empty:
         return "no split='all' rows with text or execution metrics"
     fields = _cfg_fields(frame)
-    columns = _metric_columns(frame)
+    columns = _metric_columns()
     per_env = sel[sel["env"] != "all"]
     envs = sorted(per_env["env"].unique(), key=env_sort_key)
     cells = _seed_cells(per_env, [*fields, "env", "metric"], decimals)
@@ -203,7 +203,7 @@ def table2(frame: pd.DataFrame, *, text_target: str = "program",
         return "no split='all' rows with text or execution metrics"
     others = _varying(frame, ("objective", "regime"))
     row_fields = ["sum", *others]
-    columns = _metric_columns(frame)
+    columns = _metric_columns()
     avg = _seed_cells(env_mean(sel), ["apm", *row_fields, "metric"], decimals)
     blocks = []
     for apm in sorted(sel["apm"].unique()):
