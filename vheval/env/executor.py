@@ -203,7 +203,10 @@ def execute(
         equivalence: class-name equivalence for grounding ``(script_id)``-only references.
 
     Returns:
-        The :class:`ExecutionResult`. Never raises for any program text.
+        The :class:`ExecutionResult`. Never raises for any program text. Its state history
+        (``state_at``, ``final_graph``) replays deltas on ``graph``: pass an EnvGraph you do not
+        mutate afterwards (a dict is indexed privately). An EnvGraph is modified and restored
+        during the call, so do not share one between threads while executing.
 
     Raises:
         GraphError: when ``graph`` is JSON that is not a valid graph.
