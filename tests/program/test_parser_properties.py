@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -15,6 +17,7 @@ from vheval.program import (
     parse_program,
     program_to_words,
 )
+from vheval.program.parser import _scan_args
 
 _SOUP = st.text(alphabet=st.sampled_from(list("[]<>()#. \t\n\r1234567890aWALKgrab_-+")),
                 max_size=300)
@@ -66,3 +69,13 @@ def test_format_then_parse_is_the_identity(program: Program) -> None:
     again = parse_program(format_program(program))
     assert again.steps == program.steps
     assert parse_program(format_program(again)).steps == again.steps
+
+
+_REFERENCE_ARG = re.compile(r"<(.+?)>\s*\((.+?)\)")
+
+
+@settings(max_examples=1500, deadline=None, database=None)
+@given(st.text(alphabet=st.sampled_from(list("<>() \t.1a\u00a0")), max_size=40))
+def test_linear_argument_scan_equals_the_reference_regex(text: str) -> None:
+    ours = [(name, number) for name, number, _ in _scan_args(text, 0)]
+    assert ours == [(m.group(1), m.group(2)) for m in _REFERENCE_ARG.finditer(text)]
