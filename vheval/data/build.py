@@ -38,6 +38,9 @@ from vheval.errors import ConfigError, DataError
 __all__ = ["BuildReport", "build_benchmark", "build_vh7", "novel_titles"]
 
 N_SCENES = 7
+#: ``executable``: among the same-class candidates, take the binding that lets the gold run (the
+#: dataset's own grounding searched the same way); ``first`` keeps 50 fewer episodes in scene 3.
+GROUNDING = "executable"
 
 
 @dataclass(slots=True)
@@ -201,7 +204,7 @@ def build_vh7(root: str | Path, *, seed: int = 0, out_dir: Path | None = None) -
         for member, (rec, pf) in files.items():
             prog = parse_program(pf.program_text)
             grounded = ground_program(prog, scene, equivalence=equivalence,
-                                      keep_graph_ids=False)
+                                      keep_graph_ids=False, strategy=GROUNDING)
             if not grounded.ok:
                 counts[env]["dropped: hallucinated_object"] += 1
                 continue
@@ -254,6 +257,7 @@ def build_vh7(root: str | Path, *, seed: int = 0, out_dir: Path | None = None) -
     report.novel = sum(1 for e in episodes if e.split == "novel")
     bench = Benchmark("vh7", tuple(episodes), envs, str(layout.root.resolve()),
                       {"seed": seed, "novel_titles": sorted(novel), "semantics": "vh-dataset",
+                       "grounding": GROUNDING,
                        "counts": report.per_env})
     tmp = target / "benchmark.json.part"
     tmp.write_text(json.dumps(bench.to_json(relative_to=target)))
