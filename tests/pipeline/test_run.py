@@ -216,3 +216,32 @@ def test_prerendered_observations_with_a_broken_image(tmp_path: Path) -> None:
     assert stages[1] == "summary" and recs[1]["error_category"] == "observation:corrupt"
     assert recs[0]["observation"] == str(tmp_path / "img0.png")
     assert stages[0] != "summary" and stages[2] != "summary"
+
+
+def test_rerun_of_a_complete_run_loads_no_model(tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    import vheval.models
+    from vheval.pipeline import runner
+
+    monkeypatch.setattr(runner, "git_commit", lambda: "fixed")
+    cfg = RunConfig(output=tmp_path / "run", metrics=FAST, progress=False, limit=4)
+    first = run(cfg)
+
+    def refuse(*args: Any, **kwargs: Any) -> Any:
+        raise AssertionError("a finished run must not build models again")
+
+    build = vheval.models.build_summarizer
+    monkeypatch.setattr(vheval.models, "build_summarizer", refuse)
+    again = run(cfg)
+    assert again.n_new == 0 and again.n_records == first.n_records
+    assert again.scores == first.scores
+    # other settings are another run: models are built (and refused here)
+    with pytest.raises(AssertionError, match="must not build"):
+        run(RunConfig(output=tmp_path / "other", metrics=FAST, progress=False, limit=3))
+    # an edited record is not "the same run": the full path resumes and re-scores
+    monkeypatch.setattr(vheval.models, "build_summarizer", build)
+    path = first.run_dir / "records.jsonl"
+    lines = path.read_text().splitlines()
+    path.write_text("\n".join(lines[:-1]) + "\n")  # drop one record
+    resumed = run(cfg)
+    assert resumed.n_new == 1 and resumed.scores == first.scores

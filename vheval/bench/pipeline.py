@@ -1,10 +1,12 @@
 """``vheval bench pipeline``: episodes/s of open and closed loop, cold vs cached.
 
 Each configuration (baselines ``oracle`` + ``retrieval``; tiny Hugging Face ``blip`` + ``bart``
-built from configs when torch is installed) runs the embedded demo twice in the same process on
-one fresh cache file: *cold* (empty cache) and *cached* (a new run directory, same cache, so every
-model output is a cache hit). Rollout time excludes loading and scoring; ``wall`` is the whole
-``run()`` call. Scoring uses BLEU/ROUGE-L/CIDEr only (the METEOR JVM start would dominate).
+built from configs when torch is installed) runs the embedded demo three times in one process on
+one fresh cache file: *cold* (empty cache), *cached* (a new run directory, same cache: every model
+output is a hit, the interpreter and thumbnails still run) and *rerun* (the same run directory
+again: the finished run is resumed, nothing re-runs or re-scores). ``rollout_s`` excludes loading
+and scoring; ``wall_s`` is the whole ``run()`` call (models loaded each time). Scoring uses
+BLEU/ROUGE-L/CIDEr only (the METEOR JVM start would dominate every wall time).
 """
 
 from __future__ import annotations
@@ -39,10 +41,10 @@ def _measure(label: str, sum_spec: str, apm_spec: str, mode: str, root: Path,
     db = root / f"cache-{label}-{mode}.sqlite"
     out: dict[str, Any] = {"config": label, "sum": sum_spec.split("=")[0],
                            "apm": apm_spec.split("=")[0], "mode": mode}
-    for phase in ("cold", "cached"):
+    for phase, folder in (("cold", "a"), ("cached", "b"), ("rerun", "a")):
         cfg = RunConfig.from_mapping({
             "sum": sum_spec, "apm": apm_spec, "mode": mode, "limit": limit,
-            "metrics": list(_METRICS), "output": root / f"run-{label}-{mode}-{phase}",
+            "metrics": list(_METRICS), "output": root / f"run-{label}-{mode}-{folder}",
             "progress": False,
         }, source="bench")
         with OutputCache(db) as cache:
@@ -54,6 +56,7 @@ def _measure(label: str, sum_spec: str, apm_spec: str, mode: str, root: Path,
                       "cache_hits": result.cache_hits, "cache_misses": result.cache_misses}
     cold, cached = out["cold"]["rollout_s"], out["cached"]["rollout_s"]
     out["cached_speedup"] = round(cold / cached, 1) if cached > 0 else None
+    out["rerun_speedup"] = round(out["cold"]["wall_s"] / out["rerun"]["wall_s"], 1)
     return out
 
 
@@ -89,16 +92,19 @@ def results_table(report: dict[str, Any]) -> Any:
     """A rich table of :func:`bench_pipeline`'s report."""
     from rich.table import Table
 
-    table = Table(title="vheval bench pipeline (demo benchmark)")
-    for col in ("config", "mode", "episodes", "cold ep/s", "cached ep/s", "speedup",
-                "cold wall s", "cached wall s"):
-        table.add_column(col, justify="left" if col in ("config", "mode") else "right")
+    table = Table(title="vheval bench pipeline (demo benchmark)",
+                  caption="ep/s over rollout time; wall = whole run() call; "
+                  "rerun = same command, same run directory")
+    for col in ("SUM+APM", "mode", "n", "cold ep/s", "cached ep/s", "x", "cold wall s",
+                "rerun wall s", "x"):
+        table.add_column(col, justify="left" if col in ("SUM+APM", "mode") else "right")
     for r in report["results"]:
         table.add_row(
-            f"{r['config']} ({r['sum']} + {r['apm']})", r["mode"], str(r["cold"]["episodes"]),
+            f"{r['sum']}+{r['apm']}", r["mode"], str(r["cold"]["episodes"]),
             str(r["cold"]["episodes_per_s"]), str(r["cached"]["episodes_per_s"]),
-            f"{r['cached_speedup']}x", str(r["cold"]["wall_s"]), str(r["cached"]["wall_s"]),
+            f"{r['cached_speedup']}", str(r["cold"]["wall_s"]), str(r["rerun"]["wall_s"]),
+            f"{r['rerun_speedup']}",
         )
     for note in report.get("notes", []):
-        table.caption = note
+        table.caption = f"{table.caption}; {note}"
     return table

@@ -40,10 +40,11 @@ from vheval.pipeline.rollout import (
     rollout_closed,
     rollout_open,
 )
-from vheval.pipeline.rundir import SCHEMA_VERSION, RunDir
+from vheval.pipeline.rundir import SCHEMA_VERSION, RunDir, read_records
 from vheval.pipeline.scoring import score_records
 
-__all__ = ["Plan", "RunResult", "cache_path", "episode_inputs", "prepare", "run"]
+__all__ = ["Plan", "RunResult", "Selection", "cache_path", "episode_inputs", "prepare", "run",
+           "select", "spec_fingerprints"]
 
 _log = logging.getLogger(__name__)
 
@@ -151,22 +152,44 @@ def _apply_beams(model: Any, num_beams: int) -> None:
         model.decoding = Decoding.beam(num_beams, max_new_tokens=current.max_new_tokens)
 
 
-def prepare(config: RunConfig, *, cache: OutputCache | None = None) -> Plan:
+@dataclass(frozen=True, slots=True)
+class Selection:
+    """The benchmark, its training split and the episodes a run evaluates."""
+
+    benchmark: Any
+    train: list[Episode]
+    episodes: list[Episode]
+
+
+def select(config: RunConfig) -> Selection:
+    """Load the benchmark and select the run's episodes (no model is built).
+
+    Raises:
+        ConfigError, DataError: unknown benchmark or environment, empty selection.
+    """
+    from vheval.data import load_benchmark
+
+    benchmark = load_benchmark(config.benchmark, data=config.data)
+    train = training_episodes(benchmark)
+    return Selection(benchmark, train, _select(config, benchmark, {ep.id for ep in train}))
+
+
+def prepare(config: RunConfig, *, cache: OutputCache | None = None,
+            selection: Selection | None = None) -> Plan:
     """Load and check everything (benchmark, selection, models, observations, cache).
 
     Raises:
         ConfigError, DataError, AdapterError: before any episode runs.
     """
-    from vheval.data import load_benchmark, load_graph
+    from vheval.data import load_graph
     from vheval.models import build_predictor, build_summarizer
 
     if config.threads is not None:
         from vheval.models.threads import set_threads
 
         set_threads(config.threads)
-    benchmark = load_benchmark(config.benchmark, data=config.data)
-    train = training_episodes(benchmark)
-    episodes = _select(config, benchmark, {ep.id for ep in train})
+    chosen = selection or select(config)
+    benchmark, train, episodes = chosen.benchmark, chosen.train, chosen.episodes
     summarizer = build_summarizer(config.sum, device=config.device,
                                   allow_pickle=config.allow_pickle,
                                   trust_remote_code=config.trust_remote_code)
@@ -278,7 +301,11 @@ def run(config: RunConfig, *, progress: bool | None = None,
         ConfigError, DataError, AdapterError: before any episode runs.
     """
     started = time.perf_counter()
-    plan = prepare(config, cache=cache)
+    selection = select(config)
+    done = _completed(config, selection, started)
+    if done is not None:
+        return done
+    plan = prepare(config, cache=cache, selection=selection)
     try:
         return _execute(plan, started, config.progress if progress is None else progress)
     finally:
@@ -343,6 +370,65 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
                      rollout_s, time.perf_counter() - started, len(plan.train))
 
 
+def _completed(config: RunConfig, selection: Selection, started: float) -> RunResult | None:
+    """The stored result when the run directory already holds this exact run, complete.
+
+    "Exact": same settings hash, data and training-split hashes, package versions and git
+    commit, the same checkpoint files (size and mtime of every file under a ``NAME=PATH``
+    argument), every selected (episode, seed) recorded and the records' digest unchanged. Then
+    nothing is loaded, run or scored: a rerun of the same command returns in about a second.
+    """
+    run_dir = config.run_dir()
+    try:
+        old = json.loads((run_dir / "manifest.json").read_text(encoding="utf-8"))
+        scores = json.loads((run_dir / "scores.json").read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError):
+        return None
+    if not isinstance(old, dict) or not isinstance(scores, dict):
+        return None
+    bench = old.get("benchmark") or {}
+    same = (
+        old.get("status") == "complete"
+        and old.get("config_hash") == config.config_hash()
+        and bench.get("data_hash") == data_hash(selection.episodes)
+        and bench.get("train_hash") == data_hash(selection.train)
+        and old.get("versions") == package_versions()
+        and old.get("git_commit") == git_commit()
+        and old.get("spec_fingerprints") == spec_fingerprints(config)
+    )
+    if not same:
+        return None
+    wanted = [(ep.id, seed) for seed in config.seeds for ep in selection.episodes]
+    by_key = {(str(r.get("episode_id")), int(r.get("seed", 0))): r
+              for r in read_records(run_dir / "records.jsonl")}
+    if any(k not in by_key for k in wanted):
+        return None
+    order = {ep.id: i for i, ep in enumerate(selection.episodes)}
+    records = sorted((by_key[k] for k in wanted),
+                     key=lambda r: (int(r["seed"]), order.get(str(r["episode_id"]), 0)))
+    if stable_hash(records) != old.get("records_digest"):
+        return None
+    return RunResult(run_dir, scores, len(records), 0, 0, 0, 0.0, time.perf_counter() - started,
+                     len(selection.train))
+
+
+def spec_fingerprints(config: RunConfig) -> dict[str, Any]:
+    """What the ``--sum``/``--apm`` arguments point at, cheaply: for an existing file or folder,
+    the relative path, size and mtime of each file (no hashing, no model import)."""
+    out: dict[str, Any] = {}
+    for role, spec in (("sum", config.sum), ("apm", config.apm)):
+        _, _, arg = spec.partition("=")
+        path = Path(arg).expanduser() if arg else None
+        if path is None or not path.exists():
+            out[role] = {"spec": spec}
+            continue
+        files = [path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file())
+        out[role] = {"spec": spec, "files": [
+            [str(p.relative_to(path)) if p != path else p.name, p.stat().st_size,
+             p.stat().st_mtime_ns] for p in files]}
+    return out
+
+
 def _previous_scores(rd: RunDir, old: dict[str, Any], digest: str) -> dict[str, Any] | None:
     """scores.json of a complete run over exactly these records (a rerun re-scores nothing)."""
     if old.get("status") != "complete" or old.get("records_digest") != digest:
@@ -381,6 +467,7 @@ def _manifest(plan: Plan, name: str, old: dict[str, Any]) -> dict[str, Any]:
         "models": describe_models(plan.models.summarizer, plan.models.predictor),
         "decoding": {"sum": plan.models.sum_id["decoding"], "apm": plan.models.apm_id["decoding"]},
         "versions": package_versions(),
+        "spec_fingerprints": spec_fingerprints(cfg),
         "git_commit": git_commit(),
         "started_at": old.get("started_at") or sessions[0]["started_at"],
         "ended_at": None,
