@@ -783,15 +783,28 @@ def place_phrase(b: Built, nid: int) -> str:
     return f"there is a {words(cls)} in the {words(b.room_of[nid])}"
 
 
-def summaries(b: Built, task: Task, start: str, rng: random.Random) -> list[str]:
-    """1-3 reference summaries of what the agent sees at the start of the task."""
-    facts = [place_phrase(b, n) for n in task.focus]
+def _and(items: list[str]) -> str:
+    return items[0] if len(items) == 1 else ", ".join(items[:-1]) + " and " + items[-1]
+
+
+def summaries(spec: ApartmentSpec, b: Built, task: Task, start: str,
+              rng: random.Random) -> list[str]:
+    """1-3 reference summaries of what the agent sees at the start: the start room's furniture
+    (and its light when off); the second also names the task's main object and where it is."""
     here = words(start)
-    first = f"I am in the {here}. " + ". ".join(f[0].upper() + f[1:] for f in facts) + "."
-    second = f"The agent stands in the {here}; {facts[0]}."
-    out = [first, second]
-    if len(facts) > 1 and rng.random() < 0.6:
-        out.append(f"A {here} view. {facts[1][0].upper() + facts[1][1:]}, and {facts[0]}.")
+    seen: list[str] = []
+    for item in spec.rooms[start]:
+        if words(item.cls) not in seen:
+            seen.append(words(item.cls))
+    seen = seen[:4]
+    dark = start == spec.light_off
+    light = " The light is off." if dark else ""
+    fact = place_phrase(b, task.focus[0])
+    out = [f"I am in the {here}. I can see the {_and(seen)}.{light}",
+           f"The agent stands in the {here} next to the {seen[0]}; {fact}."]
+    if rng.random() < 0.6:
+        lit = "a dark" if dark else "a"
+        out.append(f"View of {lit} {here} with a {_and(seen[1:] or seen)}.")
     return out
 
 
@@ -844,7 +857,7 @@ def build(out: Path, seed: int) -> dict[str, int]:
                 {"init_graph": init, "final_graph": res.final_graph()}).encode()
             goals.setdefault(f"scene_{k}", {}).setdefault(task.title, {})[pid] = {
                 "vh_goal": vh_goal, "tl_goal": tl_goal(task.goal, task.actions, b.cls)}
-            refs[f"env{k}/file{pid}"] = summaries(b, task, start, rng)
+            refs[f"env{k}/file{pid}"] = summaries(spec, b, task, start, rng)
     if failures:
         raise SystemExit("gold programs that fail:\n  " + "\n  ".join(failures))
     buf = io.BytesIO()
