@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import socket
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -88,3 +89,24 @@ def test_fetch_offline_fails_fast(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
 def test_build_rejects_unknown_benchmark(tmp_path: Path) -> None:
     res = runner.invoke(app, ["data", "build", "--benchmark", "demo", "--data", str(tmp_path)])
     assert res.exit_code == 2 and "cannot build benchmark 'demo'" in _flat(res.output)
+
+
+def test_info_reports_a_truncated_archive(tmp_path: Path, tiny_files: dict[str, bytes],
+                                          make_tar: Callable[..., Path]) -> None:
+    padded = {**tiny_files, "zz/pad.json": b'{"x": "' + b"q" * 200_000 + b'"}'}
+    path = make_tar(tmp_path / "programs_processed_precond_nograb_morepreconds.tar.xz", padded)
+    path.write_bytes(path.read_bytes()[:-40])
+    res = runner.invoke(app, ["data", "info", "--data", str(path), "--json"])
+    assert res.exit_code == 0, res.output
+    doc = json.loads(res.stdout)
+    assert any(p["path"].startswith(str(path)) and "truncated or corrupt" in p["reason"]
+               for p in doc["problems"])
+    assert doc["programs"] == 2  # what was read before the damage is still counted
+
+
+def test_unknown_benchmark_is_a_clean_error() -> None:
+    from vheval.data import load_benchmark
+    from vheval.errors import DataError
+
+    with pytest.raises(DataError, match="unknown benchmark 'vh9'; expected one of demo, vh7"):
+        load_benchmark("vh9")
