@@ -23,7 +23,7 @@ import zipfile
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 from vheval.data._io import parse_json
 from vheval.data.benchmark import Benchmark, EnvInfo, writable_benchmark_dir
@@ -40,7 +40,7 @@ __all__ = ["BuildReport", "build_benchmark", "build_vh7", "novel_titles"]
 N_SCENES = 7
 #: ``executable``: among the same-class candidates, take the binding that lets the gold run (the
 #: dataset's own grounding searched the same way); ``first`` keeps 50 fewer episodes in scene 3.
-GROUNDING = "executable"
+GROUNDING: Final = "executable"
 
 
 @dataclass(slots=True)
@@ -134,9 +134,6 @@ def build_vh7(root: str | Path, *, seed: int = 0, out_dir: Path | None = None) -
     episodes: list[Episode] = []
     char_of_init: dict[str, int | None] = {}
 
-    # pass 1 (program texts) and pass 2 (graphs) share one stream: texts come first in the
-    # official archives, but the order is not relied upon (graphs wait for their text).
-    pending: dict[str, bytes] = {}
     zpath = target / "graphs.zip.part"
     with zipfile.ZipFile(zpath, "w", zipfile.ZIP_DEFLATED, compresslevel=1) as zf:
         def scene1(rec: ProgramRecord, data: bytes) -> None:
@@ -169,23 +166,15 @@ def build_vh7(root: str | Path, *, seed: int = 0, out_dir: Path | None = None) -
                 meta={"scene": 1, "program_id": rec.program_id,
                       "gold_success": res.success}))
 
-        for name, data in source.iter_members(lambda n: n in recs or n in by_graph):
-            if name in recs:
-                rec = recs[name]
-                try:
-                    files[name] = (rec, parse_program_file(data, source.describe(name)))
-                except DataError:
-                    counts["env1"]["bad_program_file"] += 1
-                    continue
-                gm = rec.graphs_member or ""
-                if gm in pending:
-                    scene1(rec, pending.pop(gm))
-            else:
-                rec = by_graph[name]
-                if rec.member in files:
-                    scene1(rec, data)
-                else:
-                    pending[name] = data
+        # pass 1: program texts (small, kept); pass 2: graphs, one at a time (never all)
+        for name, data in source.iter_members(lambda n: n in recs):
+            try:
+                files[name] = (recs[name], parse_program_file(data, source.describe(name)))
+            except DataError:
+                counts["env1"]["bad_program_file"] += 1
+        for name, data in source.iter_members(lambda n: n in by_graph):
+            if by_graph[name].member in files:
+                scene1(by_graph[name], data)
     os.replace(zpath, target / "graphs.zip")
 
     # scenes 2-7: re-ground every (parsed) program in the trimmed scene graph
