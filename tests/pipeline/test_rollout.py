@@ -116,6 +116,10 @@ def test_closed_loop_failures_and_end_token(scene1: tuple[Path, dict[str, Any]],
     assert (recs["t/1"]["error_category"], recs["t/1"]["failure_stage"]) == (
         "hallucinated_object", "execution")
     assert (recs["t/2"]["failure_stage"], recs["t/2"]["first_failed_step"]) == ("action", 0)
+    # per step: which stage failed, and the summary the step was decided on
+    assert [s["failure_stage"] for s in recs["t/1"]["steps"]] == [None, "execution"]
+    assert recs["t/2"]["steps"][0]["failure_stage"] == "action"
+    assert all(s["summary"].startswith("I am in") for s in recs["t/1"]["steps"])
     assert recs["t/3"]["executable"] and len(recs["t/3"]["steps"]) == 5
 
 
@@ -138,3 +142,23 @@ class _AllSteps(PrerenderedObservations):
 @pytest.fixture(autouse=True)
 def _quiet_logs(caplog: pytest.LogCaptureFixture) -> None:
     caplog.set_level("ERROR")
+
+
+def test_closed_loop_summary_failure_mid_episode(scene1: tuple[Path, dict[str, Any]],
+                                                 tmp_path: Path) -> None:
+    """The image of step 1 is missing: the episode stops there, blamed on the summary stage."""
+    inputs = _inputs(scene1, 1, goal=False)
+
+    class StepZeroOnly(_AllSteps):
+        def _path(self, episode_id: str, step: int, view: str) -> Path:
+            return self._image if step == 0 else tmp_path / "missing.png"
+
+    def gold_step(req: Any) -> str:
+        return GOLD.splitlines()[len(req.history)]
+
+    models = Models(build_summarizer("oracle"), Scripted({"t/0": gold_step}),
+                    OutputCache(None, enabled=False), StepZeroOnly(tmp_path), "auto", 4096)
+    (rec,) = rollout_closed(models, inputs, semantics="vh-dataset", max_steps=5)
+    assert [s["ok"] for s in rec["steps"]] == [True, False]
+    assert (rec["failure_stage"], rec["error_category"]) == ("summary", "observation:missing")
+    assert rec["first_failed_step"] == 1 and rec["exec_rate"] == 0.5

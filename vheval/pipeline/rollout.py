@@ -201,6 +201,8 @@ def _step_json(sr: Any, index: int | None = None) -> dict[str, Any]:
     entry = dict(sr.to_json())
     if index is not None:
         entry["index"] = index
+    entry["failure_stage"] = None if entry.get("ok") else failure_stage(
+        entry.get("error_category"), False)
     return entry
 
 
@@ -400,7 +402,8 @@ def _stop_failed(lv: _Live, category: str, error: str | None, t: int, *, summary
     rec = lv.record
     if not logged:
         rec["steps"].append({"index": t, "text": text, "ok": False, "error_category": category,
-                             "error": error, "summary": summary})
+                             "error": error, "failure_stage": failure_stage(category, False),
+                             "summary": summary})
     rec["executable"] = False
     rec["first_failed_step"] = t
     rec["error_category"] = category
