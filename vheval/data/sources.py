@@ -25,6 +25,7 @@ import tarfile
 import zipfile
 import zlib
 from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import IO, Protocol, cast, runtime_checkable
@@ -224,14 +225,22 @@ class TarSource:
             "release",
         )
 
-    def _stream(self) -> tarfile.TarFile:
+    @contextmanager
+    def _stream(self) -> Iterator[tarfile.TarFile]:
         # Decompress with the codec's own buffered reader and let tarfile stream the plain tar:
         # tarfile's built-in ``r|xz`` re-slices one huge decompressed buffer per small read,
-        # which is quadratic on this highly compressible archive (minutes instead of ~1.5 s).
+        # which is quadratic on this highly compressible archive (minutes instead of ~1 s).
         try:
-            return tarfile.open(fileobj=_open_decompressed(self.path), mode="r|*", bufsize=1 << 16)
+            raw = _open_decompressed(self.path)
         except _CORRUPT as exc:
             raise self._corrupt(exc) from None
+        with raw:
+            try:
+                tf = tarfile.open(fileobj=raw, mode="r|*", bufsize=1 << 16)  # noqa: SIM115
+            except _CORRUPT as exc:
+                raise self._corrupt(exc) from None
+            with tf:
+                yield tf
 
     def iter_members(self, predicate: Predicate | None = None) -> Iterator[tuple[str, bytes]]:
         """One sequential pass (``tarfile.open(..., "r|*")``); memory is one member at a time."""
