@@ -752,7 +752,9 @@ def format_program(task: Task) -> list[str]:
 
 
 def tl_goal(goal: list[dict[str, Any]], actions: list[str], cls: dict[int, str]) -> str:
-    """The EAI ``tl_goal`` string for a goal (same grammar as the EAI file)."""
+    """The EAI ``tl_goal`` string, in the EAI file's grammar: actions in order joined by
+    ``then`` (``exists x0. ((A(x0) or B(x0)))``, ``SLEEP()``), then the conjunction of states
+    and relations (``ON(light.12)``, ``ONTOP(mug.3, coffe_maker.9)``)."""
     rel = {"ON": "ONTOP", "INSIDE": "INSIDE", "HOLDS_RH": "HOLDS_RH", "FACING": "FACING",
            "HOLDS_LH": "HOLDS_LH", "CLOSE": "NEXT_TO"}
     terms = []
@@ -762,12 +764,18 @@ def tl_goal(goal: list[dict[str, Any]], actions: list[str], cls: dict[int, str])
         else:
             a, b = g["from_id"], g["to_id"]
             terms.append(f"{rel[g['relation_type']]}({cls[a]}.{a}, {cls[b]}.{b})")
-    body = "(" + " and ".join(terms) + ")" if terms else ""
-    for i, act in enumerate(reversed(actions)):
-        alts = " or ".join(f"{a}(x{i})" for a in act.split("|"))
-        head = f"exists x{i}. (({alts}))"
-        body = f"({head} then {body})" if body else f"({head})"
-    return body
+    seq = []
+    for act in actions:
+        alts = act.split("|")
+        if alts[0] in ("SLEEP", "STANDUP", "WAKEUP"):
+            seq.append(f"{alts[0]}()")
+            continue
+        inner = f"{alts[0]}(x0)" if len(alts) == 1 else \
+            "(" + " or ".join(f"{a}(x0)" for a in alts) + ")"
+        seq.append(f"exists x0. ({inner})")
+    if terms:
+        seq.append(terms[0] if len(terms) == 1 else "(" + " and ".join(terms) + ")")
+    return seq[0] if len(seq) == 1 else "(" + " then ".join(seq) + ")"
 
 
 def place_phrase(b: Built, nid: int) -> str:

@@ -62,5 +62,5 @@ def load_goal_specs(path: str | Path) -> dict[tuple[int, str], GoalSpec]:
                     )
                 vh.setdefault("actions", [])
                 out[(scene, str(pid))] = GoalSpec(scene, str(title), str(pid), vh,
-                                                  str(spec.get("tl_goal", "")))
+                                                  str(spec.get("tl_goal") or ""))
     return out
