@@ -14,7 +14,7 @@ import os
 import re
 import shutil
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Protocol
 
@@ -72,8 +72,9 @@ class RenderedObservations:
 
     geometry: Mapping[str, dict[str, Any] | None]
     """env id -> geometry graph (bounding boxes) or None (the renderer lays rooms out itself)."""
-    size: tuple[int, int] = (384, 384)
-    """Image size in pixels."""
+    size: tuple[int, int] = (384, 288)
+    """Image size in pixels (the renderer's default, 4:3 like `vheval train sum` images)."""
+    _geo_hashes: dict[str, str | None] = field(default_factory=dict)
 
     def _version(self) -> str:
         from vheval.env import render as render_mod
@@ -81,14 +82,16 @@ class RenderedObservations:
         return str(getattr(render_mod, "RENDER_VERSION", "1"))
 
     def key(self, episode_id: str, step: int, view: str, state_hash: str, env_id: str) -> str:
-        geo = self.geometry.get(env_id)
+        if env_id not in self._geo_hashes:
+            geo = self.geometry.get(env_id)
+            self._geo_hashes[env_id] = None if geo is None else stable_hash(geo)
         return stable_hash({
             "source": "render",
             "version": self._version(),
             "view": view,
             "size": list(self.size),
             "state": state_hash,
-            "geometry": None if geo is None else _geometry_hash(env_id, geo),
+            "geometry": self._geo_hashes[env_id],
         })
 
     def image(
@@ -103,16 +106,6 @@ class RenderedObservations:
                 "observation:render", f"rendering {episode_id} step {step} failed: {exc!r}"
             ) from exc
         return img, None
-
-
-_GEO_HASHES: dict[tuple[str, int], str] = {}
-
-
-def _geometry_hash(env_id: str, geo: dict[str, Any]) -> str:
-    key = (env_id, id(geo))
-    if key not in _GEO_HASHES:
-        _GEO_HASHES[key] = stable_hash(geo)
-    return _GEO_HASHES[key]
 
 
 class PrerenderedObservations:
