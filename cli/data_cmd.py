@@ -28,7 +28,7 @@ def info_cmd(data: DataOpt = None, as_json: JsonOpt = False) -> None:
     per_scene = ", ".join(f"{k}: {v}" for k, v in inv.programs_per_scene.items()) or "-"
     console.print(f"programs: {inv.programs} ({per_scene}); {inv.titles} task titles; "
                   f"graph files: {inv.graph_files}; goal specs: {inv.goal_specs} "
-                  f"({inv.goal_specs_matched} match a program); resources: "
+                  f"({inv.goal_specs_matched} match a program, {inv.goal_titles} titles); resources: "
                   f"{', '.join(f'{k} ({v})' for k, v in inv.resources.items()) or '-'}",
                   highlight=False)
     for p in inv.problems:

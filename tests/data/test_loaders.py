@@ -153,3 +153,20 @@ def test_missing_resources(tmp_path: Path) -> None:
     (tmp_path / "resources").mkdir()
     with pytest.raises(DataError, match="missing resource file"):
         load_resources(tmp_path)
+
+
+def test_optional_dataset_folders_are_paired(tmp_path: Path) -> None:
+    rel = "TrimmedTestScene4_graph/b/file9_2"
+    for folder, ext, body in (("executable_programs", ".txt", "T\nD\n\n[WALK] <kitchen> (1.1)\n"),
+                              ("init_and_final_graphs", ".json", "{}"),
+                              ("initstate", ".json", "{}"), ("withoutconds", ".txt", "T\n"),
+                              ("state_list", ".json", "[]")):
+        f = tmp_path / "programs_processed_precond_nograb_morepreconds" / folder / f"{rel}{ext}"
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_text(body)
+    (rec,) = index_programs(open_source(tmp_path)).records
+    assert rec.program_id == "9_2" and rec.scene_number == 4
+    assert rec.initstate_member and rec.initstate_member.endswith(f"initstate/{rel}.json")
+    assert rec.withoutconds_member and rec.withoutconds_member.endswith(f"withoutconds/{rel}.txt")
+    assert rec.state_list_member and rec.state_list_member.endswith(f"state_list/{rel}.json")
+    assert rec.init_graph is not None and rec.init_graph.key == "init_graph"

@@ -66,6 +66,8 @@ class Inventory:
     goal_specs: int = 0
     goal_specs_matched: int = 0
     """Goal specs whose (scene, N_M) names a program in the dataset."""
+    goal_titles: int = 0
+    """Distinct task titles that have goal specs."""
     graph_files: int = 0
     resources: dict[str, int] = field(default_factory=dict)
     """Resource file -> number of classes in it."""
@@ -85,6 +87,7 @@ class Inventory:
             "titles": self.titles,
             "goal_specs": self.goal_specs,
             "goal_specs_matched": self.goal_specs_matched,
+            "goal_titles": self.goal_titles,
             "graph_files": self.graph_files,
             "resources": self.resources,
             "program_source": self.program_source,
@@ -195,6 +198,7 @@ def inventory(root: str | Path) -> Inventory:
             specs = load_goal_specs(layout.goal_file)
             inv.goal_specs = len(specs)
             inv.goal_specs_matched = sum(1 for k in specs if k in present)
+            inv.goal_titles = len({s.title for s in specs.values()})
         except DataError as exc:
             inv.problems.append(Problem.of(exc, layout.goal_file))
     inv.seconds = time.perf_counter() - t0
