@@ -17,6 +17,9 @@ from typer.testing import CliRunner
 from vheval.errors import ConfigError
 from vheval.pipeline import RunConfig, read_records, run
 
+#: every run scores text through pycocoevalcap's PTB tokenizer (Java)
+pytestmark = pytest.mark.java
+
 HERE = Path(__file__).resolve().parent
 FAST = ("Bleu_1", "Bleu_4", "ROUGE_L", "CIDEr")  # no METEOR JVM: keeps the area's tests quick
 
@@ -45,7 +48,6 @@ def _record_key(rec: dict[str, Any]) -> tuple[str, int]:
     return (rec["episode_id"], rec["seed"])
 
 
-@pytest.mark.java
 def test_default_job_on_the_demo(tmp_path: Path) -> None:
     """`vheval run` defaults: demo, oracle + retrieval, all envs, open loop, all metrics."""
     cfg = RunConfig(output=tmp_path / "run", progress=False)
