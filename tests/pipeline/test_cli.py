@@ -12,6 +12,7 @@ from vheval_cli.app import app
 #: every run scores text through pycocoevalcap's PTB tokenizer (Java)
 pytestmark = pytest.mark.java
 
+
 @pytest.fixture(autouse=True)
 def _own_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("VHEVAL_CACHE", str(tmp_path / "cache"))
