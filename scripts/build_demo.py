@@ -396,10 +396,11 @@ def build_apartment(k: int, spec: ApartmentSpec) -> Built:
         by_cls: dict[str, int] = {}
         for j, item in enumerate(items):
             sx, sy, sz = SIZES.get(item.cls, SMALL)
-            # furniture around the walls: slots on a 3x3 ring inside the room
-            slot = [(-2.2, -1.8), (0.0, -1.9), (2.2, -1.8), (2.3, 0.0), (2.2, 1.8),
-                    (0.0, 1.9), (-2.2, 1.8), (-2.3, 0.0), (0.0, 0.0), (-1.0, 0.8),
-                    (1.0, 0.8)][j % 11]
+            # furniture along the walls, the first items on the +z wall: an agent standing at
+            # the room's centre looks along +z (the renderer's default heading) and sees them
+            slot = [(-1.6, 1.8), (0.6, 1.9), (2.3, 1.2), (-2.3, 0.2), (2.3, -0.8),
+                    (0.0, -1.9), (-2.2, -1.8), (2.2, -1.9), (-1.0, 0.6), (1.0, 0.6),
+                    (0.0, -0.8)][j % 11]
             fx, fz = cx + slot[0], cz + slot[1]
             fid = add(item.cls, (fx, sy / 2, fz), (sx, sy, sz), item.states)
             edges.add((fid, "INSIDE", rooms[room]))
@@ -804,7 +805,7 @@ def summaries(spec: ApartmentSpec, b: Built, task: Task, start: str,
     for item in spec.rooms[start]:
         if words(item.cls) not in seen:
             seen.append(words(item.cls))
-    seen = seen[:4]
+    seen = seen[:3]  # the items on the wall the agent faces at the start (see the slots)
     dark = start == spec.light_off
     light = " The light is off." if dark else ""
     fact = place_phrase(b, task.focus[0])
