@@ -162,3 +162,26 @@ def test_closed_loop_summary_failure_mid_episode(scene1: tuple[Path, dict[str, A
     assert [s["ok"] for s in rec["steps"]] == [True, False]
     assert (rec["failure_stage"], rec["error_category"]) == ("summary", "observation:missing")
     assert rec["first_failed_step"] == 1 and rec["exec_rate"] == 0.5
+
+
+def test_sampling_adapters_decode_with_the_run_seed(scene1: tuple[Path, dict[str, Any]],
+                                                    tmp_path: Path) -> None:
+    from vheval.models.types import Decoding
+
+    class Sampler(Scripted):
+        def predict(self, requests: Any) -> list[Any]:
+            seed = self.decoding.seed
+            self.calls.append(len(requests))
+            return ["[WALK] <home_office> (1.319)" if seed == 0 else "[GRAB] <unicorn> (1)"
+                    for _ in requests]
+
+    sampler = Sampler({}, decoding=Decoding("sample", seed=7))
+    cache = OutputCache(tmp_path / "c.sqlite")
+    models = Models(build_summarizer("oracle"), sampler, cache, _AllSteps(tmp_path), "auto", 99)
+    out = {}
+    for seed in (0, 1, 0):
+        models.use_seed(seed)
+        (rec,) = rollout_open(models, _inputs(scene1, 1), semantics="vh-dataset")
+        out.setdefault(seed, []).append(rec["executable"])
+    assert out == {0: [True, True], 1: [False]}
+    assert len(sampler.calls) == 2  # the second seed-0 pass is served from the cache

@@ -58,6 +58,21 @@ class Models:
         self.sum_id = _identity(self.summarizer)
         self.apm_id = _identity(self.predictor)
 
+    def use_seed(self, seed: int) -> None:
+        """Run seed ``seed``: adapters that sample decode with it (so seeds differ and stay
+        cacheable); greedy and beam adapters are unchanged."""
+        from dataclasses import replace
+
+        from vheval.models.types import Decoding
+
+        for model in (self.summarizer, self.predictor):
+            decoding = getattr(model, "decoding", None)
+            if isinstance(decoding, Decoding) and decoding.strategy == "sample" \
+                    and decoding.seed != seed:
+                model.decoding = replace(decoding, seed=seed)
+        self.sum_id = _identity(self.summarizer)
+        self.apm_id = _identity(self.predictor)
+
 
 def _identity(model: Any) -> dict[str, Any]:
     described = dict(model.describe())

@@ -339,6 +339,7 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
         try:
             with RunProgress(len(todo), enabled=show) as bar:
                 for seed, chunk in _batches(todo, config.batch_size):
+                    plan.models.use_seed(seed)
                     inputs = list(episode_inputs(chunk, seed, train_ids))
                     for record in rollout(plan, inputs, save):
                         rd.append(record)
