@@ -789,6 +789,10 @@ def place_phrase(b: Built, nid: int) -> str:
                f"{words(b.room_of[nid])}"
     if cls in ROOM_WORDS:
         return f"the {words(cls)} is nearby"
+    node = next(n for n in b.graph["nodes"] if n["id"] == nid)
+    state = next((st.lower() for st in ("OFF", "CLOSED") if st in node["states"]), None)
+    if state is not None:
+        return f"the {words(cls)} in the {words(b.room_of[nid])} is {state}"
     return f"there is a {words(cls)} in the {words(b.room_of[nid])}"
 
 
