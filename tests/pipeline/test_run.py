@@ -172,11 +172,15 @@ def test_config_errors_stop_before_any_work(tmp_path: Path) -> None:
 
     runner = CliRunner()
     out = tmp_path / "never"
+    no_weights = tmp_path / "no-weights"  # a checkpoint folder without weight files
+    no_weights.mkdir()
+    (no_weights / "config.json").write_text("{}")
     cases = [
         (["--mode", "half-open"], "mode must be one of"),
         (["--envs", "99"], "no environment env99"),
         (["--sum", "nosuchsum"], "unknown summarizer"),
         (["--apm", "bart=" + str(tmp_path / "missing-ckpt")], "missing-ckpt"),
+        (["--apm", "bart=" + str(no_weights)], "no-weights"),
         (["--seeds", "0,x"], "integer seeds"),
     ]
     for args, needle in cases:
