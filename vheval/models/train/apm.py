@@ -143,18 +143,33 @@ def build_grammar(tokenizer: Any, vocab_size: int, targets: Sequence[str], *,
 
 
 def untie_output_embeddings(model: Any) -> bool:
-    """Copy the input embeddings into a separate output layer (returns True when they were
-    tied); the config records it so ``from_pretrained`` keeps them apart."""
+    """Give every tied weight (output layer, encoder/decoder input embeddings) its own copy
+    and record ``tie_word_embeddings=False`` in the configs, so that ``from_pretrained`` loads
+    each from the checkpoint (returns True when anything was tied).
+
+    With transformers 5, BART/T5 tie the encoder and decoder embeddings to ``shared`` only
+    while ``tie_word_embeddings`` is set, so un-tying just the output layer would leave the
+    reloaded encoder embeddings uninitialised: all copies are made explicit instead.
+    """
     import torch
 
-    out, inp = model.get_output_embeddings(), model.get_input_embeddings()
-    if out is None or inp is None or out.weight.data_ptr() != inp.weight.data_ptr():
-        return False
-    out.weight = torch.nn.Parameter(inp.weight.detach().clone())
-    for cfg in (model.config, getattr(model.config, "decoder", None)):
-        if cfg is not None:
-            cfg.tie_word_embeddings = False
-    return True
+    groups: dict[int, list[str]] = {}
+    for name, param in model.named_parameters(remove_duplicate=False):
+        groups.setdefault(param.data_ptr(), []).append(name)
+    changed = False
+    for names in groups.values():
+        source = model.get_parameter(names[0])
+        for name in names[1:]:
+            owner, _, attr = name.rpartition(".")
+            module = model.get_submodule(owner) if owner else model
+            setattr(module, attr, torch.nn.Parameter(source.detach().clone()))
+            changed = True
+    if changed:
+        for cfg in (model.config, getattr(model.config, "encoder", None),
+                    getattr(model.config, "decoder", None)):
+            if cfg is not None:
+                cfg.tie_word_embeddings = False
+    return changed
 
 
 def load_apm(arch: str, folder: str | Path) -> tuple[Any, Any]:

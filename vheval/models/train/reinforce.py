@@ -3,7 +3,7 @@
 For each input, ``k`` programs are drawn from the (grammar-constrained) policy, executed, and
 rewarded with executability, success or goal-condition recall; the loss is
 
-    L = -(1/k) * sum_i (r_i - b) * log P(w_i | x)
+    L = -(1/k) * sum_i (r_i - b) * log P(w_i | x)   [+ il_weight * cross-entropy on gold]
 
 averaged over the inputs of the batch, with ``b`` the reward of the greedy decode
 (self-critical sequence training) or the mean reward of the ``k`` samples. Sampling and scoring
@@ -26,9 +26,11 @@ from .loop import StepOutput, batch_indices
 from .seq2seq import (
     decode_programs,
     encode_sources,
+    encode_targets,
     generate_sequences,
     sequence_logprob,
     special_ids,
+    token_cross_entropy,
 )
 
 if TYPE_CHECKING:
@@ -68,8 +70,17 @@ class ReinforceConfig:
     """Longest sampled program (tokens)."""
     max_source_length: int = 256
     """Encoder truncation (tokens)."""
+    il_weight: float = 0.0
+    """Weight of the imitation cross-entropy on the same batch's gold programs, added to the
+    REINFORCE loss (0: pure REINFORCE). Keeps the policy near the demonstrations: with an
+    executability reward alone the policy drifts to trivially executable programs (all
+    ``[WALK]``), see docs/design/training.md."""
+    label_smoothing: float = 0.0
+    """Label smoothing of that cross-entropy term."""
 
     def __post_init__(self) -> None:
+        if self.il_weight < 0:
+            raise ConfigError(f"il_weight must be >= 0, got {self.il_weight}")
         if self.samples < 1:
             raise ConfigError(f"samples must be >= 1, got {self.samples}")
         if self.strategy == "beam" and self.samples < 2:
@@ -144,7 +155,15 @@ def reinforce_step_fn(
         masks = grammar.sequence_masks(seqs, objects) if grammar is not None else None
         logp = sequence_logprob(model, rep_src, rep_mask, seqs, ids, masks=masks).view(len(batch), k)
         loss = reinforce_loss(logp, rewards, baseline)
-        logs = {
+        logs: dict[str, float] = {}
+        if config.il_weight > 0:
+            model.train()
+            dec, lab = encode_targets(tokenizer, [e.target for e in batch], ids)
+            logits = model(input_ids=src, attention_mask=mask, decoder_input_ids=dec).logits
+            ce = token_cross_entropy(logits, lab, label_smoothing=config.label_smoothing)
+            logs["il_loss"] = float(ce.detach())
+            loss = loss + config.il_weight * ce
+        logs |= {
             "reward_mean": float(rewards.mean()),
             "reward_std": float(rewards.std(unbiased=False)),
             "baseline": float(baseline.mean()),
