@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import itertools
 import json
-import logging
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -17,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from vheval.data.episode import Episode
-from vheval.errors import ConfigError, VhevalError
+from vheval.errors import ConfigError
 from vheval.pipeline.cache import OutputCache, stable_hash
 from vheval.pipeline.config import RunConfig
 from vheval.pipeline.manifest import (
@@ -42,11 +41,10 @@ from vheval.pipeline.rollout import (
 )
 from vheval.pipeline.rundir import SCHEMA_VERSION, RunDir, read_records
 from vheval.pipeline.scoring import score_records
+from vheval.pipeline.selection import Selection, episode_inputs, select
 
-__all__ = ["Plan", "RunResult", "Selection", "cache_path", "episode_inputs", "prepare", "run",
-           "select", "spec_fingerprints"]
+__all__ = ["Plan", "RunResult", "cache_path", "prepare", "run", "spec_fingerprints"]
 
-_log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,47 +92,6 @@ def cache_path() -> Path:
     return cache_dir() / "outputs.sqlite"
 
 
-def _select(config: RunConfig, benchmark: Any, train_ids: set[str]) -> list[Episode]:
-    episodes = list(benchmark.episodes)
-    known = sorted({ep.env_id for ep in episodes} | set(getattr(benchmark, "envs", {}) or {}))
-    if config.envs is not None:
-        unknown = [e for e in config.envs if e not in known]
-        if unknown:
-            raise ConfigError(
-                f"benchmark {config.benchmark!r} has no environment {', '.join(unknown)}",
-                hint=f"choose from {', '.join(known)} (as --envs 1,2 or env1,env2)",
-            )
-        wanted = set(config.envs)
-        episodes = [ep for ep in episodes if ep.env_id in wanted]
-    if config.eval_set == "held-out":
-        episodes = [ep for ep in episodes if ep.id not in train_ids]
-    if config.split != "all":
-        episodes = [ep for ep in episodes if ep.split == config.split]
-    if config.limit is not None:
-        episodes = episodes[: config.limit]
-    if not episodes:
-        raise ConfigError(
-            f"no episode of benchmark {config.benchmark!r} matches envs={config.envs or 'all'} "
-            f"split={config.split} eval_set={config.eval_set}",
-        )
-    return episodes
-
-
-#: the held-out share and seed of ``vheval train`` (``split_episodes`` defaults): a run's
-#: training split is exactly the one fine-tuned checkpoints were trained on
-VAL_FRACTION = 0.25
-SPLIT_SEED = 0
-
-
-def training_episodes(benchmark: Any) -> list[Episode]:
-    """The training split: in-distribution episodes not held out by ``split_episodes``, the same
-    partition ``vheval train`` uses. Fitting APMs (retrieval) index only these."""
-    from vheval.models.train.data import split_episodes
-
-    splits = split_episodes(list(benchmark.episodes), val_fraction=VAL_FRACTION, seed=SPLIT_SEED)
-    return list(splits.train)
-
-
 def _fit(predictor: Any, train: Sequence[Episode], evaluated: Sequence[Episode]) -> None:
     """Fit the APM: on the training split, or on the evaluated episodes for adapters that declare
     ``fit_on = "eval"`` (``gold`` looks programs up by episode id)."""
@@ -150,28 +107,6 @@ def _apply_beams(model: Any, num_beams: int) -> None:
     current = getattr(model, "decoding", None)
     if num_beams > 1 and isinstance(current, Decoding):
         model.decoding = Decoding.beam(num_beams, max_new_tokens=current.max_new_tokens)
-
-
-@dataclass(frozen=True, slots=True)
-class Selection:
-    """The benchmark, its training split and the episodes a run evaluates."""
-
-    benchmark: Any
-    train: list[Episode]
-    episodes: list[Episode]
-
-
-def select(config: RunConfig) -> Selection:
-    """Load the benchmark and select the run's episodes (no model is built).
-
-    Raises:
-        ConfigError, DataError: unknown benchmark or environment, empty selection.
-    """
-    from vheval.data import load_benchmark
-
-    benchmark = load_benchmark(config.benchmark, data=config.data)
-    train = training_episodes(benchmark)
-    return Selection(benchmark, train, _select(config, benchmark, {ep.id for ep in train}))
 
 
 def prepare(config: RunConfig, *, cache: OutputCache | None = None,
@@ -222,45 +157,6 @@ def _equivalence(benchmark: Any) -> dict[str, tuple[str, ...]] | None:
     if not root or not (Path(root) / "resources").is_dir():
         return None
     return load_resources(root).equivalence
-
-
-def episode_inputs(episodes: Sequence[Episode], seed: int,
-                   train_ids: frozenset[str] = frozenset()) -> Iterator[EpisodeInput]:
-    """Load each episode's initial graph, goal and gold program (goal errors -> no goal)."""
-    from vheval.data import load_graph
-    from vheval.env import Goal
-    from vheval.models.oracle import oracle_summary
-    from vheval.program import parse_program
-
-    for ep in episodes:
-        graph = load_graph(ep.graph)
-        goal = None
-        try:
-            if ep.goal:
-                goal = Goal.from_eai(ep.goal)
-            elif ep.final_graph is not None:
-                goal = Goal.from_graphs(graph, load_graph(ep.final_graph))
-        except VhevalError as exc:
-            _log.warning("episode %s: goal unusable (%s); success is not scored", ep.id, exc)
-        yield EpisodeInput(ep, seed, graph, goal, parse_program(ep.program_text),
-                           reference_summaries(ep, graph, oracle_summary),
-                           seen_in_training=ep.id in train_ids)
-
-
-def reference_summaries(ep: Episode, graph: dict[str, Any], oracle: Any) -> tuple[str, ...]:
-    """The caption targets: the benchmark's reference summaries (``meta["reference_summaries"]``
-    or ``meta["reference_summary"]``), else the oracle text of the initial state (what a perfect
-    SUM would say)."""
-    meta = ep.meta or {}
-    refs = meta.get("reference_summaries")
-    if isinstance(refs, (list, tuple)):
-        kept = tuple(str(r) for r in refs if isinstance(r, str) and r.strip())
-        if kept:
-            return kept
-    for key in ("reference_summary", "summary"):
-        if isinstance(meta.get(key), str) and meta[key].strip():
-            return (str(meta[key]),)
-    return (str(oracle(graph)),)
 
 
 def _saver(plan: Plan, run_dir: Path) -> ObservationSaver | None:
