@@ -298,6 +298,9 @@ class _Live:
     record: dict[str, Any]
     sim: Any
     history: list[str] = field(default_factory=list)
+    """Canonical lines of the steps executed so far (the APM's history)."""
+    attempted: list[str] = field(default_factory=list)
+    """Canonical lines of every step given to the simulator (the predicted program)."""
     done: bool = False
 
 
@@ -378,6 +381,7 @@ def rollout_closed(
             step = program.steps[0]
             line = format_step(step)
             sr = lv.sim.step(step)
+            lv.attempted.append(line)
             entry = _step_json(sr, t)
             entry["text"] = line
             entry["summary"] = summary
@@ -399,11 +403,12 @@ def rollout_closed(
             continue
         n_steps = len(rec["steps"])
         n_ok = sum(1 for s in rec["steps"] if s["ok"])
-        rec["predicted_program"] = "\n".join(s["text"] for s in rec["steps"])
+        rec["predicted_program"] = "\n".join(lv.attempted)
         rec["exec_rate"] = n_ok / n_steps if n_steps else 0.0
         if rec["error_category"] is None and n_steps == 0:
             rec["executable"] = False
             rec["error_category"] = "empty_output"
+            rec["error"] = "the APM ended the episode before any step"
         if lv.inp.goal is not None:
             success, gcr = lv.sim.goal_status(lv.inp.goal)
             rec["success"], rec["gcr"] = bool(success), gcr
