@@ -77,3 +77,23 @@ def test_closed_loop_with_tiny_models_runs_and_classifies(
             assert rec["failure_stage"] is None
         else:
             assert rec["failure_stage"] in ("action", "execution")
+
+
+@pytest.mark.java
+def test_run_with_tiny_models_on_rendered_demo_observations(
+    tiny_specs: tuple[str, str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The real chain: schematic renderer -> PIL image processor -> tiny BLIP -> tiny BART."""
+    from vheval.pipeline import RunConfig, read_records, run
+
+    monkeypatch.setenv("VHEVAL_CACHE", str(tmp_path / "cache"))
+    settings = {"sum": tiny_specs[0], "apm": tiny_specs[1], "limit": 3, "progress": False,
+                "metrics": ["Bleu_1", "CIDEr"], "view": "first-person"}
+    first = run(RunConfig.from_mapping({**settings, "output": tmp_path / "a"}))
+    records = read_records(first.run_dir / "records.jsonl")
+    assert len(records) == 3 and all(isinstance(r["summary"], str) for r in records)
+    assert all((first.run_dir / r["observation"]).is_file() for r in records)
+    manifest = first.run_dir / "manifest.json"
+    assert '"checkpoint_digest": "sha256:' in manifest.read_text()
+    second = run(RunConfig.from_mapping({**settings, "output": tmp_path / "b"}))
+    assert second.cache_misses == 0 and second.scores["rows"] == first.scores["rows"]
