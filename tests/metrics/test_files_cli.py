@@ -132,3 +132,19 @@ def test_bench_metrics_cli(monkeypatch: pytest.MonkeyPatch) -> None:
     assert result.exit_code == 0, result.output
     assert json.loads(result.stdout)["speedup"] == 40.0
     assert calls == [{"n_pairs": 10, "n_cells": 2, "progress": False}]
+
+
+@pytest.mark.java
+def test_score_end_to_end(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("VHEVAL_CORENLP_DIR", str(tmp_path))  # no CoreNLP here: SPICE n/a
+    refs = _write(tmp_path / "r.json", json.dumps(
+        {"1": ["walk to the kitchen", "go to kitchen"], "2": ["grab the cup"]}))
+    hyps = _write(tmp_path / "h.jsonl", '{"id": 1, "hyp": "walk to kitchen"}\n'
+                                        '{"id": 2, "hyp": "grab the cup"}\n')
+    result = runner.invoke(app, ["score", "--refs", str(refs), "--hyps", str(hyps), "--json"])
+    assert result.exit_code == 0, result.output
+    out = json.loads(result.stdout)
+    assert list(out)[:8] == ["Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "METEOR", "ROUGE_L",
+                             "CIDEr", "SPICE"]
+    assert out["SPICE"] is None and out["n"] == 2
+    assert 0.5 < out["Bleu_1"] <= 1.0 and 0.0 < out["METEOR"] < 1.0
