@@ -1,12 +1,14 @@
 """``vheval tables --grid``: expansion, reuse (never a cell twice), outputs and manifest.
 
-The pipeline is replaced by a recording runner that writes synthetic run directories with the
-manifest fields the reuse check reads (the real pipeline has its own tests).
+Most tests replace the pipeline by a recording runner that writes synthetic run directories
+(and, like the pipeline, returns a finished run without new records); the last one runs the
+real ``vheval.pipeline.run`` on the embedded demo.
 """
 
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
@@ -32,22 +34,29 @@ benchmark = "demo"
 """
 
 
+@dataclass(frozen=True)
+class Outcome:
+    run_dir: Path
+    n_new: int
+
+
 class Recorder:
-    """Runs a config by writing a synthetic run dir; remembers every call."""
+    """Writes a synthetic run dir per config unless it exists; remembers calls and writes."""
 
     def __init__(self) -> None:
         self.calls: list[RunConfig] = []
+        self.written: list[Path] = []
 
-    def __call__(self, cfg: RunConfig) -> Path:
+    def __call__(self, cfg: RunConfig) -> Outcome:
         self.calls.append(cfg)
         out = cfg.run_dir()
+        if (out / "scores.json").is_file():
+            return Outcome(out, 0)
         build_run(out.parent, out.name, sum=cfg.sum, apm=cfg.apm, objective=cfg.objective,
                   regime=cfg.regime, envs=cfg.envs or ("env1",), seeds=cfg.seeds,
                   seed=len(self.calls))
-        manifest = json.loads((out / "manifest.json").read_text())
-        manifest.update(config_hash=cfg.config_hash(), status="complete")
-        (out / "manifest.json").write_text(json.dumps(manifest))
-        return out
+        self.written.append(out)
+        return Outcome(out, 2 * len(cfg.seeds))
 
 
 def _grid(tmp_path: Path, text: str = GRID) -> Path:
@@ -72,9 +81,10 @@ def test_never_runs_a_cell_twice(tmp_path: Path) -> None:
                                         'apm = ["retrieval", "gold"]\nregime = ["fine-tuned"]'))
     rec = Recorder()
     first = run_grid(grid, tmp_path / "out", runner=rec)
-    assert len(rec.calls) == 8 and first.n_reused == 0
+    assert len(rec.calls) == len(rec.written) == 8 and first.n_reused == 0
     second = run_grid(grid, tmp_path / "out", runner=rec)
-    assert len(rec.calls) == 8 and second.n_reused == 8
+    assert len(rec.written) == 8 and second.n_reused == 8
+    assert [c.run_dir for c in first.cells] == [c.run_dir for c in second.cells]
     out = tmp_path / "out"
     for name in ("tables.tex", "report.md", "tidy.csv", "report.html", "grid_manifest.json",
                  "tables/table1_env_blocks.tex", "tables/table3_exec_apm_sum.tex"):
@@ -83,6 +93,12 @@ def test_never_runs_a_cell_twice(tmp_path: Path) -> None:
     assert len(manifest["cells"]) == 8 and all(c["reused"] for c in manifest["cells"])
     assert manifest["cells"][0]["run_dir"].startswith("runs/")
     assert "table5_zero_shot_exec" in manifest["tables"]
+
+
+def test_repeated_axis_value_is_an_error(tmp_path: Path) -> None:
+    grid = _grid(tmp_path, GRID.replace('sum = ["oracle", "blip"]', 'sum = ["oracle", "oracle"]'))
+    with pytest.raises(ConfigError, match="twice"):
+        run_grid(grid, tmp_path / "out", runner=Recorder())
 
 
 def test_bad_grids(tmp_path: Path) -> None:

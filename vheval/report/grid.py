@@ -3,10 +3,12 @@
 A grid TOML names lists under ``[grid]`` (``sum``, ``apm``, ``objective``, ``regime``; and
 ``envs``, ``seeds``, ``split`` shared by every cell) and any other ``RunConfig`` setting under
 ``[run]``. Each (sum, apm, objective, regime) cell is one ``vheval.pipeline.RunConfig``; its run
-directory lives under ``runs_dir`` (default ``OUT/runs``). A cell whose run directory already holds
-a complete run with the same config hash is reused as is (never scored twice); the others go
-through ``vheval.pipeline.run`` (which itself resumes partial runs). Then every table, the HTML
-report and ``grid_manifest.json`` are written under ``OUT``. See docs/design/report.md.
+directory lives under ``runs_dir`` (default ``OUT/runs``). Every cell goes through
+``vheval.pipeline.run``, which returns a finished run untouched when nothing that affects it
+changed (settings hash, data and training hashes, versions, commit, checkpoints, records digest:
+nothing loaded, run or scored) and otherwise resumes it; cells with the same settings hash are
+expanded once. Then every table, the HTML report and ``grid_manifest.json`` are written under
+``OUT``. See docs/design/report.md.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 from vheval import __version__
 from vheval.errors import ConfigError
@@ -27,7 +29,8 @@ from vheval.report.build import FORMATS, ReportFiles, parse_formats, write_repor
 if TYPE_CHECKING:
     from vheval.pipeline import RunConfig
 
-__all__ = ["GridCell", "GridResult", "GridSpec", "expand_grid", "load_grid", "run_grid"]
+__all__ = ["GridCell", "GridResult", "GridSpec", "RunOutcome", "expand_grid", "load_grid",
+           "run_grid"]
 
 _AXES = ("sum", "apm", "objective", "regime")
 _SHARED = ("envs", "seeds", "split")
@@ -58,7 +61,7 @@ class GridCell:
     config: RunConfig
     run_dir: Path
     reused: bool
-    """True when a complete run with the same config hash was found (not run again)."""
+    """True when the pipeline produced no new record for the cell (a finished run reused)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -155,20 +158,20 @@ def expand_grid(spec: GridSpec, runs_dir: Path) -> list[RunConfig]:
     return out
 
 
-def _complete(run_dir: Path, config_hash: str) -> bool:
-    """A finished run with the same identity: manifest complete, scores present."""
-    try:
-        manifest = json.loads((run_dir / "manifest.json").read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError):
-        return False
-    return (isinstance(manifest, dict) and manifest.get("config_hash") == config_hash
-            and manifest.get("status") == "complete" and (run_dir / "scores.json").is_file())
+class RunOutcome(Protocol):
+    """What a runner returns (``vheval.pipeline.RunResult`` has these fields)."""
+
+    @property
+    def run_dir(self) -> Path: ...
+
+    @property
+    def n_new(self) -> int: ...
 
 
-def _pipeline_run(config: RunConfig) -> Path:
+def _pipeline_run(config: RunConfig) -> RunOutcome:
     from vheval.pipeline import run
 
-    return run(config).run_dir
+    return run(config)
 
 
 def run_grid(
@@ -176,13 +179,13 @@ def run_grid(
     out: str | Path,
     *,
     formats: Sequence[str] = FORMATS,
-    runner: Callable[[RunConfig], Path] | None = None,
+    runner: Callable[[RunConfig], RunOutcome] | None = None,
 ) -> GridResult:
     """Run or reuse every cell of ``grid``, then write the tables, HTML and manifest to ``out``.
 
     Args:
-        runner: runs one config and returns its run directory (default
-            ``vheval.pipeline.run``); injected by tests.
+        runner: runs (or reuses) one config (default ``vheval.pipeline.run``); injected by
+            tests.
 
     Raises:
         ConfigError: a bad grid or setting (before anything runs). Pipeline errors propagate.
@@ -195,11 +198,8 @@ def run_grid(
     do_run = runner or _pipeline_run
     cells = []
     for cfg in configs:
-        run_dir = cfg.run_dir()
-        if _complete(run_dir, cfg.config_hash()):
-            cells.append(GridCell(cfg, run_dir, True))
-        else:
-            cells.append(GridCell(cfg, do_run(cfg), False))
+        outcome = do_run(cfg)
+        cells.append(GridCell(cfg, outcome.run_dir, outcome.n_new == 0))
     report = write_report([c.run_dir for c in cells], out, formats=formats, title=spec.title)
     manifest = out / "grid_manifest.json"
     doc = {
