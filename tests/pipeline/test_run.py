@@ -85,8 +85,8 @@ def test_default_job_on_the_demo(tmp_path: Path) -> None:
 
 def test_gold_apm_is_fully_executable_in_both_modes(tmp_path: Path) -> None:
     for mode in ("open", "closed"):
-        cfg = RunConfig(apm="gold", mode=mode, output=tmp_path / mode, metrics=FAST,  # type: ignore[arg-type]
-                        progress=False)
+        cfg = RunConfig.from_mapping({"apm": "gold", "mode": mode, "output": tmp_path / mode,
+                                      "metrics": list(FAST), "progress": False})
         result = run(cfg)
         records = read_records(result.run_dir / "records.jsonl")
         assert all(r["executable"] for r in records), [

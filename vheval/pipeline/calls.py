@@ -65,7 +65,8 @@ def _check(outputs: object, n: int, cap: int) -> list[Outcome]:
     return result
 
 
-def guarded_batch(fn: Callable[[list[T]], object], items: Sequence[T], *, cap: int) -> list[Outcome]:
+def guarded_batch(fn: Callable[[list[T]], object], items: Sequence[T], *,
+                  cap: int) -> list[Outcome]:
     """``fn(items)`` with every failure confined to the items that caused it.
 
     Args:

@@ -227,7 +227,8 @@ class RunConfig:
 
     def auto_name(self) -> str:
         """Deterministic directory name: ``<benchmark>-<sum>-<apm>-<mode>-<hash>``."""
-        parts = [self.benchmark, _slug(self.sum), _slug(self.apm), self.mode, self.config_hash()[:8]]
+        parts = [self.benchmark, _slug(self.sum), _slug(self.apm), self.mode,
+                 self.config_hash()[:8]]
         return "-".join(p for p in parts if p)
 
     def run_dir(self) -> Path:

@@ -31,7 +31,10 @@ from vheval.pipeline.rundir import SCHEMA_VERSION
 #: ``(episode_id, env_id, step, graph, state_hash) -> saved path or None``
 SaveObservation = Callable[[str, str, int, dict[str, Any], str], "str | None"]
 
-__all__ = ["ACTION_ERRORS", "EpisodeInput", "Models", "failure_stage", "rollout_closed", "rollout_open"]
+__all__ = [
+    "ACTION_ERRORS", "EpisodeInput", "Models", "SaveObservation", "failure_stage",
+    "rollout_closed", "rollout_open",
+]
 
 #: error categories meaning "the APM gave no usable action" (vs the environment rejecting it)
 ACTION_ERRORS = frozenset(
