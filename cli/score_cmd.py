@@ -17,8 +17,8 @@ MetricsOpt = Annotated[
 
 
 def score(
-    refs: Annotated[Path, typer.Option("--refs", help="References: JSON {id: [ref, ...]} or JSONL {id, refs}.")],
-    hyps: Annotated[Path, typer.Option("--hyps", help="Hypotheses: JSON {id: [hyp]} or JSONL {id, hyp}.")],
+    refs: Annotated[Path, typer.Option("--refs", help="References: JSON {id: \\[ref, ...]} or JSONL {id, refs}.")],
+    hyps: Annotated[Path, typer.Option("--hyps", help="Hypotheses: JSON {id: \\[hyp]} or JSONL {id, hyp}.")],
     metrics: MetricsOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
