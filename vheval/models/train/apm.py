@@ -133,6 +133,68 @@ class TrainReport:
     """Curve and timings."""
 
 
+#: measured defaults on the demo (docs/design/training.md): imitation from scratch, REINFORCE
+#: fine-tuning from the imitation checkpoint
+IL_DEFAULTS = {"steps": 400, "lr": 3e-3, "warmup_steps": 20, "batch_size": 16}
+RL_DEFAULTS = {"steps": 60, "lr": 5e-4, "warmup_steps": 0, "batch_size": 8}
+
+
+def apm_settings(
+    out: Path,
+    *,
+    arch: str = "bart",
+    init: str = "tiny",
+    objective: str = "il",
+    benchmark: str = "demo",
+    data: Path | None = None,
+    summaries: str = "oracle",
+    mode: str = "program",
+    reward: str = "exec",
+    baseline: str = "greedy",
+    samples: int = 4,
+    sampling: str = "sample",
+    steps: int | None = None,
+    lr: float | None = None,
+    batch_size: int | None = None,
+    seed: int = 0,
+    label_smoothing: float = 0.1,
+    il_weight: float = 0.0,
+    grammar: bool = True,
+    threads: int | None = 1,
+) -> ApmTrainSettings:
+    """Settings from CLI-style options; unset ``steps``/``lr``/``batch_size`` take the measured
+    defaults of the objective. ``baseline`` accepts ``beam-mean`` for ``mean``.
+
+    Raises:
+        ConfigError: an invalid choice.
+    """
+    defaults = IL_DEFAULTS if objective == "il" else RL_DEFAULTS
+    loop = LoopConfig(steps=int(steps or defaults["steps"]), lr=float(lr or defaults["lr"]),
+                      warmup_steps=int(defaults["warmup_steps"]), seed=seed, threads=threads,
+                      log_every=10, checkpoint_every=50)
+    bs = int(batch_size or defaults["batch_size"])
+    base = {"beam-mean": "mean", "mean": "mean", "greedy": "greedy"}.get(baseline)
+    if base is None:
+        raise ConfigError(f"baseline must be greedy or beam-mean, got {baseline!r}")
+    if sampling not in ("sample", "beam"):
+        raise ConfigError(f"sampling must be sample or beam, got {sampling!r}")
+    if summaries not in ("oracle", "reference"):
+        raise ConfigError(f"summaries must be oracle or reference, got {summaries!r}")
+    if mode not in ("program", "next_step"):
+        raise ConfigError(f"mode must be program or next_step, got {mode!r}")
+    if reward not in ("exec", "success", "gcr"):
+        raise ConfigError(f"reward must be exec, success or gcr, got {reward!r}")
+    return ApmTrainSettings(
+        out=out, arch=arch, init=init, objective=objective,  # type: ignore[arg-type]
+        benchmark=benchmark, data=data, summaries=summaries,  # type: ignore[arg-type]
+        mode=mode, reward=reward, grammar=grammar, loop=loop,  # type: ignore[arg-type]
+        imitation=ImitationConfig(batch_size=bs, label_smoothing=label_smoothing),
+        reinforce=ReinforceConfig(batch_size=bs, samples=samples,
+                                  strategy=sampling,  # type: ignore[arg-type]
+                                  baseline=base, il_weight=il_weight),  # type: ignore[arg-type]
+    )
+
+
 def build_grammar(tokenizer: Any, vocab_size: int, targets: Sequence[str], *,
                   mode: TargetMode = "program") -> ProgramGrammar:
     """The decoding grammar for ``tokenizer`` with verb arities learned from ``targets``."""

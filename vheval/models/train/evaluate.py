@@ -2,7 +2,7 @@
 
 Every program runs in the interpreter from its episode's initial state (``vh-dataset``
 semantics, as the pipeline's default); success and GCR are averaged over the episodes that have
-a goal. ``distinct_ratio`` = distinct predicted programs / distinct gold programs: the collapse
+a goal; an empty (or unparseable) program counts as not executable. ``distinct_ratio`` = distinct predicted programs / distinct gold programs: the collapse
 measure (1 program for every input gives 1/n).
 """
 
@@ -81,7 +81,8 @@ def score_programs(examples: Sequence[ApmExample], programs: Sequence[str],
     for ex, text in zip(examples, programs, strict=True):
         ctx = contexts[ex.episode_id]
         res = execute(text, ctx.graph, semantics=semantics, goal=ctx.goal, gold=ctx.gold)
-        executable += 1.0 if res.executable else 0.0
+        # an empty program does nothing: not executable (as the pipeline records it)
+        executable += 1.0 if res.executable and res.n_steps > 0 else 0.0
         exec_rate += res.exec_rate
         if ctx.goal is not None:
             successes.append(1.0 if res.success else 0.0)

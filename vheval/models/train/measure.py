@@ -7,6 +7,7 @@ predicts programs for the held-out episodes of a benchmark (the same split as tr
 
 from __future__ import annotations
 
+import tempfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -77,6 +78,11 @@ def heldout_table(
                                                     graph_of=graph_of)]
     rows: list[Row] = []
     all_systems = dict(systems)
+    tmp = None
+    if zero_shot == "tiny":
+        tmp = tempfile.TemporaryDirectory(prefix="vheval-zero-shot-")
+        zero_shot = _zero_shot_tiny(Path(tmp.name), episodes, graph_of, summaries,
+                                    splits.train)
     if zero_shot is not None:
         all_systems = {"zero-shot tiny": ("bart", zero_shot), **all_systems}
     for split_name, eps in (("val", splits.val), ("novel", splits.novel)):
@@ -97,7 +103,38 @@ def heldout_table(
                 name = label + (" +grammar" if constrained else "")
                 rows.append(Row(name, split_name, score_programs(examples, progs, contexts),
                                 progs))
+    if tmp is not None:
+        tmp.cleanup()
     return rows
+
+
+def _zero_shot_tiny(folder: Path, episodes: Sequence[Episode],
+                    graph_of: Callable[[Episode], Mapping[str, Any]], summaries: SummarySource,
+                    train: Sequence[Episode]) -> Path:
+    """The untrained tiny BART that ``vheval train apm --init tiny`` starts from (same
+    tokenizer texts, seed 0)."""
+    from vheval.models.tiny import build_tiny
+
+    from .apm import _tokenizer_texts
+
+    examples = apm_examples(train, summaries=summaries, graph_of=graph_of)
+    return build_tiny("bart", folder, texts=_tokenizer_texts(
+        examples, [graph_of(e) for e in episodes]), seed=0)
+
+
+def main(argv: Sequence[str]) -> None:
+    """``python -m vheval.models.train.measure LABEL=DIR ...``: the acceptance table (bart)."""
+    from vheval.data import load_benchmark, load_graph
+
+    bench = load_benchmark("demo")
+    systems = {a.split("=", 1)[0]: ("bart", a.split("=", 1)[1]) for a in argv}
+
+    def graph_of(e: Episode) -> Mapping[str, Any]:
+        return load_graph(e.graph)
+
+    print(format_table(heldout_table(systems, episodes=bench.episodes, graph_of=graph_of,
+                                     zero_shot="tiny")))
+
 
 
 def format_table(rows: Sequence[Row]) -> str:
@@ -112,3 +149,9 @@ def format_table(rows: Sequence[Row]) -> str:
             f"{100 * s['exec_rate']:.1f} | {100 * s['success']:.1f} | {100 * s['gcr']:.1f} | "
             f"{int(s['distinct_outputs'])}/{int(s['distinct_gold'])} |")
     return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    import sys
+
+    main(sys.argv[1:])

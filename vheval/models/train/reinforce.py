@@ -204,7 +204,7 @@ def interpreter_reward(
             ctx = contexts[example.episode_id]
             result = execute(text, ctx.graph, semantics=semantics, goal=ctx.goal, gold=ctx.gold)
             if kind == "exec":
-                value = 1.0 if result.executable else 0.0
+                value = 1.0 if result.executable and result.n_steps > 0 else 0.0
             elif kind == "success":
                 value = 1.0 if result.success else 0.0
             else:

@@ -106,6 +106,42 @@ class SumTrainReport:
     """Curve and timings."""
 
 
+#: measured defaults on the demo (docs/design/training.md)
+SUM_DEFAULTS = {"steps": 150, "lr": 3e-3, "batch_size": 8}
+
+
+def sum_settings(
+    out: Path,
+    *,
+    arch: str = "blip",
+    init: str = "tiny",
+    benchmark: str = "demo",
+    data: Path | None = None,
+    view: str = "auto",
+    summaries: str = "oracle",
+    steps: int | None = None,
+    lr: float | None = None,
+    batch_size: int | None = None,
+    label_smoothing: float = 0.0,
+    seed: int = 0,
+    threads: int | None = 1,
+) -> SumTrainSettings:
+    """Settings from CLI-style options (unset ones take :data:`SUM_DEFAULTS`).
+
+    Raises:
+        ConfigError: an invalid choice.
+    """
+    if summaries not in ("oracle", "reference"):
+        raise ConfigError(f"summaries must be oracle or reference, got {summaries!r}")
+    loop = LoopConfig(steps=int(steps or SUM_DEFAULTS["steps"]), lr=float(lr or SUM_DEFAULTS["lr"]),
+                      seed=seed, threads=threads, log_every=10, checkpoint_every=50)
+    return SumTrainSettings(out=out, arch=arch, init=init,  # type: ignore[arg-type]
+                            benchmark=benchmark, data=data, view=view,
+                            summaries=summaries,  # type: ignore[arg-type]
+                            batch_size=int(batch_size or SUM_DEFAULTS["batch_size"]),
+                            label_smoothing=label_smoothing, loop=loop)
+
+
 def word_f1(hyp: str, ref: str) -> float:
     """Bag-of-words F1 (lower-cased whitespace tokens): a cheap validation signal, not a COCO
     metric (those live in ``vheval.metrics``)."""
@@ -186,17 +222,27 @@ def train_sum(
     t0 = time.perf_counter()
     if settings.loop.threads:
         torch.set_num_threads(settings.loop.threads)
+    geometry_of: Callable[[Episode], Mapping[str, Any] | None] | None = None
     if examples is None:
         if episodes is None:
-            from vheval.data import load_benchmark
+            from vheval.data import load_benchmark, load_graph
 
-            episodes = load_benchmark(settings.benchmark, data=settings.data).episodes
+            bench = load_benchmark(settings.benchmark, data=settings.data)
+            episodes = bench.episodes
+
+            def geometry_of(ep: Episode) -> Mapping[str, Any] | None:
+                info = bench.envs.get(ep.env_id)
+                geo = None if info is None else info.geometry
+                return None if geo is None else load_graph(geo)
+
         splits = split_episodes(episodes, val_fraction=settings.val_fraction,
                                 seed=settings.split_seed)
         train = caption_examples(splits.train, view=settings.view, summaries=settings.summaries,
-                                 size=settings.image_size, graph_of=graph_of)
+                                 size=settings.image_size, graph_of=graph_of,
+                                 geometry_of=geometry_of)
         val = caption_examples(splits.val, view=settings.view, summaries=settings.summaries,
-                               size=settings.image_size, graph_of=graph_of)
+                               size=settings.image_size, graph_of=graph_of,
+                               geometry_of=geometry_of)
     else:
         train, val = list(examples[0]), list(examples[1])
     captioner, info = _init(settings, train)
