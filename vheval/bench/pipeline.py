@@ -97,7 +97,8 @@ def results_table(report: dict[str, Any]) -> Any:
                   "rerun = same command, same run directory")
     for col in ("SUM+APM", "mode", "n", "cold ep/s", "cached ep/s", "x", "cold wall s",
                 "rerun wall s", "x"):
-        table.add_column(col, justify="left" if col in ("SUM+APM", "mode") else "right")
+        table.add_column(col, justify="left" if col in ("SUM+APM", "mode") else "right",
+                         no_wrap=col == "SUM+APM", min_width=16 if col == "SUM+APM" else None)
     for r in report["results"]:
         table.add_row(
             f"{r['sum']}+{r['apm']}", r["mode"], str(r["cold"]["episodes"]),

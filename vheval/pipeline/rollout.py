@@ -112,9 +112,23 @@ class EpisodeInput:
 # -- model calls -------------------------------------------------------------------------------
 
 
-def _summaries(
-    models: Models, items: Sequence[tuple[EpisodeInput, int, dict[str, Any], str]]
-) -> list[Outcome]:
+GraphFn = Callable[[], dict[str, Any]]
+"""The current state, built only when a model input needs it (cache misses)."""
+
+
+def _once(build: GraphFn) -> GraphFn:
+    memo: list[dict[str, Any]] = []
+
+    def get() -> dict[str, Any]:
+        if not memo:
+            memo.append(build())
+        return memo[0]
+
+    return get
+
+
+def _summaries(models: Models, items: Sequence[tuple[EpisodeInput, int, GraphFn, str]]
+               ) -> list[Outcome]:
     """SUM outputs for ``(input, step, state graph, state hash)`` items."""
     keys = []
     for inp, step, _graph, shash in items:
@@ -123,7 +137,8 @@ def _summaries(
                               decoding=models.sum_id["decoding"], input_hash=obs_key))
 
     def make(i: int) -> Observation:
-        inp, step, graph, _ = items[i]
+        inp, step, graph_fn, _ = items[i]
+        graph = graph_fn()
         image, path = models.source.image(inp.episode.id, step, models.view, graph,
                                           inp.episode.env_id)
         return Observation(inp.episode.id, step, models.view, image, path, graph)
@@ -134,28 +149,43 @@ def _summaries(
             else Outcome(None, o.error, o.truncated, "adapter_error:summary") for o in out]
 
 
-def _actions(models: Models, requests: Sequence[tuple[ActionRequest, str]]) -> list[Outcome]:
-    """APM outputs for ``(request, state hash)`` pairs."""
+@dataclass(frozen=True, slots=True)
+class _Ask:
+    """One APM query before its ``ActionRequest`` (and state graph) is built."""
+
+    inp: EpisodeInput
+    summary: str
+    history: tuple[str, ...]
+    mode: str
+    graph: GraphFn
+    state_hash: str
+
+    def request(self) -> ActionRequest:
+        ep = self.inp.episode
+        return ActionRequest(ep.id, ep.env_id, ep.task_title, ep.description, self.summary,
+                             self.history, self.mode, self.graph())  # type: ignore[arg-type]
+
+
+def _actions(models: Models, asks: Sequence[_Ask]) -> list[Outcome]:
+    """APM outputs for each query (the request and its graph are built on cache misses only)."""
     keys = []
-    for req, shash in requests:
+    for ask in asks:
+        ep = ask.inp.episode
         payload = {
-            "episode_id": req.episode_id, "env_id": req.env_id, "task_title": req.task_title,
-            "description": req.description, "summary": req.summary, "history": list(req.history),
-            "mode": req.mode, "state": shash,
+            "episode_id": ep.id, "env_id": ep.env_id, "task_title": ep.task_title,
+            "description": ep.description, "summary": ask.summary, "history": list(ask.history),
+            "mode": ask.mode, "state": ask.state_hash,
         }
         keys.append(cache_key(kind="apm", adapter=models.apm_id["describe"],
                               decoding=models.apm_id["decoding"], input_hash=stable_hash(payload)))
-    out = cached_batch(models.predictor.predict, keys, lambda i: requests[i][0], models.cache,
+    out = cached_batch(models.predictor.predict, keys, lambda i: asks[i].request(), models.cache,
                        cap=models.cap, adapter=models.predictor.name)
     return [o if o.text is not None
             else Outcome(None, o.error, o.truncated, "adapter_error:action") for o in out]
 
 
-def _request(inp: EpisodeInput, summary: str, history: tuple[str, ...], mode: str,
-             graph: dict[str, Any]) -> ActionRequest:
-    ep = inp.episode
-    return ActionRequest(ep.id, ep.env_id, ep.task_title, ep.description, summary, history,
-                         mode, graph)  # type: ignore[arg-type]
+def _const(graph: dict[str, Any]) -> GraphFn:
+    return lambda: graph
 
 
 # -- records -----------------------------------------------------------------------------------
@@ -244,7 +274,7 @@ def rollout_open(
         for inp, rec in zip(batch, records, strict=True):
             rec["observation"] = save_observation(inp.episode.id, inp.episode.env_id, 0,
                                                   inp.graph, inp.state_hash)
-    sums = _summaries(models, [(inp, 0, inp.graph, inp.state_hash) for inp in batch])
+    sums = _summaries(models, [(inp, 0, _const(inp.graph), inp.state_hash) for inp in batch])
     todo: list[int] = []
     for i, outcome in enumerate(sums):
         if outcome.text is None:
@@ -253,9 +283,9 @@ def rollout_open(
             records[i]["summary"] = outcome.text
             records[i]["output_truncated"] |= outcome.truncated
             todo.append(i)
-    reqs = [(_request(batch[i], sums[i].text or "", (), "program", batch[i].graph),
-             batch[i].state_hash) for i in todo]
-    acts = _actions(models, reqs)
+    asks = [_Ask(batch[i], sums[i].text or "", (), "program", _const(batch[i].graph),
+                 batch[i].state_hash) for i in todo]
+    acts = _actions(models, asks)
     for i, outcome in zip(todo, acts, strict=True):
         rec, inp = records[i], batch[i]
         if outcome.text is None:
@@ -325,6 +355,8 @@ def rollout_closed(
     from vheval.env import Simulator
     from vheval.program import format_step, parse_program
 
+    eq_hash = None if equivalence is None else stable_hash(
+        {k: list(v) for k, v in sorted(dict(equivalence).items())})
     live: list[_Live] = []
     for inp in batch:
         rec = _base_record(inp, "closed")
@@ -346,12 +378,18 @@ def rollout_closed(
         active = [lv for lv in live if not lv.done]
         if not active:
             break
-        states = []
+        states: list[tuple[EpisodeInput, int, GraphFn, str]] = []
         for lv in active:
-            graph = lv.inp.graph if t == 0 else lv.sim.graph_dict()
-            states.append((lv.inp, t, graph, lv.inp.state_hash if t == 0 else graph_hash(graph)))
+            if t == 0:
+                states.append((lv.inp, t, _const(lv.inp.graph), lv.inp.state_hash))
+            else:
+                # the simulator is deterministic: the state after the executed steps is named
+                # by them, so a cached step needs neither the graph copy nor its hash
+                shash = stable_hash({"init": lv.inp.state_hash, "semantics": semantics,
+                                     "equivalence": eq_hash, "executed": lv.history})
+                states.append((lv.inp, t, _once(lv.sim.graph_dict), shash))
         sums = _summaries(models, states)
-        asking: list[tuple[_Live, str, dict[str, Any], str]] = []
+        asking: list[tuple[_Live, str, GraphFn, str]] = []
         for lv, (_, _, graph, shash), outcome in zip(active, states, sums, strict=True):
             if outcome.text is None:
                 _stop_failed(lv, outcome.category or "adapter_error:summary", outcome.error, t,
@@ -361,9 +399,9 @@ def rollout_closed(
                 lv.record["summary"] = outcome.text
             lv.record["output_truncated"] |= outcome.truncated
             asking.append((lv, outcome.text, graph, shash))
-        reqs = [(_request(lv.inp, summary, tuple(lv.history), "next_step", graph), shash)
+        asks = [_Ask(lv.inp, summary, tuple(lv.history), "next_step", graph, shash)
                 for lv, summary, graph, shash in asking]
-        acts = _actions(models, reqs)
+        acts = _actions(models, asks)
         for (lv, summary, _graph, _), outcome in zip(asking, acts, strict=True):
             if outcome.text is None:
                 _stop_failed(lv, outcome.category or "adapter_error:action", outcome.error, t,
