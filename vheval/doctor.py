@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import importlib.util
-import os
 import re
 import shutil
 import subprocess
@@ -14,13 +13,9 @@ from typing import Literal
 
 from vheval.paths import cache_dir, data_root, demo_root
 
-__all__ = ["Check", "diagnose", "CORENLP_JARS"]
+__all__ = ["Check", "diagnose", "as_json"]
 
 Status = Literal["ok", "missing", "optional"]
-
-#: the Stanford CoreNLP jars SPICE 1.0 needs next to spice-1.0.jar (lib/)
-CORENLP_JARS = ("stanford-corenlp-3.6.0.jar", "stanford-corenlp-3.6.0-models.jar")
-
 
 @dataclass(frozen=True, slots=True)
 class Check:
@@ -74,13 +69,13 @@ def _coco_jars() -> list[Check]:
 
 
 def _corenlp() -> Check:
-    env = os.environ.get("VHEVAL_CORENLP_DIR")
-    where = Path(env) if env else cache_dir() / "corenlp"
-    missing = [j for j in CORENLP_JARS if not (where / j).exists()]
-    if not missing:
-        return Check("SPICE (CoreNLP 3.6.0)", "ok", str(where))
+    from vheval.metrics.spice import corenlp_dir, spice_unavailable_reason
+
+    reason = spice_unavailable_reason()
+    if reason is None:
+        return Check("SPICE (CoreNLP 3.6.0)", "ok", str(corenlp_dir()))
     return Check("SPICE (CoreNLP 3.6.0)", "optional",
-                 f"{', '.join(missing)} not in {where}: SPICE is reported as unavailable (n/a)",
+                 f"{reason.split('. ')[0]}: SPICE is reported as unavailable (n/a)",
                  "vheval setup spice  (or export VHEVAL_CORENLP_DIR=/dir/with/the/jars)")
 
 
