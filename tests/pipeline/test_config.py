@@ -87,3 +87,14 @@ def test_identity_ignores_output_and_cache_but_not_models() -> None:
     assert base.config_hash() != RunConfig(apm="gold").config_hash()
     assert base.auto_name() != RunConfig(apm="gold").auto_name()
     assert base.auto_name() == RunConfig().auto_name()  # deterministic: a rerun resumes
+
+
+def test_bad_toml_value_names_the_file(tmp_path: Path) -> None:
+    toml = tmp_path / "run.toml"
+    toml.write_text('mode = "sideways"\n')
+    with pytest.raises(ConfigError) as info:
+        RunConfig.from_toml(toml)
+    assert str(toml) in str(info.value) and "mode must be one of" in str(info.value)
+    toml.write_text('seeds = "zero"\n')
+    with pytest.raises(ConfigError, match="setting 'seeds' in"):
+        RunConfig.from_toml(toml)

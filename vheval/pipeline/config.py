@@ -174,7 +174,12 @@ class RunConfig:
                 values[name] = _coerce(name, value)
             except (TypeError, ValueError) as exc:
                 raise ConfigError(f"setting {key!r} in {source}: {exc}") from None
-        return cls(**values)
+        try:
+            return cls(**values)
+        except ConfigError as exc:
+            if source == "flags":
+                raise
+            raise ConfigError(f"{source}: {exc.message}", hint=exc.hint) from None
 
     @classmethod
     def from_toml(cls, path: str | Path, **overrides: Any) -> RunConfig:
