@@ -83,7 +83,9 @@ def test_broken_or_missing_toml(tmp_path: Path) -> None:
 
 def test_identity_ignores_output_and_cache_but_not_models() -> None:
     base = RunConfig()
-    assert base.config_hash() == RunConfig(output=Path("x"), cache=False, limit=3).config_hash()
+    assert base.config_hash() == RunConfig(output=Path("x"), cache=False, batch_size=3,
+                                           threads=2, name="n").config_hash()
+    assert base.config_hash() != RunConfig(limit=3).config_hash()  # other episodes
     assert base.config_hash() != RunConfig(apm="gold").config_hash()
     assert base.auto_name() != RunConfig(apm="gold").auto_name()
     assert base.auto_name() == RunConfig().auto_name()  # deterministic: a rerun resumes

@@ -35,10 +35,9 @@ DEFAULT_METRICS: tuple[str, ...] = (
 )
 _METRIC_ALIASES = {"bleu": ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4")}
 
-#: fields that do not change what a run computes (kept out of the identity hash)
-_NON_IDENTITY = frozenset(
-    {"output", "cache", "name", "limit", "batch_size", "progress", "threads"}
-)
+#: fields that do not change what a run computes (kept out of the identity hash). ``limit``
+#: changes which episodes a run directory holds, so it is part of the identity.
+_NON_IDENTITY = frozenset({"output", "cache", "name", "batch_size", "progress", "threads"})
 
 
 @dataclass(frozen=True, slots=True)
