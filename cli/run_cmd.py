@@ -113,6 +113,8 @@ def run(
     console.print(f"{result.n_records} records ({result.n_new} new; cache {result.cache_hits} "
                   f"hits, {result.cache_misses} misses) in {result.elapsed_s:.1f}s; "
                   f"{result.n_train} training episodes {seen}", highlight=False)
+    for metric, why in sorted(result.scores.get("unavailable", {}).items()):
+        console.print(f"n/a {metric}: {why}", highlight=False, markup=False)
     console.print(f"run directory: [bold]{result.run_dir}[/]", highlight=False)
 
 

@@ -251,3 +251,24 @@ def test_rerun_of_a_complete_run_loads_no_model(tmp_path: Path,
     path.write_text("\n".join(lines[:-1]) + "\n")  # drop one record
     resumed = run(cfg)
     assert resumed.n_new == 1 and resumed.scores == first.scores
+
+
+def test_without_java_execution_is_still_scored_and_a_rerun_scores_text(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    cfg = RunConfig(output=tmp_path / "run", metrics=FAST, progress=False, limit=3)
+    path = os.environ.get("PATH", "")
+    monkeypatch.delenv("VHEVAL_JAVA", raising=False)
+    monkeypatch.setenv("PATH", str(tmp_path / "no-java-here"))
+    blind = run(cfg)
+    rows = {(r["env"], r["split"], r["target"], r["metric"]): r["value"]
+            for r in blind.scores["rows"]}
+    assert rows[("all", "all", "program", "Bleu_1")] is None
+    assert rows[("all", "all", "execution", "exec_rate")] is not None
+    assert blind.scores["text_scored"] is False and "Bleu_1" in blind.scores["unavailable"]
+    monkeypatch.setenv("PATH", path)
+    seeing = run(cfg)
+    assert seeing.n_new == 0 and seeing.scores["text_scored"] is True
+    rows = {(r["env"], r["split"], r["target"], r["metric"]): r["value"]
+            for r in seeing.scores["rows"]}
+    assert rows[("all", "all", "program", "Bleu_1")] is not None

@@ -293,7 +293,7 @@ def _completed(config: RunConfig, selection: Selection, started: float) -> RunRe
         and old.get("git_commit") == git_commit()
         and old.get("spec_fingerprints") == spec_fingerprints(config)
     )
-    if not same:
+    if not same or scores.get("text_scored") is False:
         return None
     wanted = [(ep.id, seed) for seed in config.seeds for ep in selection.episodes]
     by_key = {(str(r.get("episode_id")), int(r.get("seed", 0))): r
@@ -334,7 +334,9 @@ def _previous_scores(rd: RunDir, old: dict[str, Any], digest: str) -> dict[str, 
         scores = json.loads(rd.scores_path.read_text(encoding="utf-8"))
     except (OSError, json.JSONDecodeError, UnicodeDecodeError):
         return None
-    return scores if isinstance(scores, dict) else None
+    if not isinstance(scores, dict) or scores.get("text_scored") is False:
+        return None  # scored without Java last time: try again
+    return scores
 
 
 def _batches(todo: Sequence[tuple[int, Episode]], size: int

@@ -83,6 +83,7 @@ def score_records(records: Sequence[Mapping[str, Any]], config: RunConfig, *,
     ``executable``, ``success``, ``gcr`` and ``error:<category>`` fractions. ``items`` holds the
     sentence-level text scores of the ``all``/``all`` cell per seed, for paired tests.
     """
+    from vheval.errors import JavaError
     from vheval.metrics import execution_summary, score_grid_detailed
 
     groups = cell_groups(records)
@@ -90,14 +91,22 @@ def score_records(records: Sequence[Mapping[str, Any]], config: RunConfig, *,
     for (env, seed, split), members in groups.items():
         for target in ("program", "caption"):
             cells[(env, seed, split, target)] = _text_pairs(members, target)
-    scored = score_grid_detailed(cells, metrics=list(config.metrics)) if cells else {}
-    rows: list[dict[str, Any]] = []
     unavailable: dict[str, str] = {}
+    try:
+        scored = score_grid_detailed(cells, metrics=list(config.metrics)) if cells else {}
+    except JavaError as exc:  # no Java: text metrics are unavailable, execution still counts
+        scored = {}
+        unavailable = {metric: exc.message for metric in config.metrics}
+    rows: list[dict[str, Any]] = []
     items: list[dict[str, Any]] = []
     for (env, seed, split), members in groups.items():
         n = len(members)
         for target in ("program", "caption"):
-            result = scored[(env, seed, split, target)]
+            result = scored.get((env, seed, split, target))
+            if result is None:
+                rows.extend(_row(env, seed, split, target, metric, None, n)
+                            for metric in config.metrics)
+                continue
             unavailable.update(result.unavailable)
             for metric in config.metrics:
                 value = result.corpus.get(metric)
@@ -132,6 +141,7 @@ def score_records(records: Sequence[Mapping[str, Any]], config: RunConfig, *,
         "cider_scope": "per-env",
         "n_records": len(records),
         "unavailable": unavailable,
+        "text_scored": bool(scored) or not cells,
         "rows": rows,
         "items": items,
     }
