@@ -33,9 +33,9 @@ def _own_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
 
 def _demo_size(**settings: Any) -> int:
     """Episodes a run with ``settings`` evaluates (held-out episodes by default)."""
-    from vheval.pipeline import prepare
+    from vheval.pipeline.selection import select
 
-    return len(prepare(RunConfig.from_mapping(settings)).episodes)
+    return len(select(RunConfig.from_mapping(settings)).episodes)
 
 
 def _all_demo() -> tuple[Any, ...]:
@@ -201,9 +201,9 @@ def test_config_errors_stop_before_any_work(tmp_path: Path) -> None:
 def test_prerendered_observations_with_a_broken_image(tmp_path: Path) -> None:
     from PIL import Image
 
-    from vheval.pipeline import prepare
+    from vheval.pipeline.selection import select
 
-    episodes = prepare(RunConfig(limit=3)).episodes
+    episodes = select(RunConfig(limit=3)).episodes
     lines = []
     for i, ep in enumerate(episodes):
         image = tmp_path / f"img{i}.png"
