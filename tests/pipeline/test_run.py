@@ -186,13 +186,14 @@ def test_config_errors_stop_before_any_work(tmp_path: Path) -> None:
     for args, needle in cases:
         result = runner.invoke(app, ["run", *args, "--output", str(out), "--no-progress"])
         assert result.exit_code in (1, 2), (args, result.output)
-        assert needle in result.output, (args, result.output)
+        assert needle in result.output.replace("\n", ""), (args, result.output)
         assert "Traceback" not in result.output
         assert not out.exists(), args
     toml = tmp_path / "run.toml"
     toml.write_text('apm = "gold"\nbeams = 4\n')
     result = runner.invoke(app, ["run", "--config", str(toml), "--output", str(out)])
-    assert result.exit_code == 2 and "beams" in result.output and "run.toml" in result.output
+    flat = result.output.replace("\n", "")
+    assert result.exit_code == 2 and "beams" in flat and "run.toml" in flat
     run(RunConfig(output=tmp_path / "x", metrics=FAST, progress=False, limit=2))
     with pytest.raises(ConfigError, match="different settings"):
         run(RunConfig(output=tmp_path / "x", apm="gold", metrics=FAST, progress=False, limit=2))

@@ -8,6 +8,7 @@ from vheval.pipeline.config import RunConfig
 from vheval.pipeline.progress import summary_table
 from vheval.pipeline.rundir import RunDir, read_records
 from vheval.pipeline.runner import RunResult, prepare, run
+from vheval.pipeline.selection import Selection, select
 
 __all__ = [
     "CACHE_VERSION",
@@ -15,8 +16,10 @@ __all__ = [
     "RunConfig",
     "RunDir",
     "RunResult",
+    "Selection",
     "prepare",
     "read_records",
     "run",
+    "select",
     "summary_table",
 ]
