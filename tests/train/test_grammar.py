@@ -137,3 +137,51 @@ def test_constrained_generation_is_well_formed(tokenizer: Any, examples: list[Ap
         for step in program.steps:
             assert all(a.name in scene for a in step.args), text
         assert not [p for p in program.problems if p.fatal][:-1], text  # only a truncated tail
+
+
+def test_reached_rule_learned_from_programs() -> None:
+    from vheval.models.train.grammar import navigation_verbs_from_programs
+
+    programs = [("[WALK] <kitchen> (1)\n[WALK] <cup> (1)\n[GRAB] <cup> (1)\n"
+                "[FIND] <sink> (1)\n[PUTBACK] <cup> (1) <sink> (1)")]
+    assert navigation_verbs_from_programs(programs) == {"WALK", "FIND"}
+
+
+def test_reached_rule_limits_objects_of_non_navigation_verbs(
+        tokenizer: Any, examples: list[ApmExample]) -> None:
+    g = ProgramGrammar.from_vocab(
+        tokenizer.get_vocab(), vocab_size=len(tokenizer), eos_id=tokenizer.eos_token_id,
+        special_ids=tokenizer.all_special_ids,
+        arities=arities_from_programs(e.target for e in examples), navigation=["WALK"])
+    v = tokenizer.get_vocab()
+
+    def allowed_objects(text: str) -> set[str]:
+        mask = g.allowed_mask(tokenizer(text, add_special_tokens=False)["input_ids"])
+        return {t.lstrip("\u2581") for t, i in v.items() if mask[i] and t.lstrip("\u2581")[:1] == "<"
+                and i not in tokenizer.all_special_ids}
+
+    assert "<sink>" in allowed_objects("[WALK]")  # navigation: any object
+    assert allowed_objects("[WALK] <kitchen> (1)\n[WALK] <cup> (1)\n[GRAB]") == {"<kitchen>", "<cup>"}
+    first = g.allowed_mask([])
+    assert bool(first[v["\u2581[WALK]"]]) and not bool(first[v["\u2581[GRAB]"]])  # nothing reached
+
+
+def test_every_demo_gold_program_satisfies_the_full_grammar() -> None:
+    """Scene objects + reached rule never exclude a gold program of the demo benchmark."""
+    from vheval.data import load_benchmark, load_graph
+    from vheval.models.tiny import train_tokenizer
+    from vheval.models.train.data import normalise_program, scene_classes
+    from vheval.models.train.grammar import navigation_verbs_from_programs
+
+    bench = load_benchmark("demo")
+    targets = [normalise_program(e.program_text) for e in bench.episodes]
+    tok = train_tokenizer(targets)
+    g = ProgramGrammar.from_vocab(
+        tok.get_vocab(), vocab_size=len(tok), eos_id=tok.eos_token_id,
+        special_ids=tok.all_special_ids, arities=arities_from_programs(targets),
+        navigation=navigation_verbs_from_programs(targets))
+    for ep, target in zip(bench.episodes, targets, strict=True):
+        ids = tok(target, add_special_tokens=False)["input_ids"] + [tok.eos_token_id]
+        objects = g.object_mask(scene_classes(load_graph(ep.graph)))
+        for t, token in enumerate(ids):
+            assert bool(g.allowed_mask(ids[:t], objects)[token]), (ep.id, t)

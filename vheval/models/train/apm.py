@@ -32,7 +32,7 @@ from .data import (
     split_episodes,
 )
 from .evaluate import EpisodeContext, episode_contexts, score_programs
-from .grammar import ProgramGrammar, arities_from_programs
+from .grammar import ProgramGrammar, arities_from_programs, navigation_verbs_from_programs
 from .imitation import ImitationConfig, imitation_step_fn, predict_programs, validation_loss
 from .loop import LoopConfig, LoopResult, StepOutput, run_loop
 from .reinforce import ReinforceConfig, RewardKind, interpreter_reward, reinforce_step_fn
@@ -85,6 +85,8 @@ class ApmTrainSettings:
     """REINFORCE reward: ``exec``, ``success`` or ``gcr``."""
     grammar: bool = True
     """Grammar-constrained decoding (scene objects only) for sampling and validation."""
+    reached_rule: bool = True
+    """Grammar: non-navigation verbs act only on objects an earlier step named."""
     untie_embeddings: bool = True
     """Give the output layer its own weights instead of sharing the input embeddings: with
     tied weights every input-only word (task words) is pushed towards the same "never
@@ -160,6 +162,7 @@ def apm_settings(
     label_smoothing: float = 0.1,
     il_weight: float = 0.0,
     grammar: bool = True,
+    reached_rule: bool = True,
     threads: int | None = 1,
 ) -> ApmTrainSettings:
     """Settings from CLI-style options; unset ``steps``/``lr``/``batch_size`` take the measured
@@ -187,7 +190,8 @@ def apm_settings(
     return ApmTrainSettings(
         out=out, arch=arch, init=init, objective=objective,  # type: ignore[arg-type]
         benchmark=benchmark, data=data, summaries=summaries,  # type: ignore[arg-type]
-        mode=mode, reward=reward, grammar=grammar, loop=loop,  # type: ignore[arg-type]
+        mode=mode, reward=reward, grammar=grammar,  # type: ignore[arg-type]
+        reached_rule=reached_rule, loop=loop,
         imitation=ImitationConfig(batch_size=bs, label_smoothing=label_smoothing),
         reinforce=ReinforceConfig(batch_size=bs, samples=samples,
                                   strategy=sampling,  # type: ignore[arg-type]
@@ -196,12 +200,15 @@ def apm_settings(
 
 
 def build_grammar(tokenizer: Any, vocab_size: int, targets: Sequence[str], *,
-                  mode: TargetMode = "program") -> ProgramGrammar:
-    """The decoding grammar for ``tokenizer`` with verb arities learned from ``targets``."""
+                  mode: TargetMode = "program", reached: bool = True) -> ProgramGrammar:
+    """The decoding grammar for ``tokenizer``: verb arities and (with ``reached``) the
+    navigation verbs learned from ``targets`` (whole programs)."""
     return ProgramGrammar.from_vocab(
         tokenizer.get_vocab(), vocab_size=vocab_size, eos_id=int(tokenizer.eos_token_id),
         special_ids=tokenizer.all_special_ids, arities=arities_from_programs(targets),
-        max_steps=1 if mode == "next_step" else None)
+        max_steps=1 if mode == "next_step" else None,
+        navigation=navigation_verbs_from_programs(targets) if reached and mode == "program"
+        else None)
 
 
 def untie_output_embeddings(model: Any) -> bool:
@@ -310,7 +317,8 @@ def train_apm(
     if settings.untie_embeddings:
         untie_output_embeddings(model)
     vocab_size = int(model.get_output_embeddings().weight.shape[0])
-    grammar = (build_grammar(tokenizer, vocab_size, [e.target for e in train], mode=settings.mode)
+    grammar = (build_grammar(tokenizer, vocab_size, [e.target for e in train], mode=settings.mode,
+                             reached=settings.reached_rule)
                if settings.grammar else None)
     val_ctx = episode_contexts(splits.val, graph_of)
 
@@ -347,6 +355,8 @@ def train_apm(
                  "novel_episodes_excluded": len(splits.novel)},
         "decoding": {"grammar": grammar is not None, "scene_objects": "graph",
                      "arities": arities_from_programs(e.target for e in train),
+                     "navigation_verbs": sorted(navigation_verbs_from_programs(
+                         e.target for e in train)) if settings.reached_rule else None,
                      "max_steps": 1 if settings.mode == "next_step" else None,
                      "strategy": "greedy"},
         "curve": result.curve,

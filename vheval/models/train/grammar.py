@@ -31,6 +31,7 @@ __all__ = [
     "ProgramGrammar",
     "arities_from_programs",
     "format_program_tokens",
+    "navigation_verbs_from_programs",
 ]
 
 _VERB = re.compile(r"^\[([A-Za-z_]+)\]$")
@@ -59,6 +60,24 @@ def arities_from_programs(programs: Iterable[str]) -> dict[str, tuple[int, ...]]
             verb = match.group(1).upper()
             seen.setdefault(verb, set()).add(len(_ARG.findall(match.group(2))))
     return {verb: tuple(sorted(n)) for verb, n in sorted(seen.items())}
+
+
+def navigation_verbs_from_programs(programs: Iterable[str]) -> frozenset[str]:
+    """Verbs that name an object no earlier step named, somewhere in ``programs``.
+
+    Every other verb only ever acts on objects already reached; on the demo and on all 518
+    scene-1 programs this yields ``WALK``/``FIND``-like verbs and the rule holds for every
+    gold program (docs/design/training.md).
+    """
+    nav: set[str] = set()
+    for text in programs:
+        seen: set[str] = set()
+        for match in _STEP.finditer(text):
+            names = re.findall(r"<([^<>]+)>", match.group(2))
+            if any(n not in seen for n in names):
+                nav.add(match.group(1).upper())
+            seen.update(names)
+    return frozenset(nav)
 
 
 def format_program_tokens(text: str) -> str:
@@ -118,6 +137,10 @@ class ProgramGrammar:
     """The end is allowed only after this many complete steps."""
     max_steps: int | None = None
     """Only the end is allowed after this many steps (1 for next-step prediction)."""
+    navigation: frozenset[int] | None = None
+    """Verb token ids whose arguments may be any scene object (``[WALK]``, ``[FIND]``); the
+    arguments of every other verb must have been named by an earlier step (the agent has to
+    reach an object before using it). None disables this "reached objects" rule."""
     _cache: dict[Any, Any] = field(default_factory=dict, compare=False, repr=False)
 
     @classmethod
@@ -131,6 +154,7 @@ class ProgramGrammar:
         arities: Mapping[str, Sequence[int]],
         min_steps: int = 1,
         max_steps: int | None = None,
+        navigation: Iterable[str] | None = None,
     ) -> ProgramGrammar:
         """Classify the vocabulary by surface form.
 
@@ -143,6 +167,8 @@ class ProgramGrammar:
                 here are not generated.
             min_steps: complete steps required before the end.
             max_steps: steps after which only the end is allowed (None: unbounded).
+            navigation: verbs exempt from the reached-objects rule
+                (:func:`navigation_verbs_from_programs`); None disables the rule.
 
         Raises:
             ConfigError: the vocabulary holds no verb, object or id token (a sub-word tokenizer
@@ -178,8 +204,13 @@ class ProgramGrammar:
                 hint="grammar-constrained decoding needs a tokenizer that keeps `[WALK]` and "
                 "`<kitchen>` whole (vheval.models.tiny's word-level tokenizer)",
             )
+        nav = None
+        if navigation is not None:
+            names = {n.upper() for n in navigation}
+            nav = frozenset(idx for tok, idx in vocab.items()
+                            if idx in verbs and _kind_of(tok)[1] in names)
         return cls(vocab_size, verbs, objects, kinds, eos_id, special - {eos_id},
-                   min_steps, max_steps)
+                   min_steps, max_steps, nav)
 
     def to_dict(self) -> dict[str, Any]:
         """Summary for cards (the tokens themselves come from the tokenizer)."""
@@ -188,20 +219,32 @@ class ProgramGrammar:
 
     def expect(self, generated: Sequence[int]) -> Expect:
         """The token kinds allowed after ``generated`` (decoder tokens after the start token)."""
+        return self._state(generated)[0]
+
+    def _state(self, generated: Sequence[int]) -> tuple[Expect, frozenset[int] | None, bool]:
+        """(allowed kinds, objects the next object slot is limited to or None, whether only
+        navigation / argument-free verbs may start the next step)."""
         steps, n_args = 0, 0
         arity: tuple[int, ...] = (0,)
         state = "boundary"
         after_sep, dotted = True, False
+        reached: set[int] = set()
+        step_objects: list[int] = []
+        free_verb = True  # the current verb is a navigation verb (or the rule is off)
         for tok in generated:
             if tok in self.skip:
                 continue
             if tok == self.eos_id:
-                return frozenset(("end",))
+                return frozenset(("end",)), None, False
             kind = self.kinds.get(tok)
+            if kind in ("verb", "sep") and step_objects:
+                reached.update(step_objects)
+                step_objects = []
             if state == "object_or_boundary" and kind in ("verb", "sep"):
                 steps, state = steps + 1, "boundary"  # the optional argument was left out
             if kind == "verb":
                 arity, n_args, after_sep = self.verbs[tok], 0, False
+                free_verb = self.navigation is None or tok in self.navigation
                 if max(arity) == 0:
                     steps, state = steps + 1, "boundary"
                 else:
@@ -210,6 +253,7 @@ class ProgramGrammar:
                 after_sep = True
             elif state in ("object", "object_or_boundary") and kind == "object":
                 state = "id"
+                step_objects.append(tok)
             elif state == "id" and kind == "id" or state == "id_more" and kind == "close":
                 n_args += 1
                 if n_args >= max(arity):
@@ -223,26 +267,28 @@ class ProgramGrammar:
             elif state == "id_more" and kind == "dot" and not dotted:
                 state, dotted = "id_digit", True
             # anything else (an off-grammar prefix from an unconstrained model): keep the state
+        limit = None if free_verb else frozenset(reached)
+        nav_only = self.navigation is not None and not reached and not step_objects
         if state == "object":
-            return frozenset(("object",))
+            return frozenset(("object",)), limit, nav_only
         if state == "id":
             whole: frozenset[Kind] = frozenset(("id", "open"))
-            return whole & self._kinds_present()
+            return whole & self._kinds_present(), limit, nav_only
         if state == "id_digit":
-            return frozenset(("digit",))
+            return frozenset(("digit",)), limit, nav_only
         if state == "id_more":
             more: set[Kind] = {"digit", "close"} if dotted else {"digit", "close", "dot"}
-            return frozenset(more)
+            return frozenset(more), limit, nav_only
         done = steps + (1 if state == "object_or_boundary" else 0)
         out: set[Kind] = {"object"} if state == "object_or_boundary" else set()
         if self.max_steps is not None and done >= self.max_steps:
-            return frozenset(out | {"end"})
+            return frozenset(out | {"end"}), limit, nav_only
         out.add("verb")
         if not after_sep and steps > 0:
             out.add("sep")
         if done >= self.min_steps:
             out.add("end")
-        return frozenset(out) & (self._kinds_present() | {"end", "object"})
+        return frozenset(out) & (self._kinds_present() | {"end", "object"}), limit, nav_only
 
     def _kinds_present(self) -> frozenset[Kind]:
         if "present" not in self._cache:
@@ -284,10 +330,37 @@ class ProgramGrammar:
     def allowed_mask(self, generated: Sequence[int],
                      objects: torch.Tensor | None = None) -> torch.Tensor:
         """Boolean mask (``vocab_size``) of the tokens allowed after ``generated``."""
-        kinds = self.expect(generated)
-        if "object" in kinds and objects is not None:
-            return self._kind_mask(kinds - {"object"}) | objects
-        return self._kind_mask(kinds)
+        kinds, limit, nav_only = self._state(generated)
+        mask = self._kind_mask(kinds - {"object"}).clone()
+        if "verb" in kinds and nav_only:
+            mask &= ~self._non_navigation_mask()
+        if "object" in kinds:
+            obj = self._kind_mask(frozenset(("object",))) if objects is None else objects
+            if limit is not None:
+                limited = obj & self._ids_mask(limit)
+                if bool(limited.any()):
+                    obj = limited
+            mask |= obj
+        return mask
+
+    def _ids_mask(self, ids: frozenset[int]) -> torch.Tensor:
+        import torch
+
+        m = torch.zeros(self.vocab_size, dtype=torch.bool)
+        if ids:
+            m[list(ids)] = True
+        return m
+
+    def _non_navigation_mask(self) -> torch.Tensor:
+        """Verbs that take arguments and are not navigation verbs (banned before any object
+        has been reached)."""
+        key = "non_nav"
+        if key not in self._cache:
+            nav = self.navigation or frozenset()
+            self._cache[key] = self._ids_mask(frozenset(
+                v for v, ar in self.verbs.items() if v not in nav and max(ar) > 0))
+        mask: torch.Tensor = self._cache[key]
+        return mask
 
     def sequence_masks(self, sequences: torch.Tensor,
                        objects: Sequence[torch.Tensor | None]) -> torch.Tensor:

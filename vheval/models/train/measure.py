@@ -96,11 +96,12 @@ def heldout_table(
         for label, (arch, folder) in all_systems.items():
             model, tokenizer = load_apm(arch, folder)
             vocab = int(model.get_output_embeddings().weight.shape[0])
-            grammar = build_grammar(tokenizer, vocab, train_targets)
-            for constrained in (False, True):
-                progs = predict_programs(model, tokenizer, examples,
-                                         grammar=grammar if constrained else None)
-                name = label + (" +grammar" if constrained else "")
+            grammars = {"": None,
+                        " +grammar": build_grammar(tokenizer, vocab, train_targets, reached=False),
+                        " +grammar+reached": build_grammar(tokenizer, vocab, train_targets)}
+            for suffix, grammar in grammars.items():
+                progs = predict_programs(model, tokenizer, examples, grammar=grammar)
+                name = label + suffix
                 rows.append(Row(name, split_name, score_programs(examples, progs, contexts),
                                 progs))
     if tmp is not None:
