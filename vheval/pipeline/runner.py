@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import sys
 import time
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -358,7 +359,7 @@ def _manifest(plan: Plan, name: str, old: dict[str, Any]) -> dict[str, Any]:
         "config_hash": cfg.config_hash(),
         "config": cfg.to_json(),
         "seeds": list(cfg.seeds),
-        "command": "vheval run",
+        "argv": list(sys.argv),  # how this session was started (the config is authoritative)
         "benchmark": {"name": cfg.benchmark, "n_episodes": len(plan.episodes),
                       "n_train": len(plan.train),
                       "data_hash": data_hash(plan.episodes),
