@@ -33,9 +33,9 @@ JsonOpt = Annotated[bool, typer.Option("--json", help="Print machine-readable JS
 
 def fail(exc: VhevalError) -> None:
     """Print one readable paragraph for a user error (no traceback)."""
-    err_console.print(f"[bold red]error:[/] {exc.message}", markup=True, highlight=False)
+    err_console.print(f"[bold red]error:[/] {exc.message}", highlight=False, soft_wrap=True)
     if exc.hint:
-        err_console.print(f"[bold]fix:[/] {exc.hint}", highlight=False)
+        err_console.print(f"[bold]fix:[/] {exc.hint}", highlight=False, soft_wrap=True)
 
 
 class VhevalGroup(TyperGroup):

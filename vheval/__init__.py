@@ -1,7 +1,7 @@
 """vheval: evaluation and metrics for embodied household agents in VirtualHome.
 
 Layers (imports point down only): ``program`` -> ``env`` -> ``data`` -> ``models`` ->
-``pipeline`` -> ``metrics`` -> ``report``; the Typer CLI (``vheval_cli``) sits on top.
+``metrics`` -> ``pipeline`` -> ``report``; the Typer CLI (``vheval_cli``) sits on top.
 """
 
 from importlib.metadata import PackageNotFoundError, version

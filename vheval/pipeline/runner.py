@@ -96,7 +96,7 @@ def cache_path() -> Path:
 def _fit(predictor: Any, train: Sequence[Episode], evaluated: Sequence[Episode]) -> None:
     """Fit the APM: on the training split, or on the evaluated episodes for adapters that declare
     ``fit_on = "eval"`` (``gold`` looks programs up by episode id)."""
-    target = getattr(predictor, "fit_on", None) or ("eval" if predictor.name == "gold" else "train")
+    target = getattr(predictor, "fit_on", "train")
     predictor.fit(list(evaluated) if target == "eval" else list(train))
 
 
