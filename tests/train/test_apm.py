@@ -89,3 +89,15 @@ def test_reinforce_needs_program_mode(tmp_path: Path) -> None:
 
     with pytest.raises(ConfigError, match="whole programs"):
         ApmTrainSettings(out=tmp_path, objective="reinforce", mode="next_step")
+
+
+def test_card_rebuilds_the_validation_grammar(il_run: Any) -> None:
+    from vheval.models.train.apm import grammar_from_card
+
+    model, tokenizer = load_apm("bart", il_run.out)
+    vocab = int(model.get_output_embeddings().weight.shape[0])
+    grammar = grammar_from_card(il_run.out, tokenizer, vocab)
+    assert grammar is not None and grammar.navigation
+    decoding = il_run.card["decoding"]
+    assert {tokenizer.convert_ids_to_tokens(i).lstrip("\u2581")[1:-1] for i in grammar.navigation} \
+        == set(decoding["navigation_verbs"])

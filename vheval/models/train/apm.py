@@ -42,12 +42,17 @@ if TYPE_CHECKING:
 
 __all__ = [
     "APM_ARCHS",
+    "IL_DEFAULTS",
+    "RL_DEFAULTS",
     "ApmTrainSettings",
     "Objective",
     "TrainReport",
+    "apm_settings",
     "build_grammar",
+    "grammar_from_card",
     "load_apm",
     "train_apm",
+    "untie_output_embeddings",
 ]
 
 APM_ARCHS = ("bart", "t5", "bert", "roberta")
@@ -239,6 +244,23 @@ def untie_output_embeddings(model: Any) -> bool:
             if cfg is not None:
                 cfg.tie_word_embeddings = False
     return changed
+
+
+def grammar_from_card(folder: str | Path, tokenizer: Any, vocab_size: int) -> ProgramGrammar | None:
+    """The decoding grammar a trained checkpoint was validated with (from its card's
+    ``decoding`` block), or None when the card is missing or trained without one. For
+    inference adapters: pass it to :class:`GrammarLogitsProcessor` with each request's
+    ``grammar.object_mask(scene_classes(request.graph))``."""
+    card = read_card(folder)
+    decoding = (card or {}).get("decoding") or {}
+    if not decoding.get("grammar"):
+        return None
+    nav = decoding.get("navigation_verbs")
+    return ProgramGrammar.from_vocab(
+        tokenizer.get_vocab(), vocab_size=vocab_size, eos_id=int(tokenizer.eos_token_id),
+        special_ids=tokenizer.all_special_ids,
+        arities={k: tuple(v) for k, v in decoding.get("arities", {}).items()},
+        max_steps=decoding.get("max_steps"), navigation=None if nav is None else list(nav))
 
 
 def load_apm(arch: str, folder: str | Path) -> tuple[Any, Any]:
