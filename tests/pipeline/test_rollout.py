@@ -6,7 +6,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from pipeline_helpers import GOLD, Scripted, make_episode, write_manifest
+from .pipeline_helpers import GOLD, Scripted, make_episode, write_manifest
 
 from vheval.env import Goal, execute
 from vheval.models import build_predictor, build_summarizer

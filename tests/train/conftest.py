@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from train_helpers import make_examples
+from .train_helpers import make_examples
 
 from vheval.models.train.data import ApmExample
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
-from train_helpers import word_tokenizer
+from .train_helpers import word_tokenizer
 
 from vheval.models.train.data import ApmExample
 from vheval.models.train.grammar import (
