@@ -143,7 +143,7 @@ class TrainReport:
 #: measured defaults on the demo (docs/design/training.md): imitation from scratch, REINFORCE
 #: fine-tuning from the imitation checkpoint
 IL_DEFAULTS = {"steps": 400, "lr": 3e-3, "warmup_steps": 20, "batch_size": 16}
-RL_DEFAULTS = {"steps": 60, "lr": 5e-4, "warmup_steps": 0, "batch_size": 8}
+RL_DEFAULTS = {"steps": 150, "lr": 5e-4, "warmup_steps": 0, "batch_size": 8}
 
 
 def apm_settings(
