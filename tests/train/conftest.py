@@ -7,9 +7,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from .train_helpers import make_examples
 
 from vheval.models.train.data import ApmExample
+
+from .train_helpers import make_examples
 
 
 def _texts() -> list[str]:

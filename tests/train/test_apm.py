@@ -101,3 +101,23 @@ def test_card_rebuilds_the_validation_grammar(il_run: Any) -> None:
     decoding = il_run.card["decoding"]
     assert {tokenizer.convert_ids_to_tokens(i).lstrip("\u2581")[1:-1] for i in grammar.navigation} \
         == set(decoding["navigation_verbs"])
+
+
+def test_next_step_pairs_end_with_end_token(tmp_path: Path) -> None:
+    settings = ApmTrainSettings(out=tmp_path, mode="next_step",
+                                loop=LoopConfig(steps=2, log_every=1),
+                                imitation=ImitationConfig(batch_size=8))
+    report = train_apm(settings, progress=False)
+    assert report.card["data"]["mode"] == "next_step"
+    assert report.card["data"]["n_train"] > len(report.card["data"]["train_episodes"])
+    assert report.card["decoding"]["max_steps"] == 1
+    assert "val_loss" in report.validation
+
+
+def test_reinforce_with_beam_samples(il_run: Any, tmp_path: Path) -> None:
+    settings = ApmTrainSettings(
+        out=tmp_path, init=str(il_run.out), objective="reinforce", reward="gcr",
+        loop=LoopConfig(steps=2, lr=1e-4, log_every=1),
+        reinforce=ReinforceConfig(batch_size=2, samples=2, strategy="beam", baseline="greedy"))
+    report = train_apm(settings, progress=False)
+    assert all("greedy_reward" in p for p in report.card["curve"])

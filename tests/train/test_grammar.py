@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Any
 
 import pytest
-from .train_helpers import word_tokenizer
 
 from vheval.models.train.data import ApmExample
 from vheval.models.train.grammar import (
@@ -13,6 +12,8 @@ from vheval.models.train.grammar import (
     arities_from_programs,
     format_program_tokens,
 )
+
+from .train_helpers import word_tokenizer
 
 pytestmark = pytest.mark.models
 

@@ -49,3 +49,17 @@ def test_caption_training_learns_image_dependent_captions(arch: str, tmp_path: P
     sum_model = build_summarizer(f"{arch}={tmp_path / arch}")
     texts = sum_model.summarize([Observation(p.episode_id, 0, "auto", p.image) for p in pairs])
     assert texts == [p.caption for p in pairs]
+
+
+def test_caption_pairs_render_the_demo_benchmark(tmp_path: Path) -> None:
+    settings = SumTrainSettings(out=tmp_path, arch="blip", batch_size=4,
+                                loop=LoopConfig(steps=2, log_every=1))
+    report = train_sum(settings, progress=False)
+    from vheval.data import load_benchmark
+    from vheval.models.train.data import split_episodes
+
+    splits = split_episodes(load_benchmark("demo").episodes)
+    data = report.card["data"]
+    assert (data["n_train"], data["n_val"]) == (len(splits.train), len(splits.val))
+    assert data["view"] == "auto"
+    assert 0.0 <= report.validation["word_f1"] <= 1.0
