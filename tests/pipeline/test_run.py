@@ -59,10 +59,12 @@ def test_default_job_on_the_demo(tmp_path: Path) -> None:
     for rec in records:
         assert rec["schema_version"] == 1 and rec["mode"] == "open"
         assert rec["summary"] and rec["reference_summary"]
+        assert rec["reference_source"] == "authored"  # the demo ships its own summaries
         assert rec["failure_stage"] in (None, "action", "execution")
         assert (rec["failure_stage"] is None) == rec["executable"]
         assert rec["observation"] is None or (result.run_dir / rec["observation"]).is_file()
     scores = json.loads((result.run_dir / "scores.json").read_text())
+    assert scores["caption_references"] == ["authored"]
     manifest = json.loads((result.run_dir / "manifest.json").read_text())
     assert manifest["status"] == "complete" and manifest["config_hash"] == cfg.config_hash()
     assert manifest["benchmark"]["data_hash"].startswith("sha256:")

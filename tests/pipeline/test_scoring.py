@@ -68,3 +68,19 @@ def test_cells_per_env_and_split_use_their_own_references() -> None:
     # per-episode items for paired tests
     items = [i for i in scores["items"] if i["target"] == "program" and i["metric"] == "Bleu_1"]
     assert sorted(i["episode_id"] for i in items) == ["ep0", "ep1", "ep2", "ep3"]
+
+
+def test_reference_source_says_when_captions_are_scored_against_the_oracle() -> None:
+    from vheval.data import Episode, GraphRef
+    from vheval.pipeline.selection import reference_source, reference_summaries
+
+    def ep(meta: dict[str, object]) -> Episode:
+        return Episode("e", "env1", "t", "d", "", GraphRef("/g.json"), meta=meta)
+
+    def oracle(graph: dict[str, object]) -> str:
+        return "oracle text"
+
+    assert reference_source(ep({"reference_summaries": ["a kitchen"]})) == "authored"
+    assert reference_source(ep({"reference_summaries": ["  "]})) == "oracle-text"
+    assert reference_source(ep({})) == "oracle-text"
+    assert reference_summaries(ep({}), {}, oracle) == ("oracle text",)

@@ -82,8 +82,12 @@ def summary_table(scores: Mapping[str, Any], *, title: str = "") -> Table:
         ns[row["env"]] = row["n"]
     envs = sorted({env for env, _, _ in acc if env != "all"},
                   key=lambda e: (len(e), e)) + ["all"]
+    refs = scores.get("caption_references") or ["authored"]
+    ref_note = ("references" if refs == ["authored"]
+                else "the oracle's scene text (no authored references)" if refs == ["oracle-text"]
+                else "authored references or the oracle's scene text")
     table = Table(title=title or None, show_lines=False,
-                  caption="x100; program metrics: APM vs gold; SUM: captions vs references; "
+                  caption=f"x100; program metrics: APM vs gold; SUM: captions vs {ref_note}; "
                   "CIDEr per env")
     table.add_column("env")
     table.add_column("n", justify="right")

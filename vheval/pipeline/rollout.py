@@ -103,6 +103,10 @@ class EpisodeInput:
     """Hash of ``graph`` (computed when empty)."""
     seen_in_training: bool = False
     """The episode is in the training split the APM was fitted on (``--eval-set all``)."""
+    reference_source: str = "authored"
+    """Where the caption targets come from: ``authored`` (the benchmark's) or ``oracle-text``
+    (no references in the benchmark: the oracle's text of the initial state, so the ``oracle``
+    SUM scores perfectly by construction)."""
 
     def __post_init__(self) -> None:
         if not self.state_hash:
@@ -220,6 +224,7 @@ def _base_record(inp: EpisodeInput, mode: str) -> dict[str, Any]:
         "summary": None,
         "reference_summary": inp.reference_summaries[0] if inp.reference_summaries else "",
         "reference_summaries": list(inp.reference_summaries),
+        "reference_source": inp.reference_source,
         "predicted_program": "",
         "gold_program": format_program(inp.gold).rstrip("\n"),
         "steps": [],

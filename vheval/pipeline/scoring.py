@@ -139,6 +139,8 @@ def score_records(records: Sequence[Mapping[str, Any]], config: RunConfig, *,
             "seeds": list(config.seeds),
         },
         "cider_scope": "per-env",
+        "caption_references": sorted({str(r.get("reference_source") or "authored")
+                                      for r in records}),
         "n_records": len(records),
         "unavailable": unavailable,
         "text_scored": bool(scored) or not cells,

@@ -16,8 +16,8 @@ from vheval.errors import ConfigError, VhevalError
 from vheval.pipeline.config import RunConfig
 from vheval.pipeline.rollout import EpisodeInput
 
-__all__ = ["SPLIT_SEED", "VAL_FRACTION", "Selection", "episode_inputs", "reference_summaries",
-           "select", "training_episodes"]
+__all__ = ["SPLIT_SEED", "VAL_FRACTION", "Selection", "episode_inputs", "reference_source",
+           "reference_summaries", "select", "training_episodes"]
 
 _log = logging.getLogger(__name__)
 
@@ -103,9 +103,22 @@ def episode_inputs(episodes: Sequence[Episode], seed: int,
                 goal = Goal.from_graphs(graph, load_graph(ep.final_graph))
         except VhevalError as exc:
             _log.warning("episode %s: goal unusable (%s); success is not scored", ep.id, exc)
-        yield EpisodeInput(ep, seed, graph, goal, parse_program(ep.program_text),
-                           reference_summaries(ep, graph, oracle_summary),
-                           seen_in_training=ep.id in train_ids)
+        refs = reference_summaries(ep, graph, oracle_summary)
+        yield EpisodeInput(ep, seed, graph, goal, parse_program(ep.program_text), refs,
+                           seen_in_training=ep.id in train_ids,
+                           reference_source=reference_source(ep))
+
+
+def reference_source(ep: Episode) -> str:
+    """``authored`` when the benchmark carries reference summaries for ``ep``, else
+    ``oracle-text`` (see :func:`reference_summaries`)."""
+    meta = ep.meta or {}
+    refs = meta.get("reference_summaries")
+    if isinstance(refs, (list, tuple)) and any(isinstance(r, str) and r.strip() for r in refs):
+        return "authored"
+    if any(isinstance(meta.get(k), str) and meta[k].strip() for k in ("reference_summary", "summary")):
+        return "authored"
+    return "oracle-text"
 
 
 def reference_summaries(ep: Episode, graph: dict[str, Any], oracle: Any) -> tuple[str, ...]:
