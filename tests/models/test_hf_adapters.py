@@ -240,3 +240,42 @@ def test_every_builtin_describes_itself_in_one_json_shape(tiny_dirs: dict[str, P
         assert set(d) == {"name", "args", "checkpoint_digest", "decoding"}, model.name
         assert d["name"] == model.name and isinstance(d["checkpoint_digest"], str)
         json.dumps(d)
+
+
+def test_card_grammar_constrains_decoding_to_scene_steps(tmp_path: Path) -> None:
+    """A checkpoint whose training card declares a grammar decodes only well-formed steps over
+    the request's scene objects (an untrained model, unconstrained, emits neither)."""
+    from vheval.models.train.card import write_card
+    from vheval.program.parser import parse_program
+
+    scene = {"nodes": [{"id": 1, "class_name": "kitchen"}, {"id": 2, "class_name": "cup"}]}
+    reqs = [ActionRequest(r.episode_id, r.env_id, r.task_title, r.description, r.summary,
+                          graph=scene) for r in REQS]
+    folder = build_tiny("bart", tmp_path / "bart",
+                        texts=[apm_input(r) for r in REQS] + PROGS + ["<tv> <sofa> <sink>"])
+    free = build_predictor(f"bart={folder}")
+    unconstrained = free.predict(reqs)
+    arities = {"WALK": [1], "GRAB": [1], "SWITCHON": [1]}
+    write_card(folder, {"kind": "apm", "decoding": {"grammar": True, "arities": arities,
+                                                    "navigation_verbs": ["WALK"],
+                                                    "max_steps": None}})
+    apm = build_predictor(f"bart={folder}")
+    described = apm.describe()
+    assert described["decoding"]["grammar"]["reached_rule"] is True
+    assert "grammar" not in free.describe()["decoding"]
+    assert described != free.describe()
+    outputs = apm.predict(reqs)
+    assert outputs != unconstrained
+    for text in outputs:
+        lines = [ln for ln in text.splitlines() if ln.strip()]
+        assert lines, text
+        steps = parse_program(text).steps
+        assert len(steps) == len(lines), text  # every line is a step
+        reached: set[str] = set()
+        for step in steps:
+            assert step.action in arities and len(step.args) in arities[step.action], text
+            names = {a.name for a in step.args}
+            assert names <= {"kitchen", "cup"}, text
+            if step.action != "WALK":
+                assert names <= reached, text
+            reached |= names

@@ -60,12 +60,22 @@ class HFSeq2Seq:
     device: str = "cpu"
     decoding: Decoding = field(default_factory=lambda: APM_DECODING)
     warm_start: bool = False
+    grammar: Any = None
+    """A :class:`vheval.models.train.grammar.ProgramGrammar` from the checkpoint's training card
+    (``vheval train apm``): decoding is then constrained to well-formed steps over the
+    request's scene objects. None: unconstrained."""
 
     def describe(self) -> dict[str, Any]:
-        return {"name": self.name,
-                "args": {"checkpoint": self.checkpoint.source, "warm_start": self.warm_start,
-                         "template": TEMPLATE_VERSION},
-                "checkpoint_digest": self.checkpoint.digest, "decoding": self.decoding.to_dict()}
+        out: dict[str, Any] = {
+            "name": self.name,
+            "args": {"checkpoint": self.checkpoint.source, "warm_start": self.warm_start,
+                     "template": TEMPLATE_VERSION},
+            "checkpoint_digest": self.checkpoint.digest, "decoding": self.decoding.to_dict()}
+        if self.grammar is not None:
+            # only present when constrained, so unconstrained cache keys stay as they were
+            out["decoding"]["grammar"] = {**self.grammar.to_dict(), "scene_objects": "graph",
+                                          "reached_rule": self.grammar.navigation is not None}
+        return out
 
     def fit(self, episodes: Sequence[Episode]) -> None:
         """No-op: neural APMs are trained with ``vheval train apm``."""
@@ -78,12 +88,29 @@ class HFSeq2Seq:
         enc = self.tokenizer(texts, padding=True, truncation=True, max_length=limit,
                              return_tensors="pt", return_token_type_ids=False).to(self.device)
 
+        masks = self._object_masks(requests)
+
         def run(rows: slice, kwargs: dict[str, Any]) -> Any:
+            if masks is not None:
+                from vheval.models.train.grammar import GrammarLogitsProcessor
+
+                kwargs = {**kwargs, "logits_processor": [
+                    GrammarLogitsProcessor(self.grammar, masks[rows])]}
             return self.model.generate(input_ids=enc["input_ids"][rows],
                                        attention_mask=enc["attention_mask"][rows], **kwargs)
 
         out = _hf.generate(run, len(texts), self.decoding, [t.encode() for t in texts])
         return [t.strip() for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
+
+    def _object_masks(self, requests: Sequence[ActionRequest]) -> list[Any] | None:
+        """One object mask per request (its scene's classes; None = every object), or None
+        when decoding is unconstrained."""
+        if self.grammar is None:
+            return None
+        from vheval.models.train.data import scene_classes
+
+        return [None if r.graph is None else self.grammar.object_mask(scene_classes(r.graph))
+                for r in requests]
 
 
 def _model_type(ckpt: Checkpoint) -> str:
@@ -128,7 +155,20 @@ def _build(
     else:
         model = _hf.load_pretrained(_CLASSES[name], ckpt, device=device,
                                     trust_remote_code=trust_remote_code)
-    return HFSeq2Seq(name, ckpt, model, tokenizer, device, decoding or APM_DECODING, warm)
+    grammar = None if warm else _card_grammar(ckpt, model, tokenizer)
+    return HFSeq2Seq(name, ckpt, model, tokenizer, device, decoding or APM_DECODING, warm, grammar)
+
+
+def _card_grammar(ckpt: Checkpoint, model: Any, tokenizer: Any) -> Any:
+    """The grammar a ``vheval train apm`` card declares (None without a card or grammar)."""
+    from vheval.models.train.card import read_card
+
+    if read_card(ckpt.path) is None:
+        return None
+    from vheval.models.train.apm import grammar_from_card
+
+    vocab_size = int(model.get_output_embeddings().weight.shape[0])
+    return grammar_from_card(ckpt.path, tokenizer, vocab_size)
 
 
 def build_bart(arg: str | None, **kw: Any) -> HFSeq2Seq:
