@@ -1,8 +1,8 @@
 """Training data built from a benchmark: APM (input text -> program) and SUM (image -> caption).
 
 Splits keep novel tasks out of training entirely: ``train`` and ``val`` are disjoint subsets of
-the in-distribution episodes (``val`` = held-out episodes, chosen by a seeded hash of the episode
-id), ``novel`` is reported separately and never trained on. APM inputs are exactly what the
+the in-distribution episodes (``val`` = held-out episodes, stratified by environment and chosen
+by a seeded hash of the episode id), ``novel`` is reported separately and never trained on. APM inputs are exactly what the
 inference adapters read (:func:`vheval.models.prompt.apm_input`), with the summary from the
 ``oracle`` summarizer or the episode's reference summary.
 """
@@ -98,24 +98,57 @@ def split_episodes(episodes: Sequence[Episode], *, val_fraction: float = 0.25,
                    seed: int = 0) -> EpisodeSplits:
     """Split ``episodes`` into train / held-out val / novel (see module docstring).
 
-    At least one in-distribution episode stays in training and (when there are two or more)
-    one is held out.
+    The held-out set is stratified by environment, so every environment has held-out episodes:
+    the total is ``round(n * val_fraction)`` of the ``n`` in-distribution episodes, shared
+    among environments by largest remainder of ``n_env * val_fraction`` (ties broken by a
+    seeded hash of the environment id), each environment with two or more episodes holding at
+    least one out and keeping at least one in training; within an environment the episodes
+    are chosen by a seeded hash of their id. An in-distribution episode whose task title is
+    also a novel task's title is held out too, so novel titles are never trained on.
 
     Raises:
         ConfigError: ``val_fraction`` outside [0, 1).
     """
     if not 0 <= val_fraction < 1:
         raise ConfigError(f"val_fraction must be in [0, 1), got {val_fraction}")
-    ind = [e for e in episodes if e.split != "novel"]
     novel = tuple(e for e in episodes if e.split == "novel")
-    ranked = sorted(ind, key=lambda e: _unit(e.id, seed))
-    n_val = round(len(ranked) * val_fraction)
-    if val_fraction > 0 and len(ranked) >= 2:
-        n_val = min(max(1, n_val), len(ranked) - 1)
-    val_ids = {e.id for e in ranked[:n_val]}
+    novel_titles = {e.task_title.strip().lower() for e in novel}
+    ind = [e for e in episodes if e.split != "novel"]
+    forced = {e.id for e in ind if e.task_title.strip().lower() in novel_titles}
+    val_ids = forced | _stratified_val_ids([e for e in ind if e.id not in forced],
+                                           val_fraction, seed)
     train = tuple(e for e in ind if e.id not in val_ids)
     val = tuple(e for e in ind if e.id in val_ids)
     return EpisodeSplits(train, val, novel)
+
+
+def _stratified_val_ids(ind: Sequence[Episode], val_fraction: float, seed: int) -> set[str]:
+    """Ids held out by :func:`split_episodes` (largest-remainder share per environment)."""
+    if val_fraction == 0 or not ind:
+        return set()
+    by_env: dict[str, list[Episode]] = {}
+    for e in ind:
+        by_env.setdefault(e.env_id, []).append(e)
+    low = {env: (1 if len(eps) >= 2 else 0) for env, eps in by_env.items()}
+    high = {env: max(0, len(eps) - 1) for env, eps in by_env.items()}
+    quota = {env: len(eps) * val_fraction for env, eps in by_env.items()}
+    share = {env: min(high[env], max(low[env], int(quota[env]))) for env in by_env}
+    total = round(len(ind) * val_fraction)
+    if len(ind) >= 2:
+        total = min(max(1, total), len(ind) - 1)
+    order = sorted(by_env, key=lambda env: (-(quota[env] - int(quota[env])), _unit(env, seed)))
+    while sum(share.values()) < total:
+        grow = [env for env in order if share[env] < high[env]]
+        if not grow:
+            break
+        share[grow[0]] += 1
+        order.remove(grow[0])
+        order.append(grow[0])
+    out: set[str] = set()
+    for env, eps in by_env.items():
+        ranked = sorted(eps, key=lambda e: _unit(e.id, seed))
+        out.update(e.id for e in ranked[: share[env]])
+    return out
 
 
 def program_lines(text: str) -> list[str]:
