@@ -62,4 +62,6 @@ def test_caption_pairs_render_the_demo_benchmark(tmp_path: Path) -> None:
     data = report.card["data"]
     assert (data["n_train"], data["n_val"]) == (len(splits.train), len(splits.val))
     assert data["view"] == "auto"
+    # rendered like `vheval run` renders: its size, the benchmark geometry
+    assert data["render"] == {"size": [384, 288], "geometry": True}
     assert 0.0 <= report.validation["word_f1"] <= 1.0

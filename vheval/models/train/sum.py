@@ -36,6 +36,7 @@ __all__ = [
     "SumArch",
     "SumTrainReport",
     "SumTrainSettings",
+    "benchmark_geometry",
     "caption_loss",
     "caption_step_fn",
     "train_sum",
@@ -64,8 +65,9 @@ class SumTrainSettings:
     """Camera mode of the rendered observations."""
     summaries: SummarySource = "oracle"
     """Caption targets: ``oracle`` summaries or the episodes' ``reference`` summaries."""
-    image_size: tuple[int, int] = (128, 96)
-    """Render size (the processor resizes to the model's input)."""
+    image_size: tuple[int, int] = (384, 288)
+    """Render size: the size ``vheval run`` renders observations at (the renderer's default),
+    so training and inference images match before the processor resizes them."""
     batch_size: int = 8
     """Pairs per step."""
     label_smoothing: float = 0.0
@@ -107,7 +109,7 @@ class SumTrainReport:
 
 
 #: measured defaults on the demo (docs/design/training.md)
-SUM_DEFAULTS = {"steps": 150, "lr": 3e-3, "batch_size": 8}
+SUM_DEFAULTS = {"steps": 400, "lr": 3e-3, "batch_size": 8}
 
 
 def sum_settings(
@@ -205,6 +207,7 @@ def train_sum(
     *,
     episodes: Sequence[Episode] | None = None,
     graph_of: Callable[[Episode], Mapping[str, Any]] | None = None,
+    geometry_of: Callable[[Episode], Mapping[str, Any] | None] | None = None,
     examples: tuple[Sequence[CaptionExample], Sequence[CaptionExample]] | None = None,
     progress: bool = True,
 ) -> SumTrainReport:
@@ -214,6 +217,8 @@ def train_sum(
         settings: what to train.
         episodes: benchmark episodes (default: :func:`vheval.data.load_benchmark`).
         graph_of: episode -> initial graph (default: :func:`vheval.data.load_graph`).
+        geometry_of: episode -> its environment's geometry graph (default, when the benchmark
+            is loaded here: the benchmark's, as ``vheval run`` renders with).
         examples: (train, val) pairs given directly (skips rendering; for pre-rendered data).
         progress: show the progress bar.
     """
@@ -222,18 +227,14 @@ def train_sum(
     t0 = time.perf_counter()
     if settings.loop.threads:
         torch.set_num_threads(settings.loop.threads)
-    geometry_of: Callable[[Episode], Mapping[str, Any] | None] | None = None
     if examples is None:
         if episodes is None:
-            from vheval.data import load_benchmark, load_graph
+            from vheval.data import load_benchmark
 
             bench = load_benchmark(settings.benchmark, data=settings.data)
             episodes = bench.episodes
-
-            def geometry_of(ep: Episode) -> Mapping[str, Any] | None:
-                info = bench.envs.get(ep.env_id)
-                geo = None if info is None else info.geometry
-                return None if geo is None else load_graph(geo)
+            if geometry_of is None:
+                geometry_of = benchmark_geometry(bench)
 
         splits = split_episodes(episodes, val_fraction=settings.val_fraction,
                                 seed=settings.split_seed)
@@ -290,13 +291,32 @@ def train_sum(
         "kind": "sum", "arch": settings.arch, "objective": "ce", "regime": "fine-tuned",
         "init": info, "settings": settings.to_dict(), "seed": settings.loop.seed,
         "data": {"benchmark": settings.benchmark, "hash": data_hash(train), "n_train": len(train),
-                 "n_val": len(val), "view": settings.view, "summaries": settings.summaries},
+                 "n_val": len(val), "view": settings.view, "summaries": settings.summaries,
+                 "render": {"size": list(settings.image_size),
+                            "geometry": examples is None and geometry_of is not None}},
         "curve": result.curve, "validation": result.validation, "final_validation": final,
         "resumed_from_step": result.resumed_from,
         "elapsed_s": round(time.perf_counter() - t0, 2), "versions": versions(),
     }
     write_card(settings.out, card)
     return SumTrainReport(settings.out, card, final, result)
+
+
+def benchmark_geometry(bench: Any) -> Callable[[Episode], Mapping[str, Any] | None]:
+    """``episode -> geometry graph or None`` from the benchmark's environments, loaded once per
+    environment (what ``vheval run`` passes to the renderer)."""
+    from vheval.data import load_graph
+
+    cache: dict[str, Mapping[str, Any] | None] = {}
+
+    def geometry_of(ep: Episode) -> Mapping[str, Any] | None:
+        if ep.env_id not in cache:
+            info = (getattr(bench, "envs", {}) or {}).get(ep.env_id)
+            geo = None if info is None else getattr(info, "geometry", None)
+            cache[ep.env_id] = None if geo is None else load_graph(geo)
+        return cache[ep.env_id]
+
+    return geometry_of
 
 
 def _init(settings: SumTrainSettings, train: Sequence[CaptionExample]) -> tuple[Any, dict[str, Any]]:
