@@ -7,16 +7,18 @@ Only here are library errors turned into messages and exit codes:
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
-import click
 import typer
 from rich.console import Console
 from typer.core import TyperGroup
 
 from vheval.errors import VhevalError
 
-__all__ = ["console", "err_console", "DataOpt", "JsonOpt", "VhevalGroup", "fail"]
+if TYPE_CHECKING:  # typer >= 0.29 vendors click; its Context is the supertype's
+    from typer._click.core import Context
+
+__all__ = ["DataOpt", "JsonOpt", "VhevalGroup", "console", "err_console", "fail"]
 
 console = Console()
 err_console = Console(stderr=True)
@@ -41,7 +43,7 @@ def fail(exc: VhevalError) -> None:
 class VhevalGroup(TyperGroup):
     """Root command group: the single place where ``VhevalError`` becomes an exit code."""
 
-    def invoke(self, ctx: click.Context) -> Any:
+    def invoke(self, ctx: Context) -> Any:
         try:
             return super().invoke(ctx)
         except VhevalError as exc:

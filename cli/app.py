@@ -5,9 +5,9 @@ from __future__ import annotations
 from typing import Annotated
 
 import typer
+from vheval_cli._common import VhevalGroup
 
 from vheval import __version__
-from vheval_cli._common import VhevalGroup
 
 app = typer.Typer(
     name="vheval",

@@ -6,7 +6,6 @@ import json
 
 import typer
 from rich.table import Table
-
 from vheval_cli._common import DataOpt, JsonOpt, console
 
 

@@ -13,7 +13,7 @@ from typing import Literal
 
 from vheval.paths import cache_dir, data_root, demo_root
 
-__all__ = ["Check", "diagnose", "as_json"]
+__all__ = ["Check", "as_json", "diagnose"]
 
 Status = Literal["ok", "missing", "optional"]
 
@@ -44,7 +44,8 @@ def _java() -> Check:
         return Check("java", "missing", "no `java` on PATH (needed by METEOR, the PTB tokenizer, SPICE)",
                      "./scripts/ensure-java.sh  (apt-get install -y default-jre-headless)")
     try:
-        out = subprocess.run([java, "-version"], capture_output=True, text=True, timeout=20)
+        out = subprocess.run([java, "-version"], capture_output=True, text=True, timeout=20,
+                             check=False)
         text = out.stderr or out.stdout
         m = re.search(r'version "([^"]+)"', text)
         ver = m.group(1) if m else text.strip().splitlines()[0]
@@ -58,7 +59,7 @@ def _coco_jars() -> list[Check]:
     spec = importlib.util.find_spec("pycocoevalcap")
     if spec is None or not spec.submodule_search_locations:
         return [Check("pycocoevalcap", "missing", "not installed", "pip install pycocoevalcap==1.2")]
-    root = Path(list(spec.submodule_search_locations)[0])
+    root = Path(next(iter(spec.submodule_search_locations)))
     checks = [Check("pycocoevalcap", "ok", f"{_pkg_version('pycocoevalcap')} ({root})")]
     for rel in ("tokenizer/stanford-corenlp-3.4.1.jar", "meteor/meteor-1.5.jar",
                 "meteor/data/paraphrase-en.gz", "spice/spice-1.0.jar"):

@@ -8,15 +8,15 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = [
-    "VhevalError",
+    "AdapterError",
     "ConfigError",
     "DataError",
     "GraphError",
-    "ProgramParseError",
-    "AdapterError",
-    "MetricInputError",
     "JavaError",
+    "MetricInputError",
+    "ProgramParseError",
     "RegressionDetected",
+    "VhevalError",
 ]
 
 

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from platformdirs import user_cache_dir, user_data_dir
 
-__all__ = ["REPO_FIXTURES", "data_root", "cache_dir", "demo_root"]
+__all__ = ["REPO_FIXTURES", "cache_dir", "data_root", "demo_root"]
 
 #: the embedded demo benchmark shipped in the source tree (``fixtures/demo``)
 REPO_FIXTURES = Path(__file__).resolve().parent.parent / "fixtures"

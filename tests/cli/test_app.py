@@ -9,11 +9,11 @@ import sys
 import pytest
 import typer
 from typer.testing import CliRunner
+from vheval_cli._common import VhevalGroup
+from vheval_cli.app import app
 
 from vheval import __version__
 from vheval.errors import ConfigError, DataError
-from vheval_cli._common import VhevalGroup
-from vheval_cli.app import app
 
 runner = CliRunner()
 
@@ -91,7 +91,7 @@ def test_doctor_json_reports_every_check() -> None:
 
 
 def test_doctor_reports_missing_java(monkeypatch: pytest.MonkeyPatch) -> None:
-    import vheval.doctor as doctor
+    from vheval import doctor
 
     monkeypatch.setattr(doctor.shutil, "which", lambda name: None)
     java = next(c for c in doctor.diagnose() if c.name == "java")

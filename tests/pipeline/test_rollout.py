@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from .pipeline_helpers import GOLD, Scripted, make_episode, write_manifest
 
 from vheval.env import Goal, execute
 from vheval.models import build_predictor, build_summarizer
@@ -14,6 +13,8 @@ from vheval.pipeline.cache import OutputCache
 from vheval.pipeline.observe import PrerenderedObservations
 from vheval.pipeline.rollout import EpisodeInput, Models, rollout_closed, rollout_open
 from vheval.program import parse_program
+
+from .pipeline_helpers import GOLD, Scripted, make_episode, write_manifest
 
 
 def _inputs(scene1: tuple[Path, dict[str, Any]], n: int, goal: bool = True) -> list[EpisodeInput]:

@@ -6,13 +6,14 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from .pipeline_helpers import GOLD, make_episode, write_manifest
 
 from vheval.env import Goal, execute
 from vheval.pipeline.cache import OutputCache
 from vheval.pipeline.observe import PrerenderedObservations
 from vheval.pipeline.rollout import EpisodeInput, Models, rollout_closed, rollout_open
 from vheval.program import parse_program
+
+from .pipeline_helpers import GOLD, make_episode, write_manifest
 
 pytestmark = pytest.mark.models
 
