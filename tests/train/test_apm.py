@@ -121,3 +121,16 @@ def test_reinforce_with_beam_samples(il_run: Any, tmp_path: Path) -> None:
         reinforce=ReinforceConfig(batch_size=2, samples=2, strategy="beam", baseline="greedy"))
     report = train_apm(settings, progress=False)
     assert all("greedy_reward" in p for p in report.card["curve"])
+
+
+def test_both_mode_trains_program_and_next_step_pairs_and_decodes_programs(
+        tmp_path: Path) -> None:
+    settings = ApmTrainSettings(out=tmp_path, mode="both", loop=LoopConfig(steps=2, log_every=1),
+                                imitation=ImitationConfig(batch_size=8))
+    report = train_apm(settings, progress=False)
+    data, decoding = report.card["data"], report.card["decoding"]
+    n_eps = len(data["train_episodes"])
+    assert data["n_train"] > 2 * n_eps  # one program pair + (steps + END) pairs per episode
+    assert decoding["max_steps"] is None and "END" not in decoding["arities"]
+    assert decoding["navigation_verbs"]  # learned from whole programs
+    assert "executable" in report.validation  # validated as whole programs

@@ -44,6 +44,7 @@ __all__ = [
     "APM_ARCHS",
     "IL_DEFAULTS",
     "RL_DEFAULTS",
+    "ApmMode",
     "ApmTrainSettings",
     "Objective",
     "TrainReport",
@@ -57,6 +58,9 @@ __all__ = [
 
 APM_ARCHS = ("bart", "t5", "bert", "roberta")
 Objective = Literal["il", "reinforce"]
+#: APM training targets: whole programs, next steps (closed loop), or both pair kinds together
+#: (imitation only; validation and decoding stay in program mode)
+ApmMode = Literal["program", "next_step", "both"]
 _CLASSES = {"bart": "BartForConditionalGeneration", "t5": "T5ForConditionalGeneration",
             "bert": "EncoderDecoderModel", "roberta": "EncoderDecoderModel"}
 _VERBS = ("WALK", "RUN", "GRAB", "PUTBACK", "PUTIN", "OPEN", "CLOSE", "SWITCHON", "SWITCHOFF",
@@ -84,8 +88,9 @@ class ApmTrainSettings:
     """Data root for the benchmark (None: the embedded demo / default root)."""
     summaries: SummarySource = "oracle"
     """Summary in the APM input: ``oracle`` (from the graph) or ``reference``."""
-    mode: TargetMode = "program"
-    """``program`` (whole program, open loop) or ``next_step`` (closed loop)."""
+    mode: ApmMode = "program"
+    """``program`` (whole program, open loop), ``next_step`` (closed loop) or ``both`` (the
+    program pairs plus the next-step pairs of the same episodes; decoded as programs)."""
     reward: RewardKind = "exec"
     """REINFORCE reward: ``exec``, ``success`` or ``gcr``."""
     grammar: bool = True
@@ -188,8 +193,8 @@ def apm_settings(
         raise ConfigError(f"sampling must be sample or beam, got {sampling!r}")
     if summaries not in ("oracle", "reference"):
         raise ConfigError(f"summaries must be oracle or reference, got {summaries!r}")
-    if mode not in ("program", "next_step"):
-        raise ConfigError(f"mode must be program or next_step, got {mode!r}")
+    if mode not in ("program", "next_step", "both"):
+        raise ConfigError(f"mode must be program, next_step or both, got {mode!r}")
     if reward not in ("exec", "success", "gcr"):
         raise ConfigError(f"reward must be exec, success or gcr, got {reward!r}")
     return ApmTrainSettings(
@@ -329,17 +334,20 @@ def train_apm(
     splits = split_episodes(all_eps, val_fraction=settings.val_fraction, seed=settings.split_seed)
     if not splits.train:
         raise ConfigError("the benchmark has no in-distribution episodes to train on")
-    train = apm_examples(splits.train, summaries=settings.summaries, mode=settings.mode,
-                         graph_of=graph_of)
-    val = apm_examples(splits.val, summaries=settings.summaries, mode=settings.mode,
-                       graph_of=graph_of)
+    train = _pairs(settings, splits.train, graph_of)
+    val = _pairs(settings, splits.val, graph_of)
     val_programs = (val if settings.mode == "program" else
                     apm_examples(splits.val, summaries=settings.summaries, graph_of=graph_of))
+    decode_mode: TargetMode = "next_step" if settings.mode == "next_step" else "program"
+    # arities and navigation verbs from the targets decoded (programs, or the next steps)
+    grammar_targets = [e.target for e in (
+        train if settings.mode != "both"
+        else apm_examples(splits.train, summaries=settings.summaries, graph_of=graph_of))]
     model, tokenizer, init_info = _init_model(settings, train, [graph_of(e) for e in all_eps])
     if settings.untie_embeddings:
         untie_output_embeddings(model)
     vocab_size = int(model.get_output_embeddings().weight.shape[0])
-    grammar = (build_grammar(tokenizer, vocab_size, [e.target for e in train], mode=settings.mode,
+    grammar = (build_grammar(tokenizer, vocab_size, grammar_targets, mode=decode_mode,
                              reached=settings.reached_rule)
                if settings.grammar else None)
     val_ctx = episode_contexts(splits.val, graph_of)
@@ -347,7 +355,7 @@ def train_apm(
     def evaluate() -> dict[str, float]:
         metrics = {"val_loss": validation_loss(model, tokenizer, val, settings.imitation)} \
             if val else {}
-        if settings.mode == "program" and val_programs:
+        if decode_mode == "program" and val_programs:
             programs = predict_programs(model, tokenizer, val_programs, grammar=grammar)
             metrics.update(score_programs(val_programs, programs, val_ctx))
         return metrics
@@ -376,10 +384,10 @@ def train_apm(
                  "val_episodes": [e.id for e in splits.val],
                  "novel_episodes_excluded": len(splits.novel)},
         "decoding": {"grammar": grammar is not None, "scene_objects": "graph",
-                     "arities": arities_from_programs(e.target for e in train),
+                     "arities": arities_from_programs(grammar_targets),
                      "navigation_verbs": sorted(navigation_verbs_from_programs(
-                         e.target for e in train)) if settings.reached_rule else None,
-                     "max_steps": 1 if settings.mode == "next_step" else None,
+                         grammar_targets)) if settings.reached_rule else None,
+                     "max_steps": 1 if decode_mode == "next_step" else None,
                      "strategy": "greedy"},
         "curve": result.curve,
         "validation": result.validation,
@@ -390,6 +398,16 @@ def train_apm(
     }
     write_card(settings.out, card)
     return TrainReport(settings.out, card, final, result)
+
+
+def _pairs(settings: ApmTrainSettings, episodes: Sequence[Episode],
+           graph_of: Callable[[Episode], Mapping[str, Any]]) -> list[ApmExample]:
+    """The training (or validation) pairs of ``settings.mode`` for ``episodes``."""
+    modes: tuple[TargetMode, ...] = (("program", "next_step") if settings.mode == "both"
+                                     else (settings.mode,))
+    return [ex for m in modes
+            for ex in apm_examples(episodes, summaries=settings.summaries, mode=m,
+                                   graph_of=graph_of)]
 
 
 def _init_model(settings: ApmTrainSettings, train: Sequence[ApmExample],

@@ -9,6 +9,7 @@ reproduce grammar-constrained decoding.
 from __future__ import annotations
 
 import json
+import os
 import platform
 from collections.abc import Mapping
 from pathlib import Path
@@ -35,7 +36,14 @@ def versions() -> dict[str, str]:
 
 
 def write_card(folder: Path, card: Mapping[str, Any]) -> Path:
-    """Write ``card`` (plus ``schema_version``) atomically; returns the file path."""
+    """Write ``card`` (plus ``schema_version``) atomically; returns the file path.
+
+    With ``SOURCE_DATE_EPOCH`` set (the reproducible-builds convention; scripts/
+    build_checkpoints.sh sets it) the wall-clock ``elapsed_s`` is written as null, so a
+    rebuild on the same machine and versions gives the same bytes.
+    """
+    if os.environ.get("SOURCE_DATE_EPOCH") and "elapsed_s" in card:
+        card = {**card, "elapsed_s": None}
     path = folder / CARD_FILE
     tmp = path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps({"schema_version": CARD_SCHEMA, **card}, indent=2,
