@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Rebuild the bundled checkpoints under checkpoints/ from the embedded demo benchmark with the
+# `vheval train` commands (docs/design/training.md). Deterministic: seeded, one thread, and
+# SOURCE_DATE_EPOCH makes the cards omit wall-clock times, so a rebuild with the same torch /
+# transformers / tokenizers versions on the same kind of CPU gives the same bytes
+# (check: `git status checkpoints/` stays clean). About 2 minutes on one core.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VHEVAL="${VHEVAL:-.venv/bin/vheval}"
+export SOURCE_DATE_EPOCH="${SOURCE_DATE_EPOCH:-0}" PYTHONHASHSEED=0
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 TOKENIZERS_PARALLELISM=false
+OUT=checkpoints
+
+# a stale folder would be resumed from its checkpoint-last/: start clean
+rm -rf "$OUT/apm-bart-il" "$OUT/apm-bart-reinforce" "$OUT/sum-blip"
+mkdir -p "$OUT"
+
+# APM imitation (400 steps, tiny BART from scratch, oracle summaries, program targets)
+"$VHEVAL" train apm --arch bart --objective il --seed 0 --no-progress --out "$OUT/apm-bart-il"
+# APM REINFORCE from the imitation checkpoint (exec reward, beam-mean baseline, k=4, 150 steps)
+"$VHEVAL" train apm --arch bart --objective reinforce --init "$OUT/apm-bart-il" \
+  --reward exec --baseline beam-mean --samples 4 --seed 0 --no-progress --out "$OUT/apm-bart-reinforce"
+# SUM captioner (tiny BLIP, observations rendered like `vheval run`: 384x288 + geometry)
+"$VHEVAL" train sum --arch blip --seed 0 --no-progress --out "$OUT/sum-blip"
+
+# resume state is not needed for inference
+rm -rf "$OUT"/*/checkpoint-last
+du -sh "$OUT"
