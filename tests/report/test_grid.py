@@ -95,6 +95,26 @@ def test_never_runs_a_cell_twice(tmp_path: Path) -> None:
     assert "table5_zero_shot_exec" in manifest["tables"]
 
 
+def test_cells_pair_a_checkpoint_with_its_objective(tmp_path: Path) -> None:
+    grid = _grid(tmp_path, GRID.replace('objective = ["il", "reinforce"]', "") + """
+[[cells]]
+apm = "bart=ckpt/apm-bart-reinforce"
+objective = "reinforce"
+[[cells]]
+sum = ["blip=ckpt/sum-blip"]
+apm = "bart=ckpt/apm-bart-il"
+""")
+    configs = expand_grid(load_grid(grid), tmp_path / "runs")
+    got = {(c.sum, c.apm, c.objective) for c in configs}
+    assert len(configs) == 4 + 2 + 1
+    assert ("oracle", "bart=ckpt/apm-bart-reinforce", "reinforce") in got
+    assert ("blip", "bart=ckpt/apm-bart-reinforce", "reinforce") in got
+    assert ("blip=ckpt/sum-blip", "bart=ckpt/apm-bart-il", "il") in got
+    assert not any(a.endswith("reinforce") and o == "il" for _, a, o in got)
+    with pytest.raises(ConfigError, match=r"cells\[0\] has unknown key"):
+        load_grid(_grid(tmp_path, GRID + "[[cells]]\napm = 'x'\nseeds = [1]\n"))
+
+
 def test_repeated_axis_value_is_an_error(tmp_path: Path) -> None:
     grid = _grid(tmp_path, GRID.replace('sum = ["oracle", "blip"]', 'sum = ["oracle", "oracle"]'))
     with pytest.raises(ConfigError, match="twice"):

@@ -34,7 +34,7 @@ __all__ = ["GridCell", "GridResult", "GridSpec", "RunOutcome", "expand_grid", "l
 
 _AXES = ("sum", "apm", "objective", "regime")
 _SHARED = ("envs", "seeds", "split")
-_TOP = {"name", "title", "runs_dir", "grid", "run"}
+_TOP = {"name", "title", "runs_dir", "grid", "run", "cells"}
 
 
 @dataclass(frozen=True, slots=True)
@@ -44,8 +44,9 @@ class GridSpec:
     path: Path
     name: str
     title: str
-    axes: dict[str, tuple[str, ...]]
-    """``sum`` / ``apm`` / ``objective`` / ``regime`` -> values (cartesian product)."""
+    axes: tuple[dict[str, tuple[str, ...]], ...]
+    """Sub-grids: ``sum`` / ``apm`` / ``objective`` / ``regime`` -> values, each a cartesian
+    product (``[grid]`` first, then every ``[[cells]]`` table, which inherits missing axes)."""
     shared: dict[str, Any]
     """``envs`` / ``seeds`` / ``split`` and every ``[run]`` setting, for every cell."""
     runs_dir: Path | None
@@ -117,11 +118,24 @@ def load_grid(path: str | Path) -> GridSpec:
     clash = sorted(set(run) & (set(_AXES) | set(_SHARED) | {"output", "name"}))
     if clash:
         raise ConfigError(f"{path}: [run] may not set {', '.join(clash)} (grid axes / per-cell)")
-    if "sum" not in grid or "apm" not in grid:
-        raise ConfigError(f"{path}: [grid] needs at least 'sum' and 'apm' lists")
-    axes = {k: _strings(grid.get(k, default), k, path)
-            for k, default in (("sum", None), ("apm", None), ("objective", ["il"]),
-                               ("regime", ["fine-tuned"]))}
+    cells = doc.get("cells", [])
+    if not isinstance(cells, list) or not all(isinstance(c, dict) for c in cells):
+        raise ConfigError(f"{path}: [[cells]] must be an array of tables")
+    if not cells and ("sum" not in grid or "apm" not in grid):
+        raise ConfigError(f"{path}: [grid] needs at least 'sum' and 'apm' lists (or [[cells]])")
+    defaults = {"sum": grid.get("sum"), "apm": grid.get("apm"),
+                "objective": grid.get("objective", ["il"]),
+                "regime": grid.get("regime", ["fine-tuned"])}
+    axes: list[dict[str, tuple[str, ...]]] = []
+    if "sum" in grid or "apm" in grid:
+        axes.append({k: _strings(defaults[k], k, path) for k in _AXES})
+    for i, cell in enumerate(cells):
+        extra = sorted(set(cell) - set(_AXES))
+        if extra:
+            raise ConfigError(f"{path}: cells[{i}] has unknown key(s) {', '.join(extra)}",
+                              hint=f"a cell sets {', '.join(_AXES)}")
+        axes.append({k: _strings(cell.get(k, defaults[k]), f"cells[{i}].{k}", path)
+                     for k in _AXES})
     split = grid.get("split", "all")
     if not isinstance(split, str):
         raise ConfigError(f"{path}: grid.split must be one of all, in-distribution, novel "
@@ -134,7 +148,8 @@ def load_grid(path: str | Path) -> GridSpec:
     runs_dir = doc.get("runs_dir")
     if not isinstance(name, str) or (runs_dir is not None and not isinstance(runs_dir, str)):
         raise ConfigError(f"{path}: name and runs_dir must be strings")
-    return GridSpec(path, name, str(doc.get("title", f"vheval tables: {name}")), axes, shared,
+    return GridSpec(path, name, str(doc.get("title", f"vheval tables: {name}")), tuple(axes),
+                    shared,
                     None if runs_dir is None else (path.parent / runs_dir),
                     hashlib.sha256(raw).hexdigest())
 
@@ -148,7 +163,9 @@ def expand_grid(spec: GridSpec, runs_dir: Path) -> list[RunConfig]:
 
     out: list[RunConfig] = []
     seen: set[str] = set()
-    for values in itertools.product(*(spec.axes[k] for k in _AXES)):
+    combos = [values for sub in spec.axes
+              for values in itertools.product(*(sub[k] for k in _AXES))]
+    for values in combos:
         cell = dict(zip(_AXES, values, strict=True))
         cfg = RunConfig.from_mapping({**spec.shared, **cell}, source=str(spec.path))
         cfg = replace(cfg, output=runs_dir / cfg.auto_name(), name=None)
@@ -206,7 +223,7 @@ def run_grid(
         "schema_version": 1,
         "vheval": __version__,
         "grid": {"path": str(spec.path), "sha256": spec.digest, "name": spec.name,
-                 "axes": {k: list(v) for k, v in spec.axes.items()},
+                 "axes": [{k: list(v) for k, v in sub.items()} for sub in spec.axes],
                  "shared": {k: (list(v) if isinstance(v, tuple) else v)
                             for k, v in spec.shared.items()}},
         "cells": [{**{k: getattr(c.config, k) for k in _AXES},

@@ -29,6 +29,7 @@ from vheval.report.layouts import (
     TableSet,
     env_label,
     env_sort_key,
+    model_label,
     objective_label,
 )
 from vheval.report.render import TEMPLATES, html_env, render_html_table
@@ -208,6 +209,7 @@ def _run_labels(frame: pd.DataFrame) -> dict[str, str]:
     for run, group in frame.groupby("run", sort=False):
         first = group.iloc[0]
         out[str(run)] = " / ".join(objective_label(str(first[f])) if f == "objective"
+                                   else model_label(str(first[f])) if f in ("sum", "apm")
                                    else str(first[f]) for f in varying)
     return out
 

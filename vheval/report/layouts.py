@@ -26,6 +26,7 @@ __all__ = [
     "env_label",
     "env_mean",
     "env_sort_key",
+    "model_label",
     "objective_label",
 ]
 
@@ -113,11 +114,21 @@ def _varying(frame: pd.DataFrame, fields: Sequence[str]) -> list[str]:
     return [f for f in fields if frame[f].nunique() > 1]
 
 
+def model_label(spec: str) -> str:
+    """``bart=checkpoints/apm-bart-il`` -> ``bart (apm-bart-il)``; a bare name unchanged."""
+    name, sep, path = spec.partition("=")
+    if not sep:
+        return spec
+    tail = path.rstrip("/\\").replace("\\", "/").rsplit("/", 1)[-1] or path
+    return f"{name} ({tail})"
+
+
 def _label(values: dict[str, str], fields: Sequence[str]) -> str:
     parts = []
     for f in fields:
         v = values[f]
-        parts.append(objective_label(v) if f == "objective" else v)
+        parts.append(objective_label(v) if f == "objective" else
+                     model_label(v) if f in ("sum", "apm") else v)
     return " / ".join(parts)
 
 
@@ -213,7 +224,7 @@ def table2(frame: pd.DataFrame, *, text_target: str = "program",
             base = (apm, *(cfg[f] for f in row_fields))
             rows.append(Row(_label(cfg, row_fields),
                             tuple(avg.get((*base, c.key), Cell("absent")) for c in columns)))
-        blocks.append(Block(apm, tuple(rows)))
+        blocks.append(Block(model_label(apm), tuple(rows)))
     return Table(
         "table2_apm_sum", "APM × SUM, averaged over environments",
         _caption(f"Text metrics ({text_target} target) and execution rate.", sel,
@@ -241,7 +252,7 @@ def table3_matrix(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
     others = _varying(sel, ("regime",))
     row_fields = ["apm", *others]
     sums = sorted(sel["sum"].unique())
-    columns = [Column(s, s, group="SUM") for s in sums]
+    columns = [Column(s, model_label(s), group="SUM") for s in sums]
     avg = _seed_cells(env_mean(sel), [*row_fields, "sum"], decimals)
     rows = [Row(_label(cfg, row_fields),
                 tuple(avg.get((*(cfg[f] for f in row_fields), s), Cell("absent")) for s in sums))
@@ -276,7 +287,7 @@ def table3_envs(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
             vals = [cells.get((*base, e), Cell("absent")) for e in envs]
             vals.append(avg.get(base, Cell("absent")))
             rows.append(Row(_label(cfg, row_fields), tuple(vals)))
-        blocks.append(Block(apm, tuple(rows)))
+        blocks.append(Block(model_label(apm), tuple(rows)))
     return Table(
         "table3_exec_sum_env", "Execution rate under REINFORCE, SUM × environment",
         _caption("Execution rate of REINFORCE-trained APMs per environment.", sel, averaged=True),
@@ -349,7 +360,7 @@ def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
     row_fields = ["apm", *others]
     order = sorted(regimes, key=lambda r: ({"zero-shot": 0, "fine-tuned": 1}.get(r, 2), r))
     sums = sorted(sel["sum"].unique())
-    columns = [Column(f"{s}|{r}", r, group=s) for s in sums for r in order]
+    columns = [Column(f"{s}|{r}", r, group=model_label(s)) for s in sums for r in order]
     avg = _seed_cells(env_mean(sel), [*row_fields, "sum", "regime"], decimals)
     rows = []
     for cfg in _configs(sel, row_fields):
