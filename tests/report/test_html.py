@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import base64
 import hashlib
+import io
 import random
 import re
 from html.parser import HTMLParser
@@ -114,20 +115,24 @@ def test_csp_allows_only_our_script(make_run, tmp_path: Path) -> None:
     assert not re.search(r"(src|href)=\"https?:", html)
 
 
-def test_thumbnail_inline_and_confined_to_run_dir(make_run, tmp_path: Path) -> None:
-    _, page = _page(make_run, tmp_path, observation="obs/o.png", png=True)
-    imgs = [a for t, a in page.tags if t == "img"]
-    assert imgs and all((a["src"] or "").startswith("data:image/png;base64,") for a in imgs)
-    raw = base64.b64decode((imgs[0]["src"] or "").split(",", 1)[1])
+def test_thumbnail_inline_once_per_image(make_run, tmp_path: Path) -> None:
+    html, page = _page(make_run, tmp_path, observation="obs/o.png", png=True)
+    uris = re.findall(r"\.(th\d+)\{background-image:url\((data:image/png;base64,[^)]+)\)", html)
+    assert len(uris) == 1  # 8 records share one observation: inlined once
+    raw = base64.b64decode(uris[0][1].split(",", 1)[1])
     assert raw[:8] == b"\x89PNG\r\n\x1a\n"
+    with Image.open(io.BytesIO(raw)) as img:
+        assert max(img.size) <= 192
+    holders = [a for t, a in page.tags if t == "div" and "thumb" in (a.get("class") or "")]
+    assert len(holders) == 8 and all(uris[0][0] in (a.get("class") or "") for a in holders)
 
 
 @pytest.mark.parametrize("observation", ["../outside.png", "/etc/hostname"])
 def test_observation_outside_run_dir_is_not_read(make_run, tmp_path: Path,
                                                  observation: str) -> None:
     Image.new("RGB", (8, 8)).save(tmp_path / "outside.png")
-    html, page = _page(make_run, tmp_path, observation=observation)
-    assert not [a for t, a in page.tags if t == "img"]
+    html, _ = _page(make_run, tmp_path, observation=observation)
+    assert "background-image" not in html
     assert "no observation image" in html
 
 

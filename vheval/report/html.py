@@ -74,7 +74,7 @@ class EpisodeView:
     error_category: str | None
     failure_stage: str | None
     thumbnail: str | None
-    """``data:image/png;base64,...`` or ``None``."""
+    """CSS class of the observation thumbnail (see :class:`Thumbnails`), or ``None``."""
 
     @property
     def status(self) -> str:
@@ -94,29 +94,52 @@ def _str(value: Any) -> str:
     return "" if value is None else str(value)
 
 
-def _thumbnail(run_dir: Path | None, rel: Any, cache: dict[Path, str | None],
-               roots: Sequence[Path]) -> str | None:
-    """A PNG data URI of the observation, only for files inside the run dir or ``roots``."""
-    if run_dir is None or not isinstance(rel, str) or not rel:
-        return None
-    root = run_dir.resolve()
-    path = (root / rel).resolve()
-    allowed = [root, *(r.resolve() for r in roots)]
-    if not any(path.is_relative_to(r) for r in allowed) or not path.is_file():
-        return None
-    if path not in cache:
+class Thumbnails:
+    """Observation thumbnails, each distinct image stored once (by content hash).
+
+    The page defines one CSS class per image (``background-image: url(data:...)``) and episodes
+    reference the class, so an observation shared by seeds and runs is inlined once.
+    """
+
+    def __init__(self, roots: Sequence[Path] = ()) -> None:
+        self._roots = [r.resolve() for r in roots]
+        self._by_path: dict[Path, str | None] = {}
+        self._by_digest: dict[str, str] = {}
+        #: class name -> (data URI, width, height), in first-use order
+        self.images: dict[str, tuple[str, int, int]] = {}
+
+    def get(self, run_dir: Path | None, rel: Any) -> str | None:
+        """The CSS class of the record's observation, or ``None`` (absent, unreadable, or
+        outside the run dir and the allowed roots: a record cannot make us read other files)."""
+        if run_dir is None or not isinstance(rel, str) or not rel:
+            return None
+        root = run_dir.resolve()
+        path = (root / rel).resolve()
+        if not any(path.is_relative_to(r) for r in (root, *self._roots)) or not path.is_file():
+            return None
+        if path not in self._by_path:
+            self._by_path[path] = self._load(path)
+        return self._by_path[path]
+
+    def _load(self, path: Path) -> str | None:
         from PIL import Image, UnidentifiedImageError
 
         try:
-            with Image.open(path) as opened:
+            raw = path.read_bytes()
+            with Image.open(io.BytesIO(raw)) as opened:
                 img = opened.convert("RGB")
+        except (OSError, UnidentifiedImageError, ValueError, Image.DecompressionBombError):
+            return None
+        digest = hashlib.sha256(raw).hexdigest()
+        if digest not in self._by_digest:
             img.thumbnail(_THUMB)
             buf = io.BytesIO()
             img.save(buf, format="PNG", optimize=True)
-            cache[path] = "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
-        except (OSError, UnidentifiedImageError, ValueError):
-            cache[path] = None
-    return cache[path]
+            name = f"th{len(self.images)}"
+            uri = "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode()
+            self.images[name] = (uri, img.width, img.height)
+            self._by_digest[digest] = name
+        return self._by_digest[digest]
 
 
 def _steps(rec: Mapping[str, Any]) -> tuple[StepView, ...]:
@@ -155,19 +178,18 @@ _Lengths = dict[str, dict[int, list[float]]]
 
 
 def episode_views(sources: Sequence[RunSource], labels: Mapping[str, str], *,
-                  max_episodes: int, image_roots: Sequence[Path] = ()
+                  max_episodes: int, thumbs: Thumbnails
                   ) -> tuple[list[EpisodeView], int, _Lengths]:
     """Flatten records of every source (up to ``max_episodes``).
 
-    Observation images are read only inside each run directory or ``image_roots`` (e.g. the
-    folder of pre-rendered observations); other paths a record names are ignored.
+    Observation images go through ``thumbs`` (read only inside each run directory or its
+    allowed roots, e.g. the folder of pre-rendered observations).
 
     Returns:
         (views, total records, exec rate ×100 per run label and gold length over *all* records).
     """
     views: list[EpisodeView] = []
     total = 0
-    cache: dict[Path, str | None] = {}
     lengths: _Lengths = defaultdict(lambda: defaultdict(list))
     for source in sources:
         if source.records is None:
@@ -197,8 +219,7 @@ def episode_views(sources: Sequence[RunSource], labels: Mapping[str, str], *,
                 else str(rec["error_category"]),
                 failure_stage=None if rec.get("failure_stage") is None
                 else str(rec["failure_stage"]),
-                thumbnail=_thumbnail(source.run_dir, rec.get("observation"), cache,
-                                     image_roots),
+                thumbnail=thumbs.get(source.run_dir, rec.get("observation")),
             ))
     return views, total, lengths
 
@@ -278,8 +299,9 @@ def render_report_html(frame: pd.DataFrame, tableset: TableSet, sources: Sequenc
                        image_roots: Sequence[Path] = ()) -> str:
     """The whole page as one string (autoescaped template ``report.html.j2``)."""
     labels = _run_labels(frame)
+    thumbs = Thumbnails(image_roots)
     views, total, lengths = episode_views(sources, labels, max_episodes=max_episodes,
-                                          image_roots=image_roots)
+                                          thumbs=thumbs)
     plots = [p for p in (_env_bars(frame, labels, "exec_rate"),
                          _env_bars(frame, labels, "success"),
                          _error_bars(frame, labels), _length_lines(lengths)) if p is not None]
@@ -291,5 +313,5 @@ def render_report_html(frame: pd.DataFrame, tableset: TableSet, sources: Sequenc
     return html_env().get_template("report.html.j2").render(
         title=title, tables=[render_html_table(t) for t in tableset.tables],
         skipped=tableset.skipped, plots=plots, episodes=views, total_episodes=total,
-        runs=runs, css=css, script=script, script_hash=script_hash,
+        runs=runs, css=css, script=script, script_hash=script_hash, thumbs=thumbs.images,
     )
