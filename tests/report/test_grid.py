@@ -135,8 +135,14 @@ def test_bad_grids(tmp_path: Path) -> None:
 def test_demo_grid_file_expands(repo_root: Path) -> None:
     spec = load_grid(repo_root / "reports" / "demo_grid.toml")
     configs = expand_grid(spec, spec.runs_dir or repo_root / "runs")
-    assert {c.apm for c in configs} == {"retrieval", "gold"}
+    assert {"retrieval", "gold"} <= {c.apm for c in configs}
     assert all(c.benchmark == "demo" and len(c.envs or ()) == 7 for c in configs)
+    # a checkpoint trained with REINFORCE is only ever labelled reinforce
+    assert all((c.objective == "reinforce") == c.apm.endswith("reinforce") for c in configs)
+    for c in configs:  # bundled checkpoints named by the grid exist
+        for spec in (c.sum, c.apm):
+            if "=" in spec:
+                assert (repo_root / spec.split("=", 1)[1]).is_dir(), spec
 
 
 def test_cli_tables_bad_grid_exit_2(tmp_path: Path) -> None:
