@@ -17,9 +17,10 @@ mkdir -p "$OUT"
 
 # APM imitation (400 steps, tiny BART from scratch, oracle summaries, program targets)
 "$VHEVAL" train apm --arch bart --objective il --seed 0 --no-progress --out "$OUT/apm-bart-il"
-# APM REINFORCE from the imitation checkpoint (exec reward, beam-mean baseline, k=4, 150 steps)
+# APM REINFORCE from the imitation checkpoint (exec reward, beam-mean baseline, k=4, 150 steps,
+# plus the imitation loss with weight 1: keeps IL's success while raising executability, measured)
 "$VHEVAL" train apm --arch bart --objective reinforce --init "$OUT/apm-bart-il" \
-  --reward exec --baseline beam-mean --samples 4 --seed 0 --no-progress --out "$OUT/apm-bart-reinforce"
+  --reward exec --baseline beam-mean --samples 4 --il-weight 1 --seed 0 --no-progress --out "$OUT/apm-bart-reinforce"
 # SUM captioner (tiny BLIP, observations rendered like `vheval run`: 384x288 + geometry)
 "$VHEVAL" train sum --arch blip --seed 0 --no-progress --out "$OUT/sum-blip"
 
