@@ -109,7 +109,8 @@ apm = "bart=ckpt/apm-bart-il"
     assert len(configs) == 4 + 2 + 1
     assert ("oracle", "bart=ckpt/apm-bart-reinforce", "reinforce") in got
     assert ("blip", "bart=ckpt/apm-bart-reinforce", "reinforce") in got
-    assert ("blip=ckpt/sum-blip", "bart=ckpt/apm-bart-il", "il") in got
+    # a cell that sets no objective leaves it to the checkpoint's training card (None here)
+    assert ("blip=ckpt/sum-blip", "bart=ckpt/apm-bart-il", None) in got
     assert not any(a.endswith("reinforce") and o == "il" for _, a, o in got)
     with pytest.raises(ConfigError, match=r"cells\[0\] has unknown key"):
         load_grid(_grid(tmp_path, GRID + "[[cells]]\napm = 'x'\nseeds = [1]\n"))
@@ -137,12 +138,13 @@ def test_demo_grid_file_expands(repo_root: Path) -> None:
     configs = expand_grid(spec, spec.runs_dir or repo_root / "runs")
     assert {"retrieval", "gold"} <= {c.apm for c in configs}
     assert all(c.benchmark == "demo" and len(c.envs or ()) == 7 for c in configs)
-    # a checkpoint trained with REINFORCE is only ever labelled reinforce
-    assert all((c.objective == "reinforce") == c.apm.endswith("reinforce") for c in configs)
+    # labels are read from each checkpoint's training card, so none can be mislabelled
+    assert all(c.objective is None and c.regime is None for c in configs)
     for c in configs:  # bundled checkpoints named by the grid exist
         for spec in (c.sum, c.apm):
-            if "=" in spec:
-                assert (repo_root / spec.split("=", 1)[1]).is_dir(), spec
+            if "=bundled:" in spec:
+                name = spec.split("=bundled:", 1)[1]
+                assert (repo_root / "checkpoints" / name).is_dir(), spec
 
 
 def test_cli_tables_bad_grid_exit_2(tmp_path: Path) -> None:

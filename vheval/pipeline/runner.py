@@ -20,6 +20,7 @@ from vheval.data.episode import Episode
 from vheval.errors import ConfigError
 from vheval.pipeline.cache import OutputCache, stable_hash
 from vheval.pipeline.config import RunConfig
+from vheval.pipeline.labels import run_labels
 from vheval.pipeline.manifest import (
     data_hash,
     describe_models,
@@ -249,7 +250,8 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
             digest = stable_hash(records)
             scores = _previous_scores(rd, old, digest) if not new else None
             if scores is None:
-                scores = score_records(records, config, name=name)
+                labels = run_labels(config.objective, config.regime, plan.models.predictor)
+                scores = score_records(records, config, name=name, labels=labels)
         except BaseException as exc:  # Ctrl-C or a crash: finished records stay; say so
             session.update(ended_at=now_iso(), new_records=len(new),
                            status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",

@@ -75,7 +75,7 @@ def _text_pairs(members: Sequence[Mapping[str, Any]], target: str
 
 
 def score_records(records: Sequence[Mapping[str, Any]], config: RunConfig, *,
-                  name: str) -> dict[str, Any]:
+                  name: str, labels: tuple[str, str] | None = None) -> dict[str, Any]:
     """Build the ``scores.json`` document for ``records`` (one per (episode, seed)).
 
     Rows: text metrics for targets ``program`` and ``caption`` (``value`` None when a metric is
@@ -132,8 +132,8 @@ def score_records(records: Sequence[Mapping[str, Any]], config: RunConfig, *,
             "benchmark": config.benchmark,
             "sum": config.sum,
             "apm": config.apm,
-            "objective": config.objective,
-            "regime": config.regime,
+            "objective": labels[0] if labels else (config.objective or "none"),
+            "regime": labels[1] if labels else (config.regime or "n/a"),
             "mode": config.mode,
             "view": config.view,
             "seeds": list(config.seeds),

@@ -33,6 +33,8 @@ __all__ = ["GridCell", "GridResult", "GridSpec", "RunOutcome", "expand_grid", "l
            "run_grid"]
 
 _AXES = ("sum", "apm", "objective", "regime")
+#: an objective / regime the pipeline infers (the default when a grid does not set them)
+AUTO = "auto"
 _SHARED = ("envs", "seeds", "split")
 _TOP = {"name", "title", "runs_dir", "grid", "run", "cells"}
 
@@ -124,8 +126,8 @@ def load_grid(path: str | Path) -> GridSpec:
     if not cells and ("sum" not in grid or "apm" not in grid):
         raise ConfigError(f"{path}: [grid] needs at least 'sum' and 'apm' lists (or [[cells]])")
     defaults = {"sum": grid.get("sum"), "apm": grid.get("apm"),
-                "objective": grid.get("objective", ["il"]),
-                "regime": grid.get("regime", ["fine-tuned"])}
+                "objective": grid.get("objective", [AUTO]),
+                "regime": grid.get("regime", [AUTO])}
     axes: list[dict[str, tuple[str, ...]]] = []
     if "sum" in grid or "apm" in grid:
         axes.append({k: _strings(defaults[k], k, path) for k in _AXES})
@@ -166,7 +168,9 @@ def expand_grid(spec: GridSpec, runs_dir: Path) -> list[RunConfig]:
     combos = [values for sub in spec.axes
               for values in itertools.product(*(sub[k] for k in _AXES))]
     for values in combos:
-        cell = dict(zip(_AXES, values, strict=True))
+        # "auto" labels are left to the pipeline (the APM checkpoint's training card, or
+        # none / n/a for baselines; see vheval.pipeline.labels)
+        cell = {k: v for k, v in zip(_AXES, values, strict=True) if v != AUTO}
         cfg = RunConfig.from_mapping({**spec.shared, **cell}, source=str(spec.path))
         cfg = replace(cfg, output=runs_dir / cfg.auto_name(), name=None)
         if cfg.config_hash() not in seen:
