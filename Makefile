@@ -9,10 +9,11 @@ $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install -q --upgrade pip
 
-# Runtime install: library + CLI + Java (for the COCO caption metrics).
+# Runtime install: library + CLI + the model back-ends the bundled default checkpoints need
+# (CPU torch 2.13.0, transformers) + Java (for the COCO caption metrics).
 $(VENV)/.installed: $(BIN)/python pyproject.toml setup.py
 	./scripts/ensure-java.sh
-	$(BIN)/pip install -q -e .
+	$(BIN)/pip install -q -e ".[models]"
 	touch $@
 
 # Test install adds the model back-ends (CPU torch, pinned) and the test tools.

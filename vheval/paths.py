@@ -7,10 +7,13 @@ from pathlib import Path
 
 from platformdirs import user_cache_dir, user_data_dir
 
-__all__ = ["REPO_FIXTURES", "cache_dir", "data_root", "demo_root"]
+__all__ = ["BUNDLED_CHECKPOINTS", "REPO_FIXTURES", "cache_dir", "data_root", "demo_root"]
 
 #: the embedded demo benchmark shipped in the source tree (``fixtures/demo``)
 REPO_FIXTURES = Path(__file__).resolve().parent.parent / "fixtures"
+
+#: small checkpoints trained on the demo by ``scripts/build_checkpoints.sh`` (``bundled:NAME``)
+BUNDLED_CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 
 
 def data_root(explicit: str | Path | None = None) -> Path:

@@ -97,3 +97,10 @@ def test_doctor_reports_missing_java(monkeypatch: pytest.MonkeyPatch) -> None:
     java = next(c for c in doctor.diagnose() if c.name == "java")
     assert java.status == "missing"
     assert "default-jre-headless" in java.fix
+
+
+def test_error_text_is_not_read_as_rich_markup() -> None:
+    err = ConfigError("bad [bold]name[/bold] in run.toml", hint="pip install 'vheval[models]'")
+    result = runner.invoke(_boom_app(err), ["boom"])
+    assert "[bold]name[/bold]" in result.output
+    assert "vheval[models]" in result.output

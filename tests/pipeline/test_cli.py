@@ -23,7 +23,7 @@ def test_run_prints_the_table_and_the_run_directory(tmp_path: Path) -> None:
     result = CliRunner().invoke(app, ["run", "--limit", "3", "--metrics", "Bleu,CIDEr",
                                       "--output", str(out), "--no-progress"])
     assert result.exit_code == 0, result.output
-    assert "oracle -> retrieval" in result.output and "all" in result.output
+    assert "blip=bundled:sum-blip ->" in result.output and "all" in result.output
     assert f"run directory: {out}" in result.output.replace("\n", "")
     assert (out / "scores.json").is_file() and (out / "manifest.json").is_file()
 

@@ -13,7 +13,8 @@ from vheval.pipeline.config import RunConfig
 def test_defaults_are_the_embedded_demo_job() -> None:
     cfg = RunConfig()
     assert (cfg.benchmark, cfg.sum, cfg.apm, cfg.mode, cfg.envs) == (
-        "demo", "oracle", "retrieval", "open", None)
+        "demo", "blip=bundled:sum-blip", "bart=bundled:apm-bart-reinforce", "open", None)
+    assert (cfg.objective, cfg.regime) == (None, None)  # labels come from the APM's card
     assert cfg.run_dir().parent == Path("runs")
 
 

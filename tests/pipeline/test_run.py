@@ -24,6 +24,13 @@ HERE = Path(__file__).resolve().parent
 FAST = ("Bleu_1", "Bleu_4", "ROUGE_L", "CIDEr")  # no METEOR JVM: keeps the area's tests quick
 
 
+def _cfg(**settings: Any) -> RunConfig:
+    """A run of the cheap baselines (oracle SUM, retrieval APM) unless a test names others."""
+    settings.setdefault("sum", "oracle")
+    settings.setdefault("apm", "retrieval")
+    return RunConfig(**settings)
+
+
 @pytest.fixture(autouse=True)
 def _own_cache(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     cache = tmp_path / "cache"
@@ -48,8 +55,10 @@ def _record_key(rec: dict[str, Any]) -> tuple[str, int]:
     return (rec["episode_id"], rec["seed"])
 
 
+@pytest.mark.models
 def test_default_job_on_the_demo(tmp_path: Path) -> None:
-    """`vheval run` defaults: demo, oracle + retrieval, all envs, open loop, all metrics."""
+    """`vheval run` defaults: demo, the bundled BLIP + REINFORCE BART, all envs, open loop,
+    all metrics."""
     cfg = RunConfig(output=tmp_path / "run", progress=False)
     result = run(cfg)
     n = _demo_size()
@@ -68,7 +77,10 @@ def test_default_job_on_the_demo(tmp_path: Path) -> None:
     manifest = json.loads((result.run_dir / "manifest.json").read_text())
     assert manifest["status"] == "complete" and manifest["config_hash"] == cfg.config_hash()
     assert manifest["benchmark"]["data_hash"].startswith("sha256:")
-    assert manifest["models"]["sum"]["name"] == "oracle"
+    assert manifest["models"]["sum"]["name"] == "blip"
+    assert manifest["models"]["apm"]["args"]["checkpoint"] == "bundled:apm-bart-reinforce"
+    # labels come from the bundled checkpoint's training card
+    assert (scores["config"]["objective"], scores["config"]["regime"]) == ("reinforce", "fine-tuned")
     assert manifest["versions"]["pycocoevalcap"]
     envs = {r["env_id"] for r in records}
     rows = {(r["env"], r["split"], r["target"], r["metric"]): r for r in scores["rows"]}
@@ -119,7 +131,8 @@ def test_rerun_hits_the_cache_and_gives_identical_records(tmp_path: Path) -> Non
 
 
 def _slow_cmd(out: Path, delay: float) -> list[str]:
-    return [sys.executable, str(HERE / "slow_run.py"), "run", "--apm", f"slow={delay}",
+    return [sys.executable, str(HERE / "slow_run.py"), "run", "--sum", "oracle",
+            "--apm", f"slow={delay}",
             "--batch-size", "1", "--seeds", "0,1", "--output", str(out), "--name", "resume",
             "--metrics", ",".join(FAST), "--no-progress"]
 
@@ -156,7 +169,8 @@ def test_resume_after_sigkill_is_identical_to_an_uninterrupted_run(tmp_path: Pat
                              timeout=300, check=False)
     assert resumed.returncode == 0, resumed.stdout[-2000:] + resumed.stderr[-2000:]
     # the uninterrupted reference, same settings
-    ref = run(RunConfig.from_mapping({"apm": "slow=0.05", "batch_size": 1, "seeds": "0,1",
+    ref = run(RunConfig.from_mapping({"sum": "oracle", "apm": "slow=0.05", "batch_size": 1,
+                                      "seeds": "0,1",
                                       "output": tmp_path / "ref", "name": "resume",
                                       "metrics": list(FAST), "progress": False}))
     got = read_records(records)
@@ -196,9 +210,9 @@ def test_config_errors_stop_before_any_work(tmp_path: Path) -> None:
     result = runner.invoke(app, ["run", "--config", str(toml), "--output", str(out)])
     flat = result.output.replace("\n", "")
     assert result.exit_code == 2 and "beams" in flat and "run.toml" in flat
-    run(RunConfig(output=tmp_path / "x", metrics=FAST, progress=False, limit=2))
+    run(_cfg(output=tmp_path / "x", metrics=FAST, progress=False, limit=2))
     with pytest.raises(ConfigError, match="different settings"):
-        run(RunConfig(output=tmp_path / "x", apm="gold", metrics=FAST, progress=False, limit=2))
+        run(_cfg(output=tmp_path / "x", apm="gold", metrics=FAST, progress=False, limit=2))
 
 
 def test_prerendered_observations_with_a_broken_image(tmp_path: Path) -> None:
@@ -206,7 +220,7 @@ def test_prerendered_observations_with_a_broken_image(tmp_path: Path) -> None:
 
     from vheval.pipeline.selection import select
 
-    episodes = select(RunConfig(limit=3)).episodes
+    episodes = select(_cfg(limit=3)).episodes
     lines = []
     for i, ep in enumerate(episodes):
         image = tmp_path / f"img{i}.png"
@@ -218,7 +232,7 @@ def test_prerendered_observations_with_a_broken_image(tmp_path: Path) -> None:
                                  "image": image.name}))
     manifest = tmp_path / "obs.jsonl"
     manifest.write_text("\n".join(lines) + "\n")
-    result = run(RunConfig(observations=manifest, limit=3, output=tmp_path / "run",
+    result = run(_cfg(observations=manifest, limit=3, output=tmp_path / "run",
                            metrics=FAST, progress=False))
     recs = read_records(result.run_dir / "records.jsonl")
     stages = [r["failure_stage"] for r in recs]
@@ -233,7 +247,7 @@ def test_rerun_of_a_complete_run_loads_no_model(tmp_path: Path,
     from vheval.pipeline import runner
 
     monkeypatch.setattr(runner, "git_commit", lambda: "fixed")
-    cfg = RunConfig(output=tmp_path / "run", metrics=FAST, progress=False, limit=4)
+    cfg = _cfg(output=tmp_path / "run", metrics=FAST, progress=False, limit=4)
     first = run(cfg)
 
     def refuse(*args: Any, **kwargs: Any) -> Any:
@@ -246,7 +260,7 @@ def test_rerun_of_a_complete_run_loads_no_model(tmp_path: Path,
     assert again.scores == first.scores
     # other settings are another run: models are built (and refused here)
     with pytest.raises(AssertionError, match="must not build"):
-        run(RunConfig(output=tmp_path / "other", metrics=FAST, progress=False, limit=3))
+        run(_cfg(output=tmp_path / "other", metrics=FAST, progress=False, limit=3))
     # an edited record is not "the same run": the full path resumes and re-scores
     monkeypatch.setattr(vheval.models, "build_summarizer", build)
     path = first.run_dir / "records.jsonl"
@@ -259,7 +273,7 @@ def test_rerun_of_a_complete_run_loads_no_model(tmp_path: Path,
 def test_without_java_execution_is_still_scored_and_a_rerun_scores_text(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    cfg = RunConfig(output=tmp_path / "run", metrics=FAST, progress=False, limit=3)
+    cfg = _cfg(output=tmp_path / "run", metrics=FAST, progress=False, limit=3)
     path = os.environ.get("PATH", "")
     monkeypatch.delenv("VHEVAL_JAVA", raising=False)
     monkeypatch.setenv("PATH", str(tmp_path / "no-java-here"))

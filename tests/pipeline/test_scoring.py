@@ -41,7 +41,7 @@ def _rows(scores: dict[str, Any], **where: Any) -> dict[str, Any]:
 @pytest.mark.java
 def test_cells_per_env_and_split_use_their_own_references() -> None:
     recs = _records()
-    cfg = RunConfig(metrics=("Bleu_1", "ROUGE_L", "CIDEr"))
+    cfg = RunConfig(sum="oracle", apm="retrieval", metrics=("Bleu_1", "ROUGE_L", "CIDEr"))
     scores = score_records(recs, cfg, name="t")
     assert scores["schema_version"] == 1 and scores["cider_scope"] == "per-env"
     assert scores["config"]["sum"] == "oracle" and scores["config"]["seeds"] == [0]

@@ -16,7 +16,23 @@ from .checkpoint import Checkpoint
 from .threads import apply_threads
 from .types import Decoding
 
-__all__ = ["check_device", "generate", "generation_kwargs", "load_pretrained", "quiet"]
+__all__ = ["backend", "check_device", "generate", "generation_kwargs", "load_pretrained", "quiet"]
+
+
+def backend(name: str) -> Any:
+    """Import ``torch`` / ``transformers``, or say how to install them (an ``AdapterError``,
+    raised while the run is still being configured)."""
+    import importlib
+
+    try:
+        return importlib.import_module(name)
+    except ImportError as exc:
+        raise AdapterError(
+            f"{name} is not installed; the neural SUM/APM adapters (and the bundled default "
+            "checkpoints) need it",
+            hint="pip install 'vheval[models]' (pins torch==2.13.0, the CPU build), or run "
+            "the baselines: --sum oracle --apm retrieval",
+        ) from exc
 
 
 def quiet() -> None:
@@ -30,7 +46,7 @@ def quiet() -> None:
 
 def check_device(device: str) -> None:
     """Raise AdapterError for a device torch cannot use (before loading any weights)."""
-    import torch
+    torch = backend("torch")
 
     if device == "cpu":
         return
@@ -48,7 +64,7 @@ def load_pretrained(
     cls_name: str, ckpt: Checkpoint, *, device: str, trust_remote_code: bool, **kwargs: Any
 ) -> Any:
     """``transformers.<cls_name>.from_pretrained`` offline, safetensors unless allowed, eval mode."""
-    import transformers
+    transformers = backend("transformers")
 
     check_device(device)
     apply_threads()

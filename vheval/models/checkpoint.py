@@ -14,7 +14,8 @@ from pathlib import Path
 
 from vheval.errors import AdapterError
 
-__all__ = ["DEFAULT_CHECKPOINTS", "Checkpoint", "checkpoint_digest", "resolve_checkpoint"]
+__all__ = ["BUNDLED_PREFIX", "DEFAULT_CHECKPOINTS", "Checkpoint", "checkpoint_digest",
+           "resolve_checkpoint"]
 
 #: public default checkpoints (``--sum blip`` / ``--apm bart`` without ``=PATH``)
 DEFAULT_CHECKPOINTS: dict[str, str] = {
@@ -26,6 +27,9 @@ DEFAULT_CHECKPOINTS: dict[str, str] = {
     "bert": "google-bert/bert-base-uncased",
     "roberta": "FacebookAI/roberta-base",
 }
+
+#: ``--apm bart=bundled:apm-bart-il`` names a checkpoint shipped in ``checkpoints/``
+BUNDLED_PREFIX = "bundled:"
 
 _SAFE = ("model.safetensors", "model.safetensors.index.json")
 _PICKLE = ("pytorch_model.bin", "pytorch_model.bin.index.json")
@@ -89,7 +93,8 @@ def resolve_checkpoint(
                 hint=f"pass one: `--{role} {adapter}=PATH` (a folder) or `--{role} {adapter}=org/name`",
             )
         source = DEFAULT_CHECKPOINTS[adapter]
-    folder = Path(source).expanduser()
+    bundled = source.startswith(BUNDLED_PREFIX)
+    folder = _bundled(source, role) if bundled else Path(source).expanduser()
     if folder.is_dir():
         local = folder.resolve()
     elif folder.exists():
@@ -119,6 +124,22 @@ def resolve_checkpoint(
             hint="convert it to safetensors, or pass --allow-pickle if you trust its origin",
         )
     return Checkpoint(source, local, safe, checkpoint_digest(local, weights))
+
+
+def _bundled(source: str, role: str) -> Path:
+    """``bundled:NAME`` -> the checkpoint folder shipped in the repository's ``checkpoints/``."""
+    from vheval.paths import BUNDLED_CHECKPOINTS
+
+    name = source[len(BUNDLED_PREFIX):]
+    folder = BUNDLED_CHECKPOINTS / name
+    if not name or "/" in name or not folder.is_dir():
+        known = sorted(p.name for p in BUNDLED_CHECKPOINTS.glob("*") if p.is_dir())
+        raise AdapterError(
+            f"no bundled checkpoint {name!r} in {BUNDLED_CHECKPOINTS}",
+            hint=f"use one of: {', '.join(f'bundled:{k}' for k in known) or '(none)'}; "
+            f"or rebuild them with scripts/build_checkpoints.sh, or pass --{role} NAME=PATH",
+        )
+    return folder
 
 
 def _from_hf_cache(adapter: str, repo_id: str, role: str, cache_dir: str | Path | None) -> Path:

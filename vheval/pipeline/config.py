@@ -37,6 +37,10 @@ _METRIC_ALIASES = {"bleu": ("Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4")}
 
 #: fields that do not change what a run computes (kept out of the identity hash). ``limit``
 #: changes which episodes a run directory holds, so it is part of the identity.
+#: the embedded default: checkpoints shipped in ``checkpoints/`` (``scripts/build_checkpoints.sh``)
+DEFAULT_SUM = "blip=bundled:sum-blip"
+DEFAULT_APM = "bart=bundled:apm-bart-reinforce"
+
 _NON_IDENTITY = frozenset({"output", "cache", "name", "batch_size", "progress", "threads"})
 
 
@@ -55,10 +59,12 @@ class RunConfig:
     eval_set: EvalSet = "held-out"
     """``held-out``: only episodes no APM was fitted on (the held-out in-distribution episodes of
     ``split_episodes`` plus novel tasks); ``all``: every episode (records say which were seen)."""
-    sum: str = "oracle"
-    """SUM spec: a registry name or ``name=CHECKPOINT_DIR``."""
-    apm: str = "retrieval"
-    """APM spec: a registry name or ``name=CHECKPOINT_DIR``."""
+    sum: str = DEFAULT_SUM
+    """SUM spec: a registry name or ``name=CHECKPOINT_DIR`` (default: the bundled tiny BLIP
+    fine-tuned on the demo)."""
+    apm: str = DEFAULT_APM
+    """APM spec: a registry name or ``name=CHECKPOINT_DIR`` (default: the bundled tiny BART,
+    imitation then REINFORCE on the demo)."""
     mode: Mode = "open"
     """Rollout mode: open loop (one observation, whole program) or closed loop (step by step)."""
     view: str = "auto"
@@ -77,10 +83,11 @@ class RunConfig:
     """Run directory; None = ``runs/<auto-name>`` (deterministic, so a rerun resumes)."""
     cache: bool = True
     """Use the SQLite cache of model outputs."""
-    objective: str = "il"
-    """Label: training objective of the APM (``il``, ``reinforce``, ``none``)."""
-    regime: str = "fine-tuned"
-    """Label: ``fine-tuned`` or ``zero-shot``."""
+    objective: str | None = None
+    """Label: training objective of the APM (``il``, ``reinforce``, ``none``); None = from the
+    APM checkpoint's training card (see ``vheval.pipeline.labels``)."""
+    regime: str | None = None
+    """Label: ``fine-tuned`` or ``zero-shot``; None = from the APM checkpoint's training card."""
     name: str | None = None
     """Run name shown in reports; None = the run directory's name."""
     observations: Path | None = None
