@@ -25,6 +25,12 @@ def program_lines(text: str) -> list[str]:
     return [line.strip() for line in text.splitlines() if line.strip()]
 
 
+def next_step(lines: Sequence[str], history: Sequence[str]) -> str:
+    """Closed loop: the step after the ``len(history)`` already taken, or ``[END]``."""
+    k = len(history)
+    return lines[k] if k < len(lines) else END_TOKEN
+
+
 @dataclass(slots=True)
 class GoldPredictor:
     """ActionPredictor that looks the gold program up by episode id."""
@@ -51,12 +57,8 @@ class GoldPredictor:
                     f"the gold APM has no program for episode {req.episode_id!r}",
                     hint="call fit() with the episodes being evaluated before predict()",
                 )
-            if req.mode == "program":
-                out.append("\n".join(program_lines(text)))
-            else:
-                lines = program_lines(text)
-                k = len(req.history)
-                out.append(lines[k] if k < len(lines) else END_TOKEN)
+            lines = program_lines(text)
+            out.append("\n".join(lines) if req.mode == "program" else next_step(lines, req.history))
         return out
 
 

@@ -8,7 +8,7 @@ groups with the same factory signature.
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Any, Protocol
 
 from vheval.errors import AdapterError, ConfigError
 from vheval.registry import Registry
@@ -112,14 +112,9 @@ def build_summarizer(
         ConfigError: unknown adapter name.
         AdapterError: checkpoint or input file missing/unsafe (before any work).
     """
-    name, arg = parse_spec(spec)
-    factory = SUMMARIZERS.get(name)
-    model = factory(
-        arg, device=device, allow_pickle=allow_pickle,
-        trust_remote_code=trust_remote_code, decoding=decoding,
-    )
-    if not isinstance(model, SceneSummarizer):
-        raise AdapterError(f"summarizer {name!r} does not implement SceneSummarizer")
+    model: SceneSummarizer = _build(SUMMARIZERS, SceneSummarizer, "summarizer", spec, device=device,
+                                    allow_pickle=allow_pickle,
+                                    trust_remote_code=trust_remote_code, decoding=decoding)
     return model
 
 
@@ -137,12 +132,17 @@ def build_predictor(
         ConfigError: unknown adapter name.
         AdapterError: checkpoint missing/unsafe (before any work).
     """
+    model: ActionPredictor = _build(PREDICTORS, ActionPredictor, "action predictor", spec,
+                                    device=device, allow_pickle=allow_pickle,
+                                    trust_remote_code=trust_remote_code, decoding=decoding)
+    return model
+
+
+def _build(registry: Registry[Any], protocol: type, kind: str, spec: str, **options: Any) -> Any:
+    """Resolve ``spec`` in ``registry``, call its factory, check the result implements
+    ``protocol`` (a runtime-checkable Protocol)."""
     name, arg = parse_spec(spec)
-    factory = PREDICTORS.get(name)
-    model = factory(
-        arg, device=device, allow_pickle=allow_pickle,
-        trust_remote_code=trust_remote_code, decoding=decoding,
-    )
-    if not isinstance(model, ActionPredictor):
-        raise AdapterError(f"action predictor {name!r} does not implement ActionPredictor")
+    model = registry.get(name)(arg, **options)
+    if not isinstance(model, protocol):
+        raise AdapterError(f"{kind} {name!r} does not implement {protocol.__name__}")
     return model

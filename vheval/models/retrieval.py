@@ -24,8 +24,8 @@ from typing import TYPE_CHECKING, Any
 from vheval.errors import AdapterError
 
 from ._ground import REF, normalise_class, reground_program
-from .gold import program_lines
-from .types import END_TOKEN, ActionRequest, Decoding
+from .gold import next_step, program_lines
+from .types import ActionRequest, Decoding
 
 if TYPE_CHECKING:
     from vheval.data.episode import Episode
@@ -140,8 +140,7 @@ class RetrievalPredictor:
             if req.graph is not None:
                 lines = reground_program("\n".join(lines), req.graph,
                                          equivalence=self.equivalence).split("\n")
-            k = len(req.history)
-            out.append(lines[k] if k < len(lines) else END_TOKEN)
+            out.append(next_step(lines, req.history))
         return out
 
 
