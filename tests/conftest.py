@@ -6,6 +6,9 @@ from pathlib import Path
 
 import pytest
 
+# helper programs run as subprocesses, not test modules (doctest collection would import them)
+collect_ignore = ["metrics/fake_meteor.py", "pipeline/slow_run.py"]
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED_VH = (REPO / ".." / "shared" / "virtualhome").resolve()
 PROGRAM_ARCHIVE = SHARED_VH / "programs_processed_precond_nograb_morepreconds_scene1.tar.xz"
