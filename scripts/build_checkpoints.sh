@@ -12,17 +12,24 @@ export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 TOKENIZERS_PARALLELISM=false
 OUT=checkpoints
 
 # a stale folder would be resumed from its checkpoint-last/: start clean
-rm -rf "$OUT/apm-bart-il" "$OUT/apm-bart-reinforce" "$OUT/sum-blip"
+rm -rf "$OUT/apm-bart-il" "$OUT/apm-bart-reinforce" "$OUT/sum-blip" \
+  "$OUT/apm-bart-zeroshot" "$OUT/sum-blip-zeroshot"
 mkdir -p "$OUT"
 
 # APM imitation (400 steps, tiny BART from scratch, oracle summaries, program targets)
 "$VHEVAL" train apm --arch bart --objective il --seed 0 --no-progress --out "$OUT/apm-bart-il"
 # APM REINFORCE from the imitation checkpoint (exec reward, beam-mean baseline, k=4, 150 steps,
-# plus the imitation loss with weight 1: keeps IL's success while raising executability, measured)
+# plus the imitation loss with weight 2: keeps IL's success and more of its input-dependence while
+# raising executability, measured in docs/design/training.md)
 "$VHEVAL" train apm --arch bart --objective reinforce --init "$OUT/apm-bart-il" \
-  --reward exec --baseline beam-mean --samples 4 --il-weight 1 --seed 0 --no-progress --out "$OUT/apm-bart-reinforce"
+  --reward exec --baseline beam-mean --samples 4 --il-weight 2 --seed 0 --no-progress --out "$OUT/apm-bart-reinforce"
 # SUM captioner (tiny BLIP, observations rendered like `vheval run`: 384x288 + geometry)
 "$VHEVAL" train sum --arch blip --seed 0 --no-progress --out "$OUT/sum-blip"
+# zero-shot references: the untrained tiny models (same tokenizer, same seeded init as
+# `--init tiny`), saved without training; cards say regime zero-shot, objective none
+PY="${PY:-.venv/bin/python}"
+"$PY" -m vheval.models.train.zeroshot apm --arch bart --seed 0 --out "$OUT/apm-bart-zeroshot"
+"$PY" -m vheval.models.train.zeroshot sum --arch blip --seed 0 --out "$OUT/sum-blip-zeroshot"
 
 # resume state is not needed for inference
 rm -rf "$OUT"/*/checkpoint-last

@@ -23,9 +23,9 @@ def _card(name: str) -> dict[str, Any]:
 
 
 def test_bundled_checkpoints_are_small_safetensors_with_cards() -> None:
-    files = [p for n in NAMES for p in (ROOT / n).rglob("*") if p.is_file()]
+    files = [p for p in ROOT.rglob("*") if p.is_file()]  # zero-shot ones included
     assert sum(p.stat().st_size for p in files) <= 20 * 2**20
-    for name in NAMES:
+    for name in (*NAMES, "apm-bart-zeroshot", "sum-blip-zeroshot"):
         assert (ROOT / name / "model.safetensors").is_file()
         assert not list((ROOT / name).glob("*.bin"))
         assert not (ROOT / name / "checkpoint-last").exists()
