@@ -37,3 +37,18 @@ def test_checkpoint_without_card_is_zero_shot_and_baselines_have_no_objective(
         tmp_path: Path) -> None:
     assert run_labels(None, None, _Neural(_Ckpt(tmp_path))) == ("none", "zero-shot")
     assert run_labels(None, None, _Baseline()) == ("none", "n/a")
+
+
+def test_regime_combines_the_sum_and_the_apm(tmp_path: Path) -> None:
+    tuned, zero = tmp_path / "tuned", tmp_path / "zero"
+    tuned.mkdir()
+    zero.mkdir()
+    (tuned / "training_card.json").write_text(json.dumps({"objective": "reinforce",
+                                                          "regime": "fine-tuned"}))
+    (zero / "training_card.json").write_text(json.dumps({"objective": "none",
+                                                         "regime": "zero-shot"}))
+    apm, sum_zero, sum_tuned = _Neural(_Ckpt(tuned)), _Neural(_Ckpt(zero)), _Neural(_Ckpt(tuned))
+    assert run_labels(None, None, apm, sum_tuned) == ("reinforce", "fine-tuned")
+    assert run_labels(None, None, apm, sum_zero) == ("reinforce", "zero-shot SUM, fine-tuned APM")
+    assert run_labels(None, None, _Baseline(), sum_tuned) == ("none", "fine-tuned")
+    assert run_labels(None, None, _Baseline(), _Baseline()) == ("none", "n/a")

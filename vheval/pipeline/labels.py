@@ -1,10 +1,10 @@
 """The objective / regime labels a run's tables are grouped by.
 
-A flag or TOML value wins. Otherwise a fine-tuned APM says how it was trained in its
-``training_card.json`` (``vheval train apm`` writes one), a public checkpoint without a card is
-used ``zero-shot``, and a baseline with no checkpoint (``retrieval``, ``gold``) has no objective
-(``none``) and no regime (``n/a``). So the default run of a bundled REINFORCE checkpoint is never
-labelled as imitation.
+A flag or TOML value wins. Otherwise a fine-tuned model says how it was trained in its
+``training_card.json`` (``vheval train`` writes one); a checkpoint without a card is used
+``zero-shot``; a baseline with no checkpoint (``oracle``, ``retrieval``, ``gold``) has no objective
+(``none``) and no regime. The objective is the APM's; the regime combines both modules, so a
+zero-shot SUM in front of a fine-tuned APM is never labelled plain ``fine-tuned``.
 """
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from typing import Any
 __all__ = ["run_labels"]
 
 
-def _card(predictor: Any) -> dict[str, Any] | None:
-    checkpoint = getattr(predictor, "checkpoint", None)
+def _card(model: Any) -> dict[str, Any] | None:
+    checkpoint = getattr(model, "checkpoint", None)
     path = getattr(checkpoint, "path", None)
     if path is None:
         return None
@@ -24,12 +24,22 @@ def _card(predictor: Any) -> dict[str, Any] | None:
     return read_card(path)
 
 
-def run_labels(objective: str | None, regime: str | None, predictor: Any) -> tuple[str, str]:
-    """``(objective, regime)`` for scores.json: explicit values, else the APM's card, else the
-    defaults above."""
-    has_checkpoint = getattr(predictor, "checkpoint", None) is not None
+def _regime(model: Any) -> str | None:
+    """A model's own regime: its card's, ``zero-shot`` without a card, None for a baseline."""
+    if model is None or getattr(model, "checkpoint", None) is None:
+        return None
+    card = _card(model) or {}
+    return str(card.get("regime") or ("fine-tuned" if card else "zero-shot"))
+
+
+def run_labels(objective: str | None, regime: str | None, predictor: Any,
+               summarizer: Any = None) -> tuple[str, str]:
+    """``(objective, regime)`` for scores.json: explicit values, else derived as above."""
     card = _card(predictor) or {}
-    obj = objective or str(card.get("objective") or ("none" if not card else "il"))
-    reg = regime or str(card.get("regime") or
-                        ("fine-tuned" if card else "zero-shot" if has_checkpoint else "n/a"))
-    return obj, reg
+    obj = objective or str(card.get("objective") or ("il" if card else "none"))
+    if regime:
+        return obj, regime
+    sum_reg, apm_reg = _regime(summarizer), _regime(predictor)
+    if sum_reg is None or apm_reg is None or sum_reg == apm_reg:
+        return obj, apm_reg or sum_reg or "n/a"
+    return obj, f"{sum_reg} SUM, {apm_reg} APM"

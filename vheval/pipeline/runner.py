@@ -250,7 +250,8 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
             digest = stable_hash(records)
             scores = _previous_scores(rd, old, digest) if not new else None
             if scores is None:
-                labels = run_labels(config.objective, config.regime, plan.models.predictor)
+                labels = run_labels(config.objective, config.regime, plan.models.predictor,
+                                    plan.models.summarizer)
                 scores = score_records(records, config, name=name, labels=labels)
         except BaseException as exc:  # Ctrl-C or a crash: finished records stay; say so
             session.update(ended_at=now_iso(), new_records=len(new),
