@@ -336,19 +336,26 @@ def table4_objectives(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
     splits = [s for s in _SPLITS if s in set(sel["split"])]
     columns = [Column(f"{o}|{s}", s, group=objective_label(o)) for o in objectives for s in splits]
     avg = _seed_cells(env_mean(sel), [*row_fields, "objective", "split"], decimals)
-    rows = []
-    for cfg in _configs(sel, row_fields):
-        base = tuple(cfg[f] for f in row_fields)
-        rows.append(Row(_label(cfg, row_fields),
-                        tuple(avg.get((*base, *c.key.split("|", 1)), Cell("absent"))
-                              for c in columns)))
-    blocks = [Block(None, tuple(rows))]
+    blocks = [_pivot_block(sel, row_fields, columns, avg)]
     return Table(
         "table4_success_objectives", "Success rate per configuration, objective and split",
         _caption("Episode success rate.", sel, averaged=True),
         None, _header(row_fields), tuple(columns),
         highlight(blocks, columns, top_rows="none"),
     )
+
+
+def _pivot_block(sel: pd.DataFrame, row_fields: list[str], columns: list[Column],
+                 avg: dict[tuple[str, ...], Cell]) -> Block:
+    """One block: a row per configuration of ``row_fields``, a cell per ``field|value`` column
+    (``absent`` where no run covers it)."""
+    rows = []
+    for cfg in _configs(sel, row_fields):
+        base = tuple(cfg[f] for f in row_fields)
+        rows.append(Row(_label(cfg, row_fields),
+                        tuple(avg.get((*base, *c.key.split("|", 1)), Cell("absent"))
+                              for c in columns)))
+    return Block(None, tuple(rows))
 
 
 def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
@@ -362,13 +369,7 @@ def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
     sums = sorted(sel["sum"].unique())
     columns = [Column(f"{s}|{r}", r, group=model_label(s)) for s in sums for r in order]
     avg = _seed_cells(env_mean(sel), [*row_fields, "sum", "regime"], decimals)
-    rows = []
-    for cfg in _configs(sel, row_fields):
-        base = tuple(cfg[f] for f in row_fields)
-        rows.append(Row(_label(cfg, row_fields),
-                        tuple(avg.get((*base, *c.key.split("|", 1)), Cell("absent"))
-                              for c in columns)))
-    blocks = [Block(None, tuple(rows))]
+    blocks = [_pivot_block(sel, row_fields, columns, avg)]
     what = METRIC_LABELS[metric]
     return Table(
         f"table5_zero_shot_{'exec' if metric == 'exec_rate' else metric}",
