@@ -8,13 +8,13 @@ The file is read and validated when the adapter is built, before any work.
 from __future__ import annotations
 
 import hashlib
-import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from vheval.errors import AdapterError, DataError
+from vheval.jsonl import iter_jsonl
 
 from .types import Decoding, Observation
 
@@ -29,20 +29,8 @@ def load_summaries(path: Path) -> dict[Key, str]:
     Raises:
         DataError: unreadable file, bad JSON, missing/ill-typed fields, duplicate keys (with line).
     """
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"cannot read precomputed summaries: {exc}", path=path) from exc
     table: dict[Key, str] = {}
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        if not line.strip():
-            continue
-        try:
-            rec = json.loads(line)
-        except json.JSONDecodeError as exc:
-            raise DataError(f"not JSON: {exc.msg}", path=path, line=lineno) from exc
-        if not isinstance(rec, dict):
-            raise DataError("expected a JSON object per line", path=path, line=lineno)
+    for lineno, rec in iter_jsonl(path, what="precomputed summaries"):
         ep, step, summary, view = (rec.get(k) for k in ("episode_id", "step", "summary", "view"))
         if not isinstance(ep, str) or not isinstance(summary, str):
             raise DataError('need string fields "episode_id" and "summary"', path=path, line=lineno)

@@ -8,7 +8,6 @@ fail (missing or corrupt image): that is :class:`ObservationFailure`, recorded o
 from __future__ import annotations
 
 import hashlib
-import json
 import logging
 import os
 import re
@@ -19,6 +18,7 @@ from pathlib import Path
 from typing import Any, Protocol
 
 from vheval.errors import DataError
+from vheval.jsonl import iter_jsonl
 from vheval.pipeline.cache import stable_hash
 from vheval.pipeline.calls import InputFailure
 
@@ -123,20 +123,8 @@ class PrerenderedObservations:
         self.manifest = manifest
         self.entries: dict[tuple[str, int, str], Path] = {}
         self._hashes: dict[Path, str] = {}
-        try:
-            text = manifest.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise DataError("observations manifest not found", path=manifest) from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise DataError(f"observations manifest cannot be read: {exc}", path=manifest) from None
-        for number, line in enumerate(text.splitlines(), start=1):
-            if not line.strip():
-                continue
-            try:
-                obj = json.loads(line)
-            except json.JSONDecodeError as exc:
-                raise DataError(f"not JSON: {exc.msg}", path=manifest, line=number) from None
-            if not isinstance(obj, dict) or not {"episode_id", "image"} <= set(obj):
+        for number, obj in iter_jsonl(manifest, what="observations manifest"):
+            if not {"episode_id", "image"} <= set(obj):
                 raise DataError(
                     'expected {"episode_id", "step", "view", "image"}', path=manifest, line=number
                 )

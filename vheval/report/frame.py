@@ -18,6 +18,7 @@ from typing import Any
 import pandas as pd
 
 from vheval.errors import ConfigError, DataError
+from vheval.jsonl import iter_jsonl
 
 __all__ = [
     "COLUMNS",
@@ -216,29 +217,18 @@ def iter_records(path: str | Path) -> Iterator[dict[str, Any]]:
         DataError: a line is not JSON or has another schema version (names file and line).
     """
     path = Path(path)
-    try:
-        handle = path.open(encoding="utf-8")
-    except OSError as exc:
-        raise DataError(f"cannot read: {exc.strerror}", path=path) from None
-    with handle:
-        for lineno, line in enumerate(handle, start=1):
-            if not line.strip():
-                continue
-            try:
-                obj = json.loads(line)
-            except json.JSONDecodeError as exc:
-                raise DataError(f"invalid JSON ({exc.msg})", path=path, line=lineno) from None
-            _check_version(obj, path, lineno)
-            for key in ("episode_id", "env_id", "seed"):
-                if key not in obj:
-                    raise DataError(f"record is missing {key!r}", path=path, line=lineno)
-            if not isinstance(obj["seed"], int) or isinstance(obj["seed"], bool):
-                raise DataError(f"record seed must be an integer, got {obj['seed']!r}",
-                                path=path, line=lineno)
-            if not isinstance(obj["env_id"], str) or not isinstance(obj["episode_id"], str | int):
-                raise DataError("record env_id must be a string and episode_id a string or "
-                                "integer", path=path, line=lineno)
-            yield obj
+    for lineno, obj in iter_jsonl(path, what="records"):
+        _check_version(obj, path, lineno)
+        for key in ("episode_id", "env_id", "seed"):
+            if key not in obj:
+                raise DataError(f"record is missing {key!r}", path=path, line=lineno)
+        if not isinstance(obj["seed"], int) or isinstance(obj["seed"], bool):
+            raise DataError(f"record seed must be an integer, got {obj['seed']!r}",
+                            path=path, line=lineno)
+        if not isinstance(obj["env_id"], str) or not isinstance(obj["episode_id"], str | int):
+            raise DataError("record env_id must be a string and episode_id a string or "
+                            "integer", path=path, line=lineno)
+        yield obj
 
 
 def load_frame(paths: Sequence[str | Path]) -> pd.DataFrame:

@@ -1,0 +1,35 @@
+"""``iter_jsonl``: every malformed input is a DataError naming the file and line."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from vheval.errors import DataError
+from vheval.jsonl import iter_jsonl
+
+
+@pytest.mark.parametrize(("content", "line", "message"), [
+    (b'{"a": 1}\n{oops\n', 2, "not JSON"),
+    (b'{"a": 1}\n[1, 2]\n', 2, "JSON object per line"),
+    (b'{"a": 1}\n\n{"b": "\xff\xfe"}\n', 3, "not UTF-8"),
+])
+def test_bad_lines_name_file_and_line(tmp_path: Path, content: bytes, line: int,
+                                      message: str) -> None:
+    path = tmp_path / "x.jsonl"
+    path.write_bytes(content)
+    with pytest.raises(DataError, match=message) as info:
+        list(iter_jsonl(path, what="demo file"))
+    assert info.value.path == str(path) and info.value.line == line
+
+
+def test_missing_file(tmp_path: Path) -> None:
+    with pytest.raises(DataError, match="demo file not found"):
+        list(iter_jsonl(tmp_path / "nope.jsonl", what="demo file"))
+
+
+def test_blank_lines_are_skipped_and_numbers_kept(tmp_path: Path) -> None:
+    path = tmp_path / "ok.jsonl"
+    path.write_text('\n{"a": 1}\n  \n{"a": 2}\n')
+    assert [(n, o["a"]) for n, o in iter_jsonl(path, what="x")] == [(2, 1), (4, 2)]
