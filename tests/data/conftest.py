@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 import json
 import tarfile
 from collections.abc import Callable, Iterator
@@ -11,6 +10,8 @@ from pathlib import Path
 import pytest
 
 from vheval.data.graphs import clear_graph_cache
+
+from .archives import write_tar
 
 PROGRAM_TXT = (
     "programs_processed_precond_nograb_morepreconds/executable_programs/TrimmedTestScene1_graph/"
@@ -48,15 +49,6 @@ def tar_names(program_archive: Path) -> list[str]:
     with tarfile.open(program_archive, "r:xz") as tf:
         return [m.name for m in tf.getmembers() if m.isfile()]
 
-
-def write_tar(path: Path, files: dict[str, bytes], mode: str = "w:xz") -> Path:
-    """Write ``files`` (member -> bytes) as a tar archive in the given order."""
-    with tarfile.open(path, mode) as tf:
-        for name, data in files.items():
-            info = tarfile.TarInfo(name)
-            info.size = len(data)
-            tf.addfile(info, io.BytesIO(data))
-    return path
 
 
 def tiny_dataset() -> dict[str, bytes]:

@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import io
 import os
-import tarfile
 import zipfile
 from pathlib import Path
 
@@ -14,14 +12,7 @@ from vheval.data import open_source
 from vheval.data.sources import DirSource, TarSource, ZipSource
 from vheval.errors import DataError
 
-
-def _write_tar(path: Path, files: dict[str, bytes], mode: str = "w:xz") -> Path:
-    with tarfile.open(path, mode) as tf:
-        for name, data in files.items():
-            info = tarfile.TarInfo(name)
-            info.size = len(data)
-            tf.addfile(info, io.BytesIO(data))
-    return path
+from .archives import write_tar
 
 
 def _all_kinds(tmp_path: Path, files: dict[str, bytes]) -> list[Path]:
@@ -33,7 +24,7 @@ def _all_kinds(tmp_path: Path, files: dict[str, bytes]) -> list[Path]:
     with zipfile.ZipFile(z, "w", zipfile.ZIP_DEFLATED) as zf:
         for name, data in files.items():
             zf.writestr(name, data)
-    tars = [_write_tar(tmp_path / f"a{suffix}", files, mode)
+    tars = [write_tar(tmp_path / f"a{suffix}", files, mode)
             for suffix, mode in ((".tar", "w"), (".tar.gz", "w:gz"), (".tar.xz", "w:xz"),
                                  (".tar.bz2", "w:bz2"))]
     return [d, z, *tars]
@@ -59,7 +50,7 @@ def test_kind_is_chosen_by_path(tmp_path: Path, tiny_files: dict[str, bytes]) ->
 
 def test_tar_streams_in_archive_order(tmp_path: Path, tiny_files: dict[str, bytes]) -> None:
     order = list(reversed(tiny_files))
-    path = _write_tar(tmp_path / "r.tar.xz", {k: tiny_files[k] for k in order})
+    path = write_tar(tmp_path / "r.tar.xz", {k: tiny_files[k] for k in order})
     assert [n for n, _ in open_source(path).iter_members()] == order
 
 
@@ -75,7 +66,7 @@ def test_shared_archive_read_in_place(program_archive: Path, tar_names: list[str
 
 def test_tar_member_index_is_cached(tmp_path: Path, tiny_files: dict[str, bytes],
                                     monkeypatch: pytest.MonkeyPatch) -> None:
-    path = _write_tar(tmp_path / "c.tar.xz", tiny_files)
+    path = write_tar(tmp_path / "c.tar.xz", tiny_files)
     first = open_source(path).names()
     index_dir = Path(os.environ["VHEVAL_CACHE"]) / "archive-index"
     assert len(list(index_dir.glob("*.json"))) == 1
@@ -90,7 +81,7 @@ def test_tar_member_index_is_cached(tmp_path: Path, tiny_files: dict[str, bytes]
 def test_truncated_tar_is_a_data_error(tmp_path: Path, tiny_files: dict[str, bytes],
                                        suffix: str, mode: str) -> None:
     big = {**tiny_files, "pad/big.json": b'{"x": "' + b"ab" * 40000 + b'"}'}
-    path = _write_tar(tmp_path / f"t{suffix}", big, mode)
+    path = write_tar(tmp_path / f"t{suffix}", big, mode)
     path.write_bytes(path.read_bytes()[: path.stat().st_size // 2])
     with pytest.raises(DataError) as exc:
         list(open_source(path).iter_members())
