@@ -1,11 +1,15 @@
 """Shared CLI plumbing: option aliases, the error boundary, consoles.
 
-Only here are library errors turned into messages and exit codes:
-0 ok, 1 error (or a CI-gate regression in ``vheval compare``), 2 usage/config error.
+Only here are library errors turned into messages and exit codes (the scheme is in
+``vheval.errors``): 0 ok; 1 the thing checked failed (a regression, a non-executable program);
+2 usage, configuration or input error; 3 an unexpected runtime failure.
 """
 
 from __future__ import annotations
 
+import os
+import sys
+import traceback
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
@@ -14,12 +18,13 @@ from rich.console import Console
 from rich.markup import escape
 from typer.core import TyperGroup
 
-from vheval.errors import VhevalError
+from vheval.errors import EXIT_RUNTIME, VhevalError
 
 if TYPE_CHECKING:  # typer >= 0.29 vendors click; its Context is the supertype's
     from typer._click.core import Context
 
-__all__ = ["DataOpt", "JsonOpt", "VhevalGroup", "console", "err_console", "fail"]
+__all__ = ["DataOpt", "JsonOpt", "VhevalGroup", "console", "err_console", "fail",
+           "fail_unexpected"]
 
 console = Console()
 err_console = Console(stderr=True)
@@ -41,8 +46,39 @@ def fail(exc: VhevalError) -> None:
         err_console.print(f"[bold]fix:[/] {escape(exc.hint)}", highlight=False, soft_wrap=True)
 
 
+def fail_unexpected(exc: BaseException) -> None:
+    """One paragraph for a bug or an environment failure vheval did not anticipate (exit 3).
+
+    The traceback is shown only with ``VHEVAL_DEBUG=1``; users get the type, the message and
+    where to look, never a wall of frames.
+    """
+    where = ""
+    tb = traceback.extract_tb(exc.__traceback__)
+    if tb:
+        last = tb[-1]
+        where = f" (at {Path(last.filename).name}:{last.lineno})"
+    err_console.print(
+        f"[bold red]internal error:[/] {escape(type(exc).__name__)}: {escape(str(exc))}"
+        f"{escape(where)}",
+        highlight=False, soft_wrap=True,
+    )
+    err_console.print(
+        "[bold]fix:[/] this is a vheval bug or an environment failure; rerun with VHEVAL_DEBUG=1 "
+        "for the traceback and report it. Finished work in the run directory is kept.",
+        highlight=False, soft_wrap=True,
+    )
+    if os.environ.get("VHEVAL_DEBUG"):
+        traceback.print_exception(exc, file=sys.stderr)
+
+
+def _is_click_control_flow(exc: BaseException) -> bool:
+    """Click/Typer's own exceptions (usage errors, Exit, Abort) keep their meaning and codes."""
+    mod = type(exc).__module__
+    return mod.startswith(("click", "typer"))
+
+
 class VhevalGroup(TyperGroup):
-    """Root command group: the single place where ``VhevalError`` becomes an exit code."""
+    """Root command group: the single place where an exception becomes an exit code."""
 
     def invoke(self, ctx: Context) -> Any:
         try:
@@ -50,3 +86,8 @@ class VhevalGroup(TyperGroup):
         except VhevalError as exc:
             fail(exc)
             raise typer.Exit(exc.exit_code) from None
+        except Exception as exc:
+            if _is_click_control_flow(exc):
+                raise
+            fail_unexpected(exc)
+            raise typer.Exit(EXIT_RUNTIME) from None

@@ -1,6 +1,12 @@
 """The error hierarchy. Library code raises these; only the CLI turns them into messages.
 
 Every message states what was expected, what arrived and, where one exists, the fix.
+
+Exit codes (one scheme for every command, see the README):
+0 ok; 1 the thing checked failed (``CheckFailed``: a significant regression in ``vheval compare``,
+a non-executable program in ``vheval check``); 2 usage, configuration or input error (``ConfigError``,
+``DataError``, ``AdapterError``, ``MetricInputError``, ...); 3 an unexpected runtime failure
+(``JavaError``, a bare ``VhevalError``, or any exception that is not a ``VhevalError``).
 """
 
 from __future__ import annotations
@@ -8,9 +14,15 @@ from __future__ import annotations
 from pathlib import Path
 
 __all__ = [
+    "EXIT_CHECK_FAILED",
+    "EXIT_INPUT",
+    "EXIT_OK",
+    "EXIT_RUNTIME",
     "AdapterError",
+    "CheckFailed",
     "ConfigError",
     "DataError",
+    "DownloadError",
     "GraphError",
     "JavaError",
     "MetricInputError",
@@ -18,6 +30,12 @@ __all__ = [
     "RegressionDetected",
     "VhevalError",
 ]
+
+
+EXIT_OK = 0
+EXIT_CHECK_FAILED = 1
+EXIT_INPUT = 2
+EXIT_RUNTIME = 3
 
 
 class VhevalError(Exception):
@@ -28,7 +46,7 @@ class VhevalError(Exception):
         hint: how to fix it, shown on its own line by the CLI.
     """
 
-    exit_code: int = 1
+    exit_code: int = EXIT_RUNTIME
 
     def __init__(self, message: str, *, hint: str | None = None) -> None:
         super().__init__(message)
@@ -42,7 +60,7 @@ class VhevalError(Exception):
 class ConfigError(VhevalError):
     """A setting, flag or config file is invalid. Raised before any work starts."""
 
-    exit_code = 2
+    exit_code = EXIT_INPUT
 
 
 class DataError(VhevalError):
@@ -54,6 +72,8 @@ class DataError(VhevalError):
         line: 1-based line number, when known.
         hint: the fix.
     """
+
+    exit_code = EXIT_INPUT
 
     def __init__(
         self,
@@ -81,6 +101,8 @@ class GraphError(DataError):
 class ProgramParseError(VhevalError):
     """A program could not be parsed in strict mode. Carries the 1-based line and column."""
 
+    exit_code = EXIT_INPUT
+
     def __init__(self, message: str, *, line: int, column: int, hint: str | None = None) -> None:
         super().__init__(f"line {line}, column {column}: {message}", hint=hint)
         self.line = line
@@ -88,18 +110,34 @@ class ProgramParseError(VhevalError):
 
 
 class AdapterError(VhevalError):
-    """A SUM/APM adapter or checkpoint cannot be built or loaded."""
+    """A SUM/APM adapter or checkpoint cannot be built or loaded (missing, misspelled, refused)."""
+
+    exit_code = EXIT_INPUT
 
 
 class MetricInputError(VhevalError):
     """Inputs to a metric are inconsistent (ids missing on one side, wrong types...)."""
 
+    exit_code = EXIT_INPUT
+
+
+class DownloadError(VhevalError):
+    """A download failed (no network, a broken transfer): the environment, not the input."""
+
+    exit_code = EXIT_RUNTIME
+
 
 class JavaError(VhevalError):
-    """A Java-backed scorer is unavailable, failed or timed out."""
+    """A Java-backed scorer failed or timed out at run time."""
+
+    exit_code = EXIT_RUNTIME
 
 
-class RegressionDetected(VhevalError):
-    """``vheval compare`` found a significant regression (exit code 3 is reserved for CI gates)."""
+class CheckFailed(VhevalError):
+    """The thing a command checks failed (a regression, a non-executable program): exit 1."""
 
-    exit_code = 1
+    exit_code = EXIT_CHECK_FAILED
+
+
+class RegressionDetected(CheckFailed):
+    """``vheval compare`` found a significant regression."""

@@ -13,7 +13,7 @@ from vheval_cli._common import VhevalGroup
 from vheval_cli.app import app
 
 from vheval import __version__
-from vheval.errors import ConfigError, DataError
+from vheval.errors import AdapterError, CheckFailed, ConfigError, DataError, JavaError
 
 runner = CliRunner()
 
@@ -60,8 +60,11 @@ def _boom_app(exc: Exception) -> typer.Typer:
 
 @pytest.mark.parametrize(
     ("exc", "code"),
-    [(DataError("bad JSON", path="g.json", line=3, hint="fix the file"), 1),
-     (ConfigError("unknown key 'x'", hint="remove it"), 2)],
+    [(DataError("bad JSON", path="g.json", line=3, hint="fix the file"), 2),
+     (ConfigError("unknown key 'x'", hint="remove it"), 2),
+     (AdapterError("checkpoint folder ./ckpt does not exist", hint="train one"), 2),
+     (CheckFailed("exec_rate regressed", hint="look at the run"), 1),
+     (JavaError("METEOR died", hint="rerun"), 3)],
 )
 def test_library_errors_become_one_paragraph_and_exit_code(exc: Exception, code: int) -> None:
     result = runner.invoke(_boom_app(exc), ["boom"])
@@ -69,6 +72,28 @@ def test_library_errors_become_one_paragraph_and_exit_code(exc: Exception, code:
     assert "Traceback" not in result.output
     assert str(exc).splitlines()[0].split(": ")[-1] in result.output
     assert "fix" in result.output
+
+
+def test_unexpected_exception_is_one_paragraph_and_exit_3(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.delenv("VHEVAL_DEBUG", raising=False)
+    result = runner.invoke(_boom_app(KeyError("surprise")), ["boom"])
+    assert result.exit_code == 3
+    assert "Traceback" not in result.output
+    assert "internal error" in result.output and "KeyError" in result.output
+    assert "VHEVAL_DEBUG=1" in result.output
+
+
+def test_unexpected_exception_traceback_only_when_debugging(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("VHEVAL_DEBUG", "1")
+    result = runner.invoke(_boom_app(ValueError("bad")), ["boom"])
+    assert result.exit_code == 3 and "Traceback" in result.output
+
+
+def test_usage_errors_keep_click_exit_2() -> None:
+    result = runner.invoke(_boom_app(ValueError("unused")), ["boom", "--no-such-flag"])
+    assert result.exit_code == 2 and "internal error" not in result.output
 
 
 def test_data_error_names_file_and_line() -> None:

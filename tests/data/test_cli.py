@@ -72,7 +72,7 @@ def test_info_lists_problems_per_file(tmp_path: Path, tiny_files: dict[str, byte
 
 def test_info_missing_root_is_a_clean_error(tmp_path: Path) -> None:
     res = runner.invoke(app, ["data", "info", "--data", str(tmp_path / "nope")])
-    assert res.exit_code == 1
+    assert res.exit_code == 2
     assert "data root not found" in _flat(res.output) and "Traceback" not in res.output
 
 
@@ -82,7 +82,7 @@ def test_fetch_offline_fails_fast(tmp_path: Path, monkeypatch: pytest.MonkeyPatc
 
     monkeypatch.setattr(socket, "create_connection", offline)
     res = runner.invoke(app, ["data", "fetch", "--data", str(tmp_path / "r")])
-    assert res.exit_code == 1
+    assert res.exit_code == 3
     assert "cannot reach" in _flat(res.output) and "internet" in _flat(res.output)
 
 

@@ -101,11 +101,11 @@ def test_score_table_shows_x100_and_footnote(monkeypatch: pytest.MonkeyPatch,
     assert "[1] SPICE unavailable" in result.stdout
 
 
-def test_score_bad_file_exits_1_naming_the_line(tmp_path: Path) -> None:
+def test_score_bad_file_exits_2_naming_the_line(tmp_path: Path) -> None:
     refs = _write(tmp_path / "r.jsonl", '{"id": 1, "refs": ["a"]}\nnot json\n')
     hyps = _write(tmp_path / "h.json", '{"1": ["walk"]}')
     result = runner.invoke(app, ["score", "--refs", str(refs), "--hyps", str(hyps)])
-    assert result.exit_code == 1
+    assert result.exit_code == 2
     assert "r.jsonl:2" in result.output.replace("\n", "")
 
 
@@ -118,7 +118,7 @@ def test_setup_spice_offline_fails_clearly(monkeypatch: pytest.MonkeyPatch,
 
     monkeypatch.setattr(S.urllib.request, "urlopen", offline)
     result = runner.invoke(app, ["setup", "spice", "--dest", str(tmp_path)])
-    assert result.exit_code == 1
+    assert result.exit_code == 3
     assert "could not download" in result.output and "VHEVAL_CORENLP_DIR" in result.output
 
 

@@ -28,11 +28,11 @@ def test_report_usage_errors(make_run, tmp_path: Path) -> None:
     assert missing.exit_code == 2
 
 
-def test_report_malformed_run_exit_1_names_file(make_run, tmp_path: Path) -> None:
+def test_report_malformed_run_exit_2_names_file(make_run, tmp_path: Path) -> None:
     run = make_run("a")
     (run / "scores.json").write_text('{"schema_version": 9}')
     res = runner.invoke(app, ["report", str(run), "--out", str(tmp_path / "o")])
-    assert res.exit_code == 1 and "scores.json" in res.output and "schema_version" in res.output
+    assert res.exit_code == 2 and "scores.json" in res.output and "schema_version" in res.output
 
 
 def test_report_from_scores_only(make_run, tmp_path: Path) -> None:

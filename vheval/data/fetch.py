@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from urllib.parse import urlsplit
 
-from vheval.errors import DataError
+from vheval.errors import DataError, DownloadError
 
 __all__ = ["RELEASES", "FetchResult", "Release", "fetch", "verify_file"]
 
@@ -133,7 +133,7 @@ def _probe(urls: list[str], timeout: float) -> None:
         try:
             socket.create_connection((host, port), timeout=timeout).close()
         except OSError as exc:
-            raise DataError(
+            raise DownloadError(
                 f"cannot reach {host}:{port} ({exc.__class__.__name__}: {exc}); vheval data fetch "
                 "needs internet access",
                 hint="run it on a machine with internet and copy the data root, or point --data "
@@ -156,8 +156,8 @@ def _download(url: str, dest: Path, timeout: float,
                     progress(dest.name, n, int(total) if total else None)
     except (urllib.error.URLError, OSError) as exc:
         tmp.unlink(missing_ok=True)
-        raise DataError(f"download failed: {exc}", path=url,
-                        hint="check the connection and run `vheval data fetch` again") from None
+        raise DownloadError(f"{url}: download failed: {exc}",
+                            hint="check the connection and run `vheval data fetch` again") from None
     os.replace(tmp, dest)
 
 

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vheval.errors import VhevalError
+from vheval.errors import DownloadError, VhevalError
 from vheval.metrics import java as _java
 from vheval.paths import cache_dir
 
@@ -202,7 +202,7 @@ def setup_spice(dest: Path | None = None, *, timeout_s: float = 20.0) -> SetupRe
             part = folder / (jar + ".part")
             sha1 = _download(url, part, timeout_s)
         except (urllib.error.URLError, OSError, TimeoutError) as exc:
-            raise VhevalError(
+            raise DownloadError(
                 f"could not download {url}: {exc}",
                 hint=f"on a machine with internet run `vheval setup spice`, or copy {jar} (from "
                 "https://nlp.stanford.edu/software/stanford-corenlp-full-2015-12-09.zip) into "
