@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.markup import escape
 from vheval_cli._common import DataOpt, JsonOpt, console, err_console
 
 BenchmarkOpt = Annotated[str | None, typer.Option(help="Benchmark name (demo, vh7).")]
@@ -113,6 +114,9 @@ def run(
     console.print(f"{result.n_records} records ({result.n_new} new; cache {result.cache_hits} "
                   f"hits, {result.cache_misses} misses) in {result.elapsed_s:.1f}s; "
                   f"{result.n_train} training episodes {seen}", highlight=False)
+    for warning in result.warnings:
+        err_console.print(f"[bold yellow]warning:[/] {escape(warning)}", highlight=False,
+                          soft_wrap=True)
     for metric, why in sorted(result.scores.get("unavailable", {}).items()):
         console.print(f"n/a {metric}: {why}", highlight=False, markup=False)
     console.print(f"run directory: [bold]{result.run_dir}[/]", highlight=False)

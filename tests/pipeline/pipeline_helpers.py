@@ -69,3 +69,33 @@ def write_manifest(root: Path, entries: dict[str, str | None]) -> Path:
 
 
 ScriptedFactory = Callable[[dict[str, Any]], Scripted]
+
+
+@dataclass
+class PixelSummarizer:
+    """A torch-free SUM that reads the image (its size and mean colour) and nothing else."""
+
+    name: str = "pixels"
+    decoding: Decoding = field(default_factory=Decoding)
+    output_depends_on: frozenset[str] = frozenset({"image"})
+    calls: list[int] = field(default_factory=list)
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": self.name, "args": {}, "checkpoint_digest": "pixels-v1"}
+
+    def summarize(self, observations: Sequence[Any]) -> list[str]:
+        self.calls.append(len(observations))
+        out = []
+        for obs in observations:
+            if obs.image is None:
+                raise ValueError("the pixels SUM needs an image")
+            from PIL import ImageStat
+
+            mean = tuple(int(v) for v in ImageStat.Stat(obs.image.convert("RGB")).mean)
+            out.append(f"an image of {obs.image.size[0]}x{obs.image.size[1]} pixels, mean {mean}")
+        return out
+
+
+def build_pixels(arg: str | None, **_: Any) -> PixelSummarizer:
+    """Registry factory for :class:`PixelSummarizer` (``--sum pixels``)."""
+    return PixelSummarizer()

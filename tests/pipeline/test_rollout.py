@@ -14,7 +14,7 @@ from vheval.pipeline.observe import PrerenderedObservations
 from vheval.pipeline.rollout import EpisodeInput, Models, rollout_closed, rollout_open
 from vheval.program import parse_program
 
-from .pipeline_helpers import GOLD, Scripted, make_episode, write_manifest
+from .pipeline_helpers import GOLD, PixelSummarizer, Scripted, make_episode, write_manifest
 
 
 def _inputs(scene1: tuple[Path, dict[str, Any]], n: int, goal: bool = True) -> list[EpisodeInput]:
@@ -26,9 +26,11 @@ def _inputs(scene1: tuple[Path, dict[str, Any]], n: int, goal: bool = True) -> l
 
 
 def _models(tmp_path: Path, predictor: Any, manifest_kinds: dict[str, str | None],
-            cap: int = 4096) -> Models:
+            cap: int = 4096, summarizer: Any = None) -> Models:
+    """Models over a pre-rendered manifest; the SUM reads the images (``PixelSummarizer``)
+    unless the test names another."""
     source = PrerenderedObservations(write_manifest(tmp_path, manifest_kinds))
-    return Models(build_summarizer("oracle"), predictor, OutputCache(None, enabled=False),
+    return Models(summarizer or PixelSummarizer(), predictor, OutputCache(None, enabled=False),
                   source, "auto", cap)
 
 
@@ -48,7 +50,7 @@ def test_open_loop_classifies_each_bad_output(scene1: tuple[Path, dict[str, Any]
     recs = rollout_open(_models(tmp_path, Scripted(script), kinds), inputs, semantics="vh-dataset")
     by = {r["episode_id"]: r for r in recs}
     assert by["t/0"]["executable"] and by["t/0"]["success"] and by["t/0"]["failure_stage"] is None
-    assert by["t/0"]["summary"].startswith("I am in the")
+    assert by["t/0"]["summary"].startswith("an image of 16x16 pixels")
     assert (by["t/1"]["error_category"], by["t/1"]["failure_stage"]) == ("empty_output", "action")
     assert not by["t/1"]["executable"] and by["t/1"]["exec_rate"] == 0.0
     assert (by["t/2"]["error_category"], by["t/2"]["failure_stage"]) == ("parse_error", "action")
@@ -106,7 +108,9 @@ def test_closed_loop_failures_and_end_token(scene1: tuple[Path, dict[str, Any]],
         "t/0": after(1, "[END]"),  # one step, then END
         "t/1": after(1, "[GRAB] <unicorn> (1)"),  # fails at step 1
         "t/2": after(0, "%%%% garbage"),  # unparsable at step 0
-        "t/3": lambda req: "[WALK] <home_office> (1.319)",  # never ends: max_steps
+        # never ends (two steps in turn): max_steps
+        "t/3": lambda req: ("[WALK] <home_office> (1.319)" if len(req.history) % 2 == 0
+                            else "[WALK] <computer> (1.417)"),
     }
     models = Models(build_summarizer("oracle"), Scripted(script), OutputCache(None, enabled=False),
                     _AllSteps(tmp_path), "auto", 4096)
@@ -157,7 +161,7 @@ def test_closed_loop_summary_failure_mid_episode(scene1: tuple[Path, dict[str, A
     def gold_step(req: Any) -> str:
         return GOLD.splitlines()[len(req.history)]
 
-    models = Models(build_summarizer("oracle"), Scripted({"t/0": gold_step}),
+    models = Models(PixelSummarizer(), Scripted({"t/0": gold_step}),
                     OutputCache(None, enabled=False), StepZeroOnly(tmp_path), "auto", 4096)
     (rec,) = rollout_closed(models, inputs, semantics="vh-dataset", max_steps=5)
     assert [s["ok"] for s in rec["steps"]] == [True, False]
@@ -186,3 +190,26 @@ def test_sampling_adapters_decode_with_the_run_seed(scene1: tuple[Path, dict[str
         out.setdefault(seed, []).append(rec["executable"])
     assert out == {0: [True, True], 1: [False]}
     assert len(sampler.calls) == 2  # the second seed-0 pass is served from the cache
+
+
+def test_closed_loop_stops_a_step_repeated_past_the_limit(scene1: tuple[Path, dict[str, Any]],
+                                                          tmp_path: Path) -> None:
+    """An APM repeating one step (a program-mode checkpoint in a closed loop) is stopped with
+    its own category instead of scoring 100% executed until max_steps."""
+    from vheval.pipeline.rollout import REPEAT_LIMIT
+
+    inputs = _inputs(scene1, 2, goal=False)
+    walk = "[WALK] <home_office> (1.319)"
+    twice = lambda req: walk if len(req.history) < 2 else "[END]"
+    models = Models(build_summarizer("oracle"), Scripted({"t/0": lambda req: walk, "t/1": twice}),
+                    OutputCache(None, enabled=False), _AllSteps(tmp_path), "auto", 4096)
+    recs = {r["episode_id"]: r for r in rollout_closed(models, inputs, semantics="vh-dataset",
+                                                        max_steps=30)}
+    rec = recs["t/0"]
+    assert [s["ok"] for s in rec["steps"]] == [True] * REPEAT_LIMIT + [False]
+    assert (rec["error_category"], rec["failure_stage"]) == ("apm:repeated_step", "action")
+    assert rec["first_failed_step"] == REPEAT_LIMIT and not rec["executable"]
+    assert rec["exec_rate"] == REPEAT_LIMIT / (REPEAT_LIMIT + 1)
+    assert rec["predicted_program"].splitlines() == [walk] * (REPEAT_LIMIT + 1)
+    # repeating a step up to the limit is allowed (the dataset does it)
+    assert recs["t/1"]["executable"] and len(recs["t/1"]["steps"]) == 2

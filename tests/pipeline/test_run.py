@@ -215,7 +215,20 @@ def test_config_errors_stop_before_any_work(tmp_path: Path) -> None:
         run(_cfg(output=tmp_path / "x", apm="gold", metrics=FAST, progress=False, limit=2))
 
 
-def test_prerendered_observations_with_a_broken_image(tmp_path: Path) -> None:
+@pytest.fixture
+def pixels_sum(monkeypatch: pytest.MonkeyPatch) -> str:
+    """Registers ``--sum pixels`` (a torch-free SUM that reads the image) for one test."""
+    from vheval.models.registry import SUMMARIZERS
+
+    from .pipeline_helpers import build_pixels
+
+    monkeypatch.setattr(SUMMARIZERS, "_entries", dict(SUMMARIZERS._entries))
+    monkeypatch.setattr(SUMMARIZERS, "_loaded", dict(SUMMARIZERS._loaded))
+    SUMMARIZERS.add("pixels", build_pixels)
+    return "pixels"
+
+
+def test_prerendered_observations_with_a_broken_image(tmp_path: Path, pixels_sum: str) -> None:
     from PIL import Image
 
     from vheval.pipeline.selection import select
@@ -232,8 +245,8 @@ def test_prerendered_observations_with_a_broken_image(tmp_path: Path) -> None:
                                  "image": image.name}))
     manifest = tmp_path / "obs.jsonl"
     manifest.write_text("\n".join(lines) + "\n")
-    result = run(_cfg(observations=manifest, limit=3, output=tmp_path / "run",
-                           metrics=FAST, progress=False))
+    result = run(_cfg(sum=pixels_sum, observations=manifest, limit=3, output=tmp_path / "run",
+                      metrics=FAST, progress=False))
     recs = read_records(result.run_dir / "records.jsonl")
     stages = [r["failure_stage"] for r in recs]
     assert stages[1] == "summary" and recs[1]["error_category"] == "observation:corrupt"

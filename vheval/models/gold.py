@@ -40,6 +40,8 @@ class GoldPredictor:
     programs: dict[str, str] = field(default_factory=dict)
     name: str = "gold"
     decoding: Decoding = field(default_factory=Decoding)
+    output_depends_on: ClassVar[frozenset[str]] = frozenset({"episode", "history", "mode"})
+    """The episode's gold program (its id and content), cut by history and mode."""
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, "args": {}, "checkpoint_digest": "gold-v1", "decoding": None}

@@ -65,6 +65,13 @@ class HFSeq2Seq:
     (``vheval train apm``): decoding is then constrained to well-formed steps over the
     request's scene objects. None: unconstrained."""
 
+    @property
+    def output_depends_on(self) -> frozenset[str]:
+        """The prompt (:func:`~vheval.models.prompt.apm_input`: task, summary, history, mode),
+        plus the state when decoding is constrained to the scene's objects."""
+        deps = {"task", "summary", "history", "mode"}
+        return frozenset(deps | {"state"} if self.grammar is not None else deps)
+
     def describe(self) -> dict[str, Any]:
         out: dict[str, Any] = {
             "name": self.name,

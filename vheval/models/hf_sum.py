@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 from vheval.errors import AdapterError
 
@@ -49,6 +49,8 @@ class HFCaptioner:
     tokenizer: Any
     device: str = "cpu"
     decoding: Decoding = field(default_factory=lambda: SUM_DECODING)
+    output_depends_on: ClassVar[frozenset[str]] = frozenset({"image"})
+    """A captioner sees the image and nothing else (no prompt text)."""
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, "args": {"checkpoint": self.checkpoint.source},

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 from vheval.errors import AdapterError
 
@@ -99,6 +99,8 @@ class OracleSummarizer:
     max_items: int = 8
     name: str = "oracle"
     decoding: Decoding = field(default_factory=Decoding)
+    output_depends_on: ClassVar[frozenset[str]] = frozenset({"state"})
+    """The text is a function of the state graph alone."""
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, "args": {"max_items": self.max_items},

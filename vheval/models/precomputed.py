@@ -2,21 +2,25 @@
 
 One object per line: ``{"episode_id": str, "step": int, "summary": str}``, optionally with
 ``"view"`` (then it only answers observations of that view; lines without ``view`` answer all).
-The file is read and validated when the adapter is built, before any work.
+The file is read and validated when the adapter is built, before any work. Its output depends on
+the episode (id, step, view) only, never on the image, so the pipeline never shares one line
+between episodes that start in the same state; an observation without a line fails that episode
+with ``sum:missing_summary`` (:class:`~vheval.models.types.OutputUnavailable`).
 """
 
 from __future__ import annotations
 
 import hashlib
+import json
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 from vheval.errors import AdapterError, DataError
 from vheval.jsonl import iter_jsonl
 
-from .types import Decoding, Observation
+from .types import Decoding, Observation, OutputUnavailable
 
 __all__ = ["PrecomputedSummarizer", "build", "load_summaries"]
 
@@ -54,6 +58,8 @@ class PrecomputedSummarizer:
     digest: str
     name: str = "precomputed"
     decoding: Decoding = field(default_factory=Decoding)
+    output_depends_on: ClassVar[frozenset[str]] = frozenset({"episode"})
+    """A line answers one (episode, step, view): the image plays no part."""
 
     def describe(self) -> dict[str, Any]:
         return {"name": self.name, "args": {"path": str(self.path)},
@@ -66,9 +72,11 @@ class PrecomputedSummarizer:
             if found is None:
                 found = self.table.get((obs.episode_id, obs.step, None))
             if found is None:
-                raise AdapterError(
+                raise OutputUnavailable(
+                    "sum:missing_summary",
                     f"{self.path} has no summary for episode {obs.episode_id!r} step {obs.step} "
-                    f"(view {obs.view!r})"
+                    f"(view {obs.view!r}); add a line like {{\"episode_id\": "
+                    f"{json.dumps(obs.episode_id)}, \"step\": {obs.step}, \"summary\": \"...\"}}",
                 )
             out.append(found)
         return out

@@ -19,7 +19,7 @@ import re
 from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, ClassVar
 
 from vheval.errors import AdapterError
 
@@ -96,6 +96,10 @@ class RetrievalPredictor:
     equivalence: Mapping[str, Sequence[str]] | None = None
     name: str = "retrieval"
     decoding: Decoding = field(default_factory=Decoding)
+    output_depends_on: ClassVar[frozenset[str]] = frozenset(
+        {"task", "summary", "history", "mode", "state", "training"})
+    """The query (summary, title, description), the index (the training episodes), the history
+    and mode, and the state the program is re-grounded in."""
     _programs: list[str] = field(default_factory=list)
     _index: TfidfIndex | None = None
     _fit_ids: list[str] = field(default_factory=list)

@@ -9,7 +9,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any, Literal, Protocol, runtime_checkable
 
-from vheval.errors import ConfigError
+from vheval.errors import AdapterError, ConfigError
 
 if TYPE_CHECKING:
     from PIL.Image import Image
@@ -17,14 +17,18 @@ if TYPE_CHECKING:
     from vheval.data.episode import Episode
 
 __all__ = [
+    "APM_INPUTS",
     "END_TOKEN",
+    "SUM_INPUTS",
     "ActionPredictor",
     "ActionRequest",
     "Decoding",
     "Mode",
     "Observation",
+    "OutputUnavailable",
     "SceneSummarizer",
     "Strategy",
+    "output_dependencies",
 ]
 
 Strategy = Literal["greedy", "beam", "sample"]
@@ -32,6 +36,68 @@ Mode = Literal["program", "next_step"]
 
 #: what an APM returns in ``next_step`` mode when it has nothing more to do
 END_TOKEN = "[END]"
+
+#: What a SUM's output may depend on (its ``output_depends_on``): ``image`` the observation
+#: image (for rendered images: render version, view, size, state and geometry; for a user's
+#: file: its SHA-256 and the view), ``state`` the state graph at that step, ``episode`` which
+#: episode (id and content), step and view it is. See docs/design/pipeline.md, "Cache".
+SUM_INPUTS: frozenset[str] = frozenset({"image", "state", "episode"})
+#: What an APM's output may depend on: ``episode`` (the episode's id and content: title,
+#: description, gold program, goal), ``env`` (env id), ``task`` (title and description),
+#: ``summary``, ``history``, ``mode``, ``state`` (the current state graph) and ``training``
+#: (the ids and content of the episodes ``fit`` was given).
+APM_INPUTS: frozenset[str] = frozenset(
+    {"episode", "env", "task", "summary", "history", "mode", "state", "training"})
+
+
+def output_dependencies(model: object, kind: Literal["sum", "apm"]) -> frozenset[str]:
+    """What ``model``'s output depends on: its ``output_depends_on`` declaration, or, for an
+    adapter that declares nothing, every input of its kind (never shared across episodes).
+
+    The pipeline builds the dedupe and cache key of each call from exactly these inputs plus the
+    adapter's ``describe()`` (checkpoint digest) and decoding, so an adapter that reads an input
+    it did not declare would be served another item's output: declare generously.
+
+    Raises:
+        AdapterError: an empty declaration or an unknown input name.
+    """
+    allowed = SUM_INPUTS if kind == "sum" else APM_INPUTS
+    declared = getattr(model, "output_depends_on", None)
+    if declared is None:
+        return allowed
+    if isinstance(declared, str) or not all(isinstance(d, str) for d in declared):
+        raise AdapterError(f"{kind.upper()} {getattr(model, 'name', model)!r} declares "
+                           f"output_depends_on={declared!r}; expected a set of input names")
+    deps = frozenset(declared)
+    unknown = sorted(deps - allowed)
+    if not deps or unknown:
+        raise AdapterError(
+            f"{kind.upper()} {getattr(model, 'name', model)!r} declares output_depends_on="
+            f"{sorted(deps)}" + (f" with unknown input(s) {', '.join(unknown)}" if unknown else ""),
+            hint=f"choose from {', '.join(sorted(allowed))}",
+        )
+    return deps
+
+
+class OutputUnavailable(AdapterError):
+    """Raised by an adapter for the items it has no output for, with that item's own failure
+    category (``sum:<why>`` for a SUM, ``apm:<why>`` for an APM), e.g. ``sum:missing_summary``
+    when a precomputed file has no line for an episode. The pipeline retries a failed batch
+    item by item, so only those items fail, each recorded with ``category``.
+
+    Args:
+        category: ``sum:...`` or ``apm:...`` (lower-case words and underscores).
+        message: what is missing and where.
+    """
+
+    def __init__(self, category: str, message: str) -> None:
+        import re
+
+        if not re.fullmatch(r"(sum|apm):[a-z_]+", category):
+            raise ValueError(f"category must look like sum:<why> or apm:<why>, got {category!r}")
+        super().__init__(message)
+        self.category = category
+        """The item's failure category (recorded as its ``error_category``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -126,7 +192,11 @@ class ActionRequest:
 
 @runtime_checkable
 class SceneSummarizer(Protocol):
-    """A SUM: a batch of observations in, one summary text per observation out."""
+    """A SUM: a batch of observations in, one summary text per observation out.
+
+    An adapter may also declare ``output_depends_on`` (a subset of :data:`SUM_INPUTS`); without
+    it every input counts (see :func:`output_dependencies`).
+    """
 
     name: str
     decoding: Decoding
@@ -142,7 +212,11 @@ class SceneSummarizer(Protocol):
 
 @runtime_checkable
 class ActionPredictor(Protocol):
-    """An APM: a batch of requests in, one raw (untrusted) program text per request out."""
+    """An APM: a batch of requests in, one raw (untrusted) program text per request out.
+
+    An adapter may also declare ``output_depends_on`` (a subset of :data:`APM_INPUTS`); without
+    it every input counts (see :func:`output_dependencies`).
+    """
 
     name: str
     decoding: Decoding

@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
+from vheval.models.types import OutputUnavailable
 from vheval.pipeline.cache import OutputCache
 
 __all__ = ["InputFailure", "Outcome", "cached_batch", "guarded_batch"]
@@ -31,7 +32,8 @@ class Outcome:
     truncated: bool = False
     """True when the output was longer than the cap and was cut."""
     category: str | None = None
-    """Error category when ``text`` is None: ``adapter_error`` or the input's failure category."""
+    """Error category when ``text`` is None: ``adapter_error``, the input's failure category, or
+    the adapter's own (``sum:...`` / ``apm:...``, from :class:`OutputUnavailable`)."""
 
     def to_cache(self) -> dict[str, Any]:
         return {"text": self.text, "truncated": self.truncated}
@@ -44,8 +46,15 @@ class Outcome:
 
 
 def _describe(exc: BaseException) -> str:
-    text = f"{type(exc).__name__}: {exc}"
+    text = str(exc) if isinstance(exc, OutputUnavailable) else f"{type(exc).__name__}: {exc}"
     return text if len(text) <= 500 else text[:497] + "..."
+
+
+def _failed(exc: BaseException) -> Outcome:
+    """The outcome of an item whose call raised: the adapter's own category when it said why
+    (:class:`OutputUnavailable`), else ``adapter_error``."""
+    category = exc.category if isinstance(exc, OutputUnavailable) else "adapter_error"
+    return Outcome(None, _describe(exc), category=category)
 
 
 def _check(outputs: object, n: int, cap: int) -> list[Outcome]:
@@ -80,14 +89,15 @@ def guarded_batch(fn: Callable[[list[T]], object], items: Sequence[T], *,
         return _check(fn(list(items)), len(items), cap)
     except Exception as exc:  # noqa: BLE001 - adapters are third-party code: failures are data
         if len(items) == 1:
-            return [Outcome(None, _describe(exc), category="adapter_error")]
-        _log.warning("adapter batch of %d failed (%s); retrying one by one", len(items), exc)
+            return [_failed(exc)]
+        log = _log.debug if isinstance(exc, OutputUnavailable) else _log.warning
+        log("adapter batch of %d failed (%s); retrying one by one", len(items), exc)
     out: list[Outcome] = []
     for item in items:
         try:
             out.extend(_check(fn([item]), 1, cap))
         except Exception as exc:  # noqa: BLE001 - see above
-            out.append(Outcome(None, _describe(exc), category="adapter_error"))
+            out.append(_failed(exc))
     return out
 
 

@@ -4,8 +4,10 @@ Both modes share one shape: observe -> summarise (SUM) -> predict (APM) -> execu
 through :mod:`vheval.pipeline.calls` (cached, guarded, capped), so one bad model output or adapter
 exception fails only its episode, with ``failure_stage`` saying where:
 
-- ``summary``: no summary (observation missing/corrupt, SUM raised or returned non-text);
-- ``action``: no usable action (APM raised, empty or unparsable output, unknown verb, arity);
+- ``summary``: no summary (observation missing/corrupt, SUM raised or returned non-text, the
+  adapter's own ``sum:*`` reason such as ``sum:missing_summary``);
+- ``action``: no usable action (APM raised, empty or unparsable output, unknown verb, arity,
+  the adapter's own ``apm:*`` reason, a step repeated past ``REPEAT_LIMIT``);
 - ``execution``: a well-formed step failed in the environment (hallucinated object, affordance,
   precondition...);
 - ``None``: every step executed.
@@ -22,7 +24,13 @@ from typing import Any
 
 from vheval.data.episode import Episode
 from vheval.errors import VhevalError
-from vheval.models.types import ActionPredictor, ActionRequest, Observation, SceneSummarizer
+from vheval.models.types import (
+    ActionPredictor,
+    ActionRequest,
+    Observation,
+    SceneSummarizer,
+    output_dependencies,
+)
 from vheval.pipeline.cache import OutputCache, cache_key, stable_hash
 from vheval.pipeline.calls import Outcome, cached_batch
 from vheval.pipeline.observe import ObservationSource, graph_hash
@@ -32,7 +40,9 @@ from vheval.pipeline.rundir import SCHEMA_VERSION
 SaveObservation = Callable[[str, str, int, dict[str, Any], str], "str | None"]
 
 __all__ = [
-    "ACTION_ERRORS", "EpisodeInput", "Models", "SaveObservation", "failure_stage",
+    "ACTION_ERRORS", "REPEAT_LIMIT", "EpisodeInput", "Models", "SaveObservation",
+    "episode_fingerprint",
+    "failure_stage",
     "rollout_closed", "rollout_open",
 ]
 
@@ -41,6 +51,13 @@ ACTION_ERRORS = frozenset(
     {"parse_error", "unknown_action", "wrong_arity", "empty_output", "adapter_error:action"}
 )
 _END = re.compile(r"^\s*\[\s*end\s*\]", re.IGNORECASE)
+
+#: Closed loop: the most times one step may be executed in a row. The next identical prediction
+#: is not executed and stops the episode with ``apm:repeated_step`` (stage ``action``): an APM
+#: that repeats ``[WALK] <bedroom>`` until ``max_steps`` would otherwise score 100% executed.
+#: 3 is the longest run of one step in the official dataset's 518 programs (510 never repeat a
+#: step, 7 repeat one twice, 1 three times).
+REPEAT_LIMIT = 3
 
 
 @dataclass(slots=True)
@@ -54,12 +71,20 @@ class Models:
     view: str
     cap: int
     """Most characters kept from a model output."""
+    fit_hash: str = ""
+    """Fingerprint of the episodes the APM was fitted on (the ``training`` input)."""
     sum_id: dict[str, Any] = field(default_factory=dict)
     apm_id: dict[str, Any] = field(default_factory=dict)
+    sum_deps: frozenset[str] = frozenset()
+    """What the SUM's output depends on (:func:`~vheval.models.types.output_dependencies`)."""
+    apm_deps: frozenset[str] = frozenset()
+    """What the APM's output depends on."""
 
     def __post_init__(self) -> None:
         self.sum_id = _identity(self.summarizer)
         self.apm_id = _identity(self.predictor)
+        self.sum_deps = output_dependencies(self.summarizer, "sum")
+        self.apm_deps = output_dependencies(self.predictor, "apm")
 
     def use_seed(self, seed: int) -> None:
         """Run seed ``seed``: adapters that sample decode with it (so seeds differ and stay
@@ -75,6 +100,34 @@ class Models:
                 model.decoding = replace(decoding, seed=seed)
         self.sum_id = _identity(self.summarizer)
         self.apm_id = _identity(self.predictor)
+
+    def sum_input(self, inp: EpisodeInput, step: int, state_hash: str) -> str:
+        """The hash of exactly what the SUM's output depends on at ``(inp, step)``: the dedupe
+        and cache key of the call (with the adapter's identity and decoding)."""
+        deps = self.sum_deps
+        parts: dict[str, Any] = {"depends_on": sorted(deps)}
+        if "image" in deps:
+            parts["image"] = self.source.key(inp.episode.id, step, self.view, state_hash,
+                                             inp.episode.env_id)
+        if "state" in deps:
+            parts["state"] = state_hash
+        if "episode" in deps:
+            parts["episode"] = [inp.fingerprint, step, self.view]
+        return stable_hash(parts)
+
+    def apm_input(self, ask: _Ask) -> str:
+        """The hash of exactly what the APM's output depends on for ``ask``."""
+        deps, ep = self.apm_deps, ask.inp.episode
+        parts: dict[str, Any] = {"depends_on": sorted(deps)}
+        values: dict[str, Any] = {
+            "episode": ask.inp.fingerprint, "env": ep.env_id,
+            "task": [ep.task_title, ep.description], "summary": ask.summary,
+            "history": list(ask.history), "mode": ask.mode, "state": ask.state_hash,
+            "training": self.fit_hash,
+        }
+        for name in sorted(deps):
+            parts[name] = values[name]
+        return stable_hash(parts)
 
 
 def _identity(model: Any) -> dict[str, Any]:
@@ -108,9 +161,23 @@ class EpisodeInput:
     (no references in the benchmark: the oracle's text of the initial state, so the ``oracle``
     SUM scores perfectly by construction)."""
 
+    fingerprint: str = ""
+    """Hash of the episode's id and content (:func:`episode_fingerprint`; computed when empty)."""
+
     def __post_init__(self) -> None:
         if not self.state_hash:
             self.state_hash = graph_hash(self.graph)
+        if not self.fingerprint:
+            self.fingerprint = episode_fingerprint(self.episode)
+
+
+def episode_fingerprint(ep: Episode) -> str:
+    """What identifies an episode to a model: its id and content (title, description, gold
+    program, goal), so a rebuilt benchmark that reuses an id with new content never hits the
+    old outputs."""
+    return stable_hash({"id": ep.id, "env": ep.env_id, "title": ep.task_title,
+                        "description": ep.description, "program": ep.program_text,
+                        "goal": ep.goal})
 
 
 # -- model calls -------------------------------------------------------------------------------
@@ -134,23 +201,34 @@ def _once(build: GraphFn) -> GraphFn:
 def _summaries(models: Models, items: Sequence[tuple[EpisodeInput, int, GraphFn, str]]
                ) -> list[Outcome]:
     """SUM outputs for ``(input, step, state graph, state hash)`` items."""
-    keys = []
-    for inp, step, _graph, shash in items:
-        obs_key = models.source.key(inp.episode.id, step, models.view, shash, inp.episode.env_id)
-        keys.append(cache_key(kind="sum", adapter=models.sum_id["describe"],
-                              decoding=models.sum_id["decoding"], input_hash=obs_key))
+    keys = [cache_key(kind="sum", adapter=models.sum_id["describe"],
+                      decoding=models.sum_id["decoding"],
+                      input_hash=models.sum_input(inp, step, shash))
+            for inp, step, _graph, shash in items]
 
     def make(i: int) -> Observation:
         inp, step, graph_fn, _ = items[i]
         graph = graph_fn()
+        if "image" not in models.sum_deps:
+            # an input the SUM does not read is not produced (nor can it fail the episode):
+            # otherwise a cached or deduplicated output would hide what a fresh call reports
+            return Observation(inp.episode.id, step, models.view, None, None, graph)
         image, path = models.source.image(inp.episode.id, step, models.view, graph,
                                           inp.episode.env_id)
         return Observation(inp.episode.id, step, models.view, image, path, graph)
 
     out = cached_batch(models.summarizer.summarize, keys, make, models.cache,
                        cap=models.cap, adapter=models.summarizer.name)
-    return [o if o.text is not None or o.category != "adapter_error"
+    return [o if o.text is not None or _own_category(o.category, "sum")
             else Outcome(None, o.error, o.truncated, "adapter_error:summary") for o in out]
+
+
+def _own_category(category: str | None, kind: str) -> bool:
+    """True for a category the stage keeps as is: an input failure (``observation:*``) or the
+    adapter's own reason (``sum:*`` for the SUM, ``apm:*`` for the APM)."""
+    if category is None:
+        return False
+    return category.startswith(f"{kind}:") or (kind == "sum" and category.startswith("observation:"))
 
 
 @dataclass(frozen=True, slots=True)
@@ -172,19 +250,12 @@ class _Ask:
 
 def _actions(models: Models, asks: Sequence[_Ask]) -> list[Outcome]:
     """APM outputs for each query (the request and its graph are built on cache misses only)."""
-    keys = []
-    for ask in asks:
-        ep = ask.inp.episode
-        payload = {
-            "episode_id": ep.id, "env_id": ep.env_id, "task_title": ep.task_title,
-            "description": ep.description, "summary": ask.summary, "history": list(ask.history),
-            "mode": ask.mode, "state": ask.state_hash,
-        }
-        keys.append(cache_key(kind="apm", adapter=models.apm_id["describe"],
-                              decoding=models.apm_id["decoding"], input_hash=stable_hash(payload)))
+    keys = [cache_key(kind="apm", adapter=models.apm_id["describe"],
+                      decoding=models.apm_id["decoding"], input_hash=models.apm_input(ask))
+            for ask in asks]
     out = cached_batch(models.predictor.predict, keys, lambda i: asks[i].request(), models.cache,
                        cap=models.cap, adapter=models.predictor.name)
-    return [o if o.text is not None
+    return [o if o.text is not None or _own_category(o.category, "apm")
             else Outcome(None, o.error, o.truncated, "adapter_error:action") for o in out]
 
 
@@ -201,9 +272,9 @@ def failure_stage(category: str | None, executable: bool) -> str | None:
         return None
     if category is None:
         return "execution"
-    if category.startswith("observation:") or category == "adapter_error:summary":
+    if category.startswith(("observation:", "sum:")) or category == "adapter_error:summary":
         return "summary"
-    if category in ACTION_ERRORS:
+    if category in ACTION_ERRORS or category.startswith("apm:"):
         return "action"
     return "execution"
 
@@ -354,8 +425,9 @@ def rollout_closed(
     """Step by step: observe the current state, summarise, predict the next action, execute it.
 
     An episode stops at its first failure, at ``[END]`` (or an empty output), after
-    ``max_steps`` actions, or as soon as its goal holds. All live episodes advance in lockstep so
-    every model call is batched.
+    ``max_steps`` actions, as soon as its goal holds, or (``apm:repeated_step``) when the APM
+    predicts a step it has just executed :data:`REPEAT_LIMIT` times in a row. All live episodes
+    advance in lockstep so every model call is batched.
     """
     from vheval.env import Simulator
     from vheval.program import format_step, parse_program
@@ -426,6 +498,13 @@ def rollout_closed(
                 continue
             step = program.steps[0]
             line = format_step(step)
+            if lv.history[-REPEAT_LIMIT:] == [line] * REPEAT_LIMIT:
+                lv.attempted.append(line)
+                _stop_failed(lv, "apm:repeated_step",
+                             f"the APM predicted {line!r} after executing it {REPEAT_LIMIT} times "
+                             f"in a row (the limit, REPEAT_LIMIT = {REPEAT_LIMIT})", t,
+                             summary=summary, text=line)
+                continue
             sr = lv.sim.step(step)
             lv.attempted.append(line)
             entry = _step_json(sr, t)

@@ -38,6 +38,7 @@ from vheval.pipeline.progress import RunProgress
 from vheval.pipeline.rollout import (
     EpisodeInput,
     Models,
+    episode_fingerprint,
     rollout_closed,
     rollout_open,
 )
@@ -71,6 +72,10 @@ class RunResult:
     """Seconds for the whole call."""
     n_train: int = 0
     """Episodes in the training split (excluded from evaluation with ``eval_set="held-out"``)."""
+    warnings: tuple[str, ...] = ()
+    """What the user must know about these numbers (also in the manifest's ``warnings``): a
+    closed loop over a checkpoint trained for whole programs, episodes failed for a reason of
+    their own adapter (``sum:*`` / ``apm:*``, e.g. a precomputed file without their line)."""
 
 
 @dataclass(slots=True)
@@ -85,6 +90,8 @@ class Plan:
     geometry: dict[str, dict[str, Any] | None] = field(default_factory=dict)
     equivalence: dict[str, tuple[str, ...]] | None = None
     """Class-name equivalence for grounding ``(script_id)`` references (benchmark resources)."""
+    warnings: list[str] = field(default_factory=list)
+    """Settings-level warnings found while preparing (see :attr:`RunResult.warnings`)."""
 
 
 def cache_path() -> Path:
@@ -94,11 +101,14 @@ def cache_path() -> Path:
     return cache_dir() / "outputs.sqlite"
 
 
-def _fit(predictor: Any, train: Sequence[Episode], evaluated: Sequence[Episode]) -> None:
+def _fit(predictor: Any, train: Sequence[Episode], evaluated: Sequence[Episode]) -> str:
     """Fit the APM: on the training split, or on the evaluated episodes for adapters that declare
-    ``fit_on = "eval"`` (``gold`` looks programs up by episode id)."""
+    ``fit_on = "eval"`` (``gold`` looks programs up by episode id). Returns the fingerprint of
+    the episodes given (the ``training`` input of the APM's cache keys)."""
     target = getattr(predictor, "fit_on", "train")
-    predictor.fit(list(evaluated) if target == "eval" else list(train))
+    given = list(evaluated) if target == "eval" else list(train)
+    predictor.fit(given)
+    return stable_hash([episode_fingerprint(ep) for ep in given])
 
 
 def _apply_beams(model: Any, num_beams: int) -> None:
@@ -135,7 +145,7 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None,
                                 trust_remote_code=config.trust_remote_code)
     _apply_beams(summarizer, config.num_beams)
     _apply_beams(predictor, config.num_beams)
-    _fit(predictor, train, episodes)
+    fit_hash = _fit(predictor, train, episodes)
     geometry: dict[str, dict[str, Any] | None] = {}
     source: ObservationSource
     if config.observations is not None:
@@ -147,8 +157,58 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None,
         source = RenderedObservations(geometry)
     if cache is None:
         cache = OutputCache(cache_path(), enabled=config.cache)
-    models = Models(summarizer, predictor, cache, source, config.view, config.max_output_chars)
-    return Plan(config, benchmark, episodes, train, models, geometry, _equivalence(benchmark))
+    models = Models(summarizer, predictor, cache, source, config.view, config.max_output_chars,
+                    fit_hash=fit_hash)
+    return Plan(config, benchmark, episodes, train, models, geometry, _equivalence(benchmark),
+                setting_warnings(config, models))
+
+
+def setting_warnings(config: RunConfig, models: Models) -> list[str]:
+    """Warnings about a combination of settings that runs but may not measure what is meant."""
+    out: list[str] = []
+    if config.observations is not None and "image" not in models.sum_deps:
+        out.append(f"--observations is not read: the {models.summarizer.name!r} SUM does not "
+                   "look at images (only the run directory's thumbnails come from it)")
+    if config.mode == "closed":
+        trained = _card_mode(models.predictor)
+        if trained == "program":
+            out.append(f"the APM checkpoint {config.apm!r} was trained for mode: program (whole "
+                       "programs), not next_step: a closed loop asks it for one step at a time, "
+                       "so expect repeated or degenerate steps (train it with --mode next_step, "
+                       "or use --mode open)")
+    return out
+
+
+def _card_mode(predictor: Any) -> str | None:
+    """The ``mode`` an APM checkpoint's training card says it was trained for, if any."""
+    from vheval.models.train.card import read_card
+
+    path = getattr(getattr(predictor, "checkpoint", None), "path", None)
+    card = read_card(path) if path is not None else None
+    settings = (card or {}).get("settings")
+    mode = settings.get("mode") if isinstance(settings, dict) else None
+    return mode if isinstance(mode, str) else None
+
+
+#: at most this many episode ids are named per warning (the records hold all of them)
+_NAMED = 5
+
+
+def record_warnings(records: Sequence[dict[str, Any]]) -> list[str]:
+    """One warning per adapter-declared failure category (``sum:*`` / ``apm:*``) in ``records``,
+    with its count and the first episode ids."""
+    by_cat: dict[str, list[str]] = {}
+    for rec in records:
+        cat = rec.get("error_category")
+        if isinstance(cat, str) and cat.startswith(("sum:", "apm:")):
+            by_cat.setdefault(cat, []).append(f"{rec.get('episode_id')} (seed {rec.get('seed')})")
+    out = []
+    for cat, ids in sorted(by_cat.items()):
+        named = ", ".join(ids[:_NAMED]) + (f" and {len(ids) - _NAMED} more" if len(ids) > _NAMED
+                                           else "")
+        out.append(f"{len(ids)} of {len(records)} records failed with {cat}: {named} "
+                   "(see their error in records.jsonl)")
+    return out
 
 
 def _equivalence(benchmark: Any) -> dict[str, tuple[str, ...]] | None:
@@ -261,14 +321,15 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
             raise
         rd.write_scores(scores)
         stats = plan.models.cache
+        warnings = [*plan.warnings, *record_warnings(records)]
         manifest.update(ended_at=now_iso(), status="complete", n_records=len(records),
-                        records_digest=digest)
+                        records_digest=digest, warnings=warnings)
         session.update(ended_at=manifest["ended_at"], status="complete", new_records=len(new),
                        cache_hits=stats.hits, cache_misses=stats.misses,
                        rollout_s=round(rollout_s, 3))
         rd.write_manifest(manifest)
     return RunResult(run_dir, scores, len(records), len(new), stats.hits, stats.misses,
-                     rollout_s, time.perf_counter() - started, len(plan.train))
+                     rollout_s, time.perf_counter() - started, len(plan.train), tuple(warnings))
 
 
 def _completed(config: RunConfig, selection: Selection, started: float) -> RunResult | None:
@@ -309,8 +370,10 @@ def _completed(config: RunConfig, selection: Selection, started: float) -> RunRe
                      key=lambda r: (int(r["seed"]), order.get(str(r["episode_id"]), 0)))
     if stable_hash(records) != old.get("records_digest"):
         return None
+    warnings = old.get("warnings")
     return RunResult(run_dir, scores, len(records), 0, 0, 0, 0.0, time.perf_counter() - started,
-                     len(selection.train))
+                     len(selection.train),
+                     tuple(str(w) for w in warnings) if isinstance(warnings, list) else ())
 
 
 def spec_fingerprints(config: RunConfig) -> dict[str, Any]:
@@ -375,5 +438,8 @@ def _manifest(plan: Plan, name: str, old: dict[str, Any]) -> dict[str, Any]:
         "started_at": old.get("started_at") or sessions[0]["started_at"],
         "ended_at": None,
         "status": "running",
+        "output_depends_on": {"sum": sorted(plan.models.sum_deps),
+                              "apm": sorted(plan.models.apm_deps)},
+        "warnings": list(plan.warnings),
         "sessions": sessions,
     }
