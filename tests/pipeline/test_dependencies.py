@@ -213,3 +213,45 @@ def test_a_sum_that_ignores_images_never_loads_them(scene1: tuple[Path, dict[str
                     source, "auto", 4096)
     recs = rollout_open(pixels, inputs, semantics="vh-dataset")
     assert [r["error_category"] for r in recs] == ["observation:corrupt", None]
+
+
+def test_cache_keys_follow_the_tokenizer_files(tmp_path: Path) -> None:
+    """Weights unchanged, tokenizer edited: the outputs may differ, so the keys must."""
+    import os
+    from types import SimpleNamespace
+
+    folder = tmp_path / "ckpt"
+    folder.mkdir()
+    (folder / "tokenizer.json").write_text('{"v": 1}')
+    model = PixelSummarizer()
+    holder = SimpleNamespace(name="pixels", decoding=model.decoding,
+                             describe=model.describe, summarize=model.summarize,
+                             output_depends_on=frozenset({"image"}),
+                             checkpoint=SimpleNamespace(path=folder))
+    before = _models(tmp_path, holder, Scripted({})).sum_id
+    (folder / "tokenizer.json").write_text('{"v": 2}')
+    os.utime(folder / "tokenizer.json", ns=(1, 1))  # a new (path, size, mtime) for the memo
+    after = _models(tmp_path, holder, Scripted({})).sum_id
+    assert before["describe"]["checkpoint_digest"] == after["describe"]["checkpoint_digest"]
+    assert before != after
+
+
+def test_closed_loop_on_a_program_mode_checkpoint_warns(tmp_path: Path) -> None:
+    from types import SimpleNamespace
+
+    from vheval.models.train.card import write_card
+    from vheval.pipeline.runner import setting_warnings
+
+    folder = tmp_path / "ckpt"
+    folder.mkdir()
+    write_card(folder, {"kind": "apm", "settings": {"mode": "program"}})
+    apm = SimpleNamespace(name="bart", decoding=Scripted({}).decoding,
+                          describe=lambda: {"name": "bart"}, fit=lambda eps: None,
+                          predict=lambda reqs: [], checkpoint=SimpleNamespace(path=folder))
+    models = _models(tmp_path, build_summarizer("oracle"), apm)
+    closed = RunConfig(sum="oracle", apm=f"bart={folder}", mode="closed")
+    (warning,) = setting_warnings(closed, models)
+    assert "mode: program" in warning and "--mode next_step" in warning
+    assert setting_warnings(RunConfig(sum="oracle", apm=f"bart={folder}"), models) == []
+    write_card(folder, {"kind": "apm", "settings": {"mode": "next_step"}})
+    assert setting_warnings(closed, models) == []

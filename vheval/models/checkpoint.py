@@ -14,8 +14,8 @@ from pathlib import Path
 
 from vheval.errors import AdapterError
 
-__all__ = ["BUNDLED_PREFIX", "DEFAULT_CHECKPOINTS", "Checkpoint", "checkpoint_digest",
-           "resolve_checkpoint"]
+__all__ = ["BUNDLED_PREFIX", "DEFAULT_CHECKPOINTS", "Checkpoint", "assets_digest",
+           "checkpoint_digest", "resolve_checkpoint"]
 
 #: public default checkpoints (``--sum blip`` / ``--apm bart`` without ``=PATH``)
 DEFAULT_CHECKPOINTS: dict[str, str] = {
@@ -190,4 +190,23 @@ def checkpoint_digest(folder: Path, weights: list[Path] | None = None) -> str:
             sha.update(name.encode() + b"\0" + _file_sha(folder / name).encode())
     for path in sorted(weights):
         sha.update(path.name.encode() + b"\0" + _file_sha(path).encode())
+    return "sha256:" + sha.hexdigest()
+
+
+#: files besides config and weights that change a model's output: tokenizer and processor
+_ASSETS = ("tokenizer*", "*vocab*", "merges.txt", "special_tokens_map.json", "added_tokens.json",
+           "preprocessor_config.json", "processor_config.json", "image_processor*.json", "*.model")
+
+
+def assets_digest(folder: Path) -> str:
+    """``sha256:<hex>`` over the tokenizer and image-processor files of a checkpoint folder.
+
+    Not part of :func:`checkpoint_digest` (which names the checkpoint in manifests): the
+    pipeline adds it to cache keys, so an edited tokenizer next to unchanged weights is never
+    served the old outputs.
+    """
+    sha = hashlib.sha256()
+    names = sorted({p.name for pattern in _ASSETS for p in folder.glob(pattern) if p.is_file()})
+    for name in names:
+        sha.update(name.encode() + b"\0" + _file_sha(folder / name).encode())
     return "sha256:" + sha.hexdigest()

@@ -20,6 +20,7 @@ from __future__ import annotations
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from vheval.data.episode import Episode
@@ -131,7 +132,14 @@ class Models:
 
 
 def _identity(model: Any) -> dict[str, Any]:
+    """What names a model in cache keys: ``describe()`` (registry name, arguments, checkpoint
+    digest), plus the digest of its checkpoint's tokenizer/processor files, and its decoding."""
     described = dict(model.describe())
+    path = getattr(getattr(model, "checkpoint", None), "path", None)
+    if isinstance(path, Path) and path.is_dir():
+        from vheval.models.checkpoint import assets_digest
+
+        described["assets_digest"] = assets_digest(path)
     decoding = getattr(model, "decoding", None)
     to_dict = getattr(decoding, "to_dict", None)
     dec = to_dict() if callable(to_dict) else None

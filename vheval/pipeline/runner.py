@@ -174,8 +174,8 @@ def setting_warnings(config: RunConfig, models: Models) -> list[str]:
         if trained == "program":
             out.append(f"the APM checkpoint {config.apm!r} was trained for mode: program (whole "
                        "programs), not next_step: a closed loop asks it for one step at a time, "
-                       "so expect repeated or degenerate steps (train it with --mode next_step, "
-                       "or use --mode open)")
+                       "so expect repeated or degenerate steps (retrain it with `vheval train apm "
+                       "--mode next_step`, or use --mode open)")
     return out
 
 
