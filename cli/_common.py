@@ -7,6 +7,7 @@ Only here are library errors turned into messages and exit codes (the scheme is 
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import traceback
@@ -16,7 +17,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import typer
 from rich.console import Console
 from rich.markup import escape
-from typer.core import TyperGroup
+from typer.core import TyperGroup, TyperOption
 
 from vheval.errors import EXIT_RUNTIME, VhevalError
 
@@ -24,7 +25,7 @@ if TYPE_CHECKING:  # typer >= 0.29 vendors click; its Context is the supertype's
     from typer._click.core import Context
 
 __all__ = ["DataOpt", "JsonOpt", "VhevalGroup", "console", "err_console", "fail",
-           "fail_unexpected"]
+           "fail_unexpected", "finite", "finite_in", "seed_option"]
 
 console = Console()
 err_console = Console(stderr=True)
@@ -33,10 +34,69 @@ DataOpt = Annotated[
     Path | None,
     typer.Option(
         "--data",
-        help="VirtualHome data root (dir, .zip or .tar.*); default $VHEVAL_DATA or the user data dir.",
+        help="VirtualHome data root (dir, .zip or .tar.*; must exist); default $VHEVAL_DATA, "
+        "else the user data dir when it holds data, else ../shared/virtualhome beside the "
+        "source checkout.",
     ),
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")]
+
+
+def finite(value: float | None) -> float | None:
+    """Typer callback of every float option: NaN and infinity are usage errors (exit 2), never
+    values (``--tolerance nan`` would switch a regression gate off)."""
+    if value is not None and not math.isfinite(value):
+        raise typer.BadParameter(f"expected a finite number, got {value}")
+    return value
+
+
+def finite_in(low: float | None = None, high: float | None = None, *,
+              low_open: bool = False, high_open: bool = False) -> Any:
+    """A :func:`finite` callback that also checks ``low <= value <= high`` (``<`` when open)."""
+
+    def check(value: float | None) -> float | None:
+        finite(value)
+        if value is None:
+            return None
+        if low is not None and (value < low or (low_open and value == low)):
+            raise typer.BadParameter(f"expected a number {'>' if low_open else '>='} {low}, "
+                                     f"got {value}")
+        if high is not None and (value > high or (high_open and value == high)):
+            raise typer.BadParameter(f"expected a number {'<' if high_open else '<='} {high}, "
+                                     f"got {value}")
+        return value
+
+    return check
+
+
+def _seed(value: int | None) -> int | None:
+    from vheval.errors import ConfigError
+    from vheval.seeds import check_seed
+
+    if value is not None:
+        try:
+            check_seed(value)
+        except ConfigError as exc:
+            raise typer.BadParameter(exc.message) from None
+    return value
+
+
+def seed_option(help: str) -> Any:
+    """A ``--seed`` option bounded to ``0 <= seed < 2**32`` (exit 2 otherwise, see
+    :mod:`vheval.seeds`)."""
+    return typer.Option(help=help, callback=_seed)
+
+
+def _flag_type(self: TyperOption, ctx: Any) -> str | None:
+    """Boolean flags take no value: show no ``<bool>`` type in help (``--no-cache true`` is
+    rejected, so the help must not suggest it)."""
+    if self.is_flag and self.metavar is None:
+        return None
+    return _option_type(self, ctx)
+
+
+_option_type = TyperOption.display_type_rich
+TyperOption.display_type_rich = _flag_type  # type: ignore[method-assign]
 
 
 def fail(exc: VhevalError) -> None:

@@ -3,11 +3,12 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 from rich.table import Table
-from vheval_cli._common import DataOpt, JsonOpt, console
+from vheval_cli._common import DataOpt, JsonOpt, console, finite_in, seed_option
 
 
 def info_cmd(data: DataOpt = None, as_json: JsonOpt = False) -> None:
@@ -39,13 +40,15 @@ def info_cmd(data: DataOpt = None, as_json: JsonOpt = False) -> None:
 
 def fetch_cmd(
     data: DataOpt = None,
-    timeout: Annotated[float, typer.Option("--timeout", help="Connect/read timeout (s).")] = 5.0,
+    timeout: Annotated[float, typer.Option(
+        "--timeout", help="Connect/read timeout (s).",
+        callback=finite_in(0, low_open=True))] = 5.0,
 ) -> None:
     """Download the official VirtualHome releases (programs, scene graphs, resources), verified."""
     from vheval.data.fetch import fetch
     from vheval.paths import data_root
 
-    root = data_root(data)
+    root = data_root(data, must_exist=False)  # fetch creates it
     for r in fetch(root, timeout=timeout):
         console.print(f"{r.status:>10}  {r.target}  {r.size} B  sha256 {r.sha256[:12]}",
                       highlight=False)
@@ -55,14 +58,18 @@ def fetch_cmd(
 def build_cmd(
     benchmark: Annotated[str, typer.Option("--benchmark", help="Benchmark to build (vh7).")],
     data: DataOpt = None,
-    seed: Annotated[int, typer.Option("--seed", help="Seed of the novel-title split.")] = 0,
+    seed: Annotated[int, seed_option("Seed of the novel-title split.")] = 0,
+    out: Annotated[Path | None, typer.Option(
+        "--out", help="Folder of built benchmarks: writes OUT/<benchmark>/ (default "
+        "$VHEVAL_BENCHMARKS, else benchmarks/ in vheval's user data dir; never inside --data "
+        "unless given). `vheval run --benchmarks OUT` reads it.")] = None,
     as_json: JsonOpt = False,
 ) -> None:
     """Build a benchmark from the data root (vh7: every task in each of the 7 apartments)."""
     from vheval.data.build import build_benchmark
     from vheval.paths import data_root
 
-    report = build_benchmark(benchmark, data_root(data), seed=seed)
+    report = build_benchmark(benchmark, data_root(data), seed=seed, out=out)
     if as_json:
         typer.echo(json.dumps(report.to_json(), indent=1))
         return

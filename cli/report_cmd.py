@@ -11,7 +11,7 @@ from typing import Annotated, Any
 
 import typer
 from rich.table import Table as RichTable
-from vheval_cli._common import console, err_console
+from vheval_cli._common import console, err_console, finite_in, seed_option
 
 __all__ = ["register"]
 
@@ -59,11 +59,14 @@ def compare(
     metric: Annotated[list[str] | None, typer.Option(
         "--metric", help="Metric to gate on (repeatable; TARGET.METRIC to disambiguate).")] = None,
     tolerance: Annotated[float, typer.Option(
-        help="Allowed drop, in the metric's units (0.01 = one table point).")] = 0.0,
-    alpha: Annotated[float, typer.Option(help="1 - confidence level of the interval.")] = 0.05,
+        help="Allowed drop, in the metric's units (0.01 = one table point).",
+        callback=finite_in(0))] = 0.0,
+    alpha: Annotated[float, typer.Option(help="1 - confidence level of the interval.",
+                                         callback=finite_in(0, 1, low_open=True,
+                                                            high_open=True))] = 0.05,
     markdown: Annotated[Path | None, typer.Option(
         help="Also write the comparison as Markdown (e.g. $GITHUB_STEP_SUMMARY).")] = None,
-    seed: Annotated[int, typer.Option(help="Bootstrap seed.")] = 0,
+    seed: Annotated[int, seed_option("Bootstrap seed.")] = 0,
 ) -> None:
     """Compare CURRENT with BASELINE; exit 1 when a metric is significantly worse."""
     from vheval.report import compare_runs, render_comparison_markdown

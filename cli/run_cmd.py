@@ -10,44 +10,61 @@ import typer
 from rich.markup import escape
 from vheval_cli._common import DataOpt, JsonOpt, console, err_console
 
-BenchmarkOpt = Annotated[str | None, typer.Option(help="Benchmark name (demo, vh7).")]
-EnvsOpt = Annotated[str | None, typer.Option(help="Environments: 1,2,.. or env1,.. (default all).")]
-SplitOpt = Annotated[str | None, typer.Option(help="in-distribution | novel | all.")]
-EvalSetOpt = Annotated[
-    str | None, typer.Option(help="held-out (episodes no APM was fitted on, default) | all.")
-]
-SumOpt = Annotated[
-    str | None, typer.Option("--sum", help="SUM: NAME or NAME=CHECKPOINT (oracle, blip...).")
-]
-ApmOpt = Annotated[
-    str | None, typer.Option("--apm", help="APM: NAME or NAME=CHECKPOINT (retrieval, gold, bart).")
-]
-ModeOpt = Annotated[str | None, typer.Option(help="open | closed loop.")]
-ViewOpt = Annotated[str | None, typer.Option(help="auto | first-person | front-person.")]
-SeedsOpt = Annotated[str | None, typer.Option(help="Comma-separated seeds (default 0).")]
-BatchSizeOpt = Annotated[int | None, typer.Option(help="Episodes per model call.")]
-NumBeamsOpt = Annotated[
-    int | None, typer.Option(help="Beam width (1 = the adapter's default decoding).")
-]
-DeviceOpt = Annotated[str | None, typer.Option(help="cpu | cuda.")]
-LimitOpt = Annotated[int | None, typer.Option(help="Only the first N selected episodes.")]
-OutputOpt = Annotated[Path | None, typer.Option(help="Run directory (default runs/<auto-name>).")]
+# Every option defaults to None so that a --config TOML value is only overridden by a flag the
+# user gave; ``show_default`` states the RunConfig default (tests/pipeline/test_cli.py checks that
+# each one matches vheval.pipeline.config.RunConfig).
+BenchmarkOpt = Annotated[
+    str | None, typer.Option(help="Benchmark name (demo, vh7).", show_default="demo")]
+BenchmarksOpt = Annotated[Path | None, typer.Option(
+    "--benchmarks", help="Folder of built benchmarks (`vheval data build --out`).",
+    show_default="$VHEVAL_BENCHMARKS, else benchmarks/ in the user data dir")]
+EnvsOpt = Annotated[
+    str | None, typer.Option(help="Environments: 1,2,.. or env1,..", show_default="all")]
+SplitOpt = Annotated[
+    str | None, typer.Option(help="in-distribution | novel | all.", show_default="all")]
+EvalSetOpt = Annotated[str | None, typer.Option(
+    help="held-out (episodes no APM was fitted on) | all.", show_default="held-out")]
+SumOpt = Annotated[str | None, typer.Option(
+    "--sum", help="SUM: NAME or NAME=CHECKPOINT (oracle, blip...).",
+    show_default="blip=bundled:sum-blip")]
+ApmOpt = Annotated[str | None, typer.Option(
+    "--apm", help="APM: NAME or NAME=CHECKPOINT (retrieval, gold, bart).",
+    show_default="bart=bundled:apm-bart-reinforce")]
+ModeOpt = Annotated[str | None, typer.Option(help="open | closed loop.", show_default="open")]
+ViewOpt = Annotated[
+    str | None, typer.Option(help="auto | first-person | front-person.", show_default="auto")]
+SeedsOpt = Annotated[str | None, typer.Option(
+    help="Comma-separated seeds, each 0 <= seed < 2**32, at most 1000.", show_default="0")]
+BatchSizeOpt = Annotated[int | None, typer.Option(help="Episodes per model call.",
+                                                  show_default="16")]
+NumBeamsOpt = Annotated[int | None, typer.Option(
+    help="Beam width (1 = the adapter's default decoding).", show_default="1")]
+DeviceOpt = Annotated[str | None, typer.Option(help="cpu | cuda.", show_default="cpu")]
+LimitOpt = Annotated[int | None, typer.Option(help="Only the first N selected episodes.",
+                                              show_default="no limit")]
+OutputOpt = Annotated[Path | None, typer.Option(help="Run directory.",
+                                                show_default="runs/<auto-name>")]
 ConfigOpt = Annotated[
     Path | None, typer.Option("--config", help="TOML file with the same settings (flags win).")
 ]
-ObservationsOpt = Annotated[
-    Path | None, typer.Option(help="Pre-rendered images: JSONL of episode_id, step, view, image.")
-]
-MetricsOpt = Annotated[
-    str | None, typer.Option(help="Text metrics (default all: Bleu,METEOR,ROUGE_L,CIDEr,SPICE).")
-]
-MaxStepsOpt = Annotated[int | None, typer.Option(help="Closed loop: most actions per episode.")]
-ThreadsOpt = Annotated[int | None, typer.Option(help="Torch CPU threads (default 1, measured).")]
-ObjectiveOpt = Annotated[str | None, typer.Option(help="Label: APM objective (il, reinforce).")]
-RegimeOpt = Annotated[str | None, typer.Option(help="Label: fine-tuned or zero-shot.")]
-NameOpt = Annotated[
-    str | None, typer.Option(help="Run name in reports (default: the directory's name).")
-]
+ObservationsOpt = Annotated[Path | None, typer.Option(
+    help="Pre-rendered images: JSONL of episode_id, step, view, image.",
+    show_default="rendered by vheval")]
+MetricsOpt = Annotated[str | None, typer.Option(
+    help="Text metrics (Bleu,METEOR,ROUGE_L,CIDEr,SPICE).", show_default="all")]
+MaxStepsOpt = Annotated[int | None, typer.Option(help="Closed loop: most actions per episode.",
+                                                 show_default="30")]
+SemanticsOpt = Annotated[str | None, typer.Option(
+    help="Interpreter semantics: vh-dataset (the 2019 executor) | vh-current (VirtualHome 2.3).",
+    show_default="vh-dataset")]
+ThreadsOpt = Annotated[int | None, typer.Option(
+    help="Torch CPU threads (0 = torch's choice).", show_default="$VHEVAL_THREADS, else 1")]
+ObjectiveOpt = Annotated[str | None, typer.Option(
+    help="Label: APM objective (il, reinforce).", show_default="from the training card")]
+RegimeOpt = Annotated[str | None, typer.Option(
+    help="Label: fine-tuned or zero-shot.", show_default="from the training card")]
+NameOpt = Annotated[str | None, typer.Option(help="Run name in reports.",
+                                             show_default="the directory's name")]
 NoCacheOpt = Annotated[
     bool, typer.Option("--no-cache", help="Do not read or write the model-output cache.")
 ]
@@ -66,6 +83,7 @@ BenchLimitOpt = Annotated[
 def run(
     data: DataOpt = None,
     benchmark: BenchmarkOpt = None,
+    benchmarks: BenchmarksOpt = None,
     envs: EnvsOpt = None,
     split: SplitOpt = None,
     eval_set: EvalSetOpt = None,
@@ -83,6 +101,7 @@ def run(
     observations: ObservationsOpt = None,
     metrics: MetricsOpt = None,
     max_steps: MaxStepsOpt = None,
+    semantics: SemanticsOpt = None,
     threads: ThreadsOpt = None,
     objective: ObjectiveOpt = None,
     regime: RegimeOpt = None,
@@ -97,11 +116,12 @@ def run(
     from vheval.pipeline import run as run_pipeline
 
     flags: dict[str, Any] = {
-        "data": data, "benchmark": benchmark, "envs": envs, "split": split, "eval_set": eval_set,
-        "sum": sum_, "apm": apm, "mode": mode, "view": view, "seeds": seeds,
+        "data": data, "benchmark": benchmark, "benchmarks": benchmarks, "envs": envs,
+        "split": split, "eval_set": eval_set, "sum": sum_, "apm": apm, "mode": mode, "view": view, "seeds": seeds,
         "batch_size": batch_size, "num_beams": num_beams, "device": device, "limit": limit,
         "output": output, "observations": observations, "metrics": metrics,
-        "max_steps": max_steps, "threads": threads, "objective": objective, "regime": regime,
+        "max_steps": max_steps, "semantics": semantics, "threads": threads,
+        "objective": objective, "regime": regime,
         "name": name, "cache": False if no_cache else None,
         "allow_pickle": allow_pickle or None, "trust_remote_code": trust_remote_code or None,
         "progress": False if no_progress else None,

@@ -6,14 +6,15 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from vheval_cli._common import DataOpt, JsonOpt, console
+from vheval_cli._common import DataOpt, JsonOpt, console, finite_in, seed_option
 
 _Out = Annotated[Path, typer.Option("--out", help="Output folder (resumes when it holds a run).")]
 _Init = Annotated[str, typer.Option(help="tiny (random tiny model) or a checkpoint folder.")]
 _Steps = Annotated[int | None, typer.Option(help="Optimiser steps (default: measured per objective).")]
-_Lr = Annotated[float | None, typer.Option(help="Peak AdamW learning rate.")]
+_Lr = Annotated[float | None, typer.Option(help="Peak AdamW learning rate.",
+                                           callback=finite_in(0, low_open=True))]
 _Batch = Annotated[int | None, typer.Option(help="Examples per step.")]
-_Seed = Annotated[int, typer.Option(help="Seed (data order, init, sampling).")]
+_Seed = Annotated[int, seed_option("Seed (data order, init, sampling).")]
 _Bench = Annotated[str, typer.Option(help="Benchmark name (demo, vh7).")]
 _Summ = Annotated[str, typer.Option(help="Summaries: oracle | reference.")]
 _Threads = Annotated[int, typer.Option(help="Torch CPU threads (1 measured fastest).")]
@@ -48,7 +49,8 @@ def train_sum(
     steps: _Steps = None,
     lr: _Lr = None,
     batch_size: _Batch = None,
-    label_smoothing: Annotated[float, typer.Option(help="Cross-entropy label smoothing.")] = 0.0,
+    label_smoothing: Annotated[float, typer.Option(help="Cross-entropy label smoothing.",
+                                                   callback=finite_in(0, 1))] = 0.0,
     seed: _Seed = 0,
     threads: _Threads = 1,
     no_progress: _Quiet = False,
@@ -74,7 +76,8 @@ def train_apm(
     reward: Annotated[str, typer.Option(help="REINFORCE reward: exec | success | gcr.")] = "exec",
     samples: Annotated[int, typer.Option(help="REINFORCE: sequences per input (k).")] = 4,
     sampling: Annotated[str, typer.Option(help="REINFORCE: sample | beam.")] = "sample",
-    il_weight: Annotated[float, typer.Option(help="REINFORCE: weight of an added imitation term.")] = 0.0,
+    il_weight: Annotated[float, typer.Option(help="REINFORCE: weight of an added imitation term.",
+                                             callback=finite_in(0))] = 0.0,
     data: DataOpt = None,
     benchmark: _Bench = "demo",
     summaries: _Summ = "oracle",
@@ -82,7 +85,8 @@ def train_apm(
     steps: _Steps = None,
     lr: _Lr = None,
     batch_size: _Batch = None,
-    label_smoothing: Annotated[float, typer.Option(help="Imitation label smoothing.")] = 0.1,
+    label_smoothing: Annotated[float, typer.Option(help="Imitation label smoothing.",
+                                                   callback=finite_in(0, 1))] = 0.1,
     no_grammar: Annotated[bool, typer.Option("--no-grammar", help="Unconstrained decoding.")] = False,
     seed: _Seed = 0,
     threads: _Threads = 1,

@@ -89,7 +89,7 @@ def _extra(module: str, dist: str) -> Check:
 
 
 def _data(explicit: str | Path | None) -> list[Check]:
-    root = data_root(explicit)
+    root = data_root(explicit, must_exist=False)  # reported below, never raised
     demo = demo_root()
     checks = [Check("demo benchmark", "ok" if demo.is_dir() else "missing", str(demo),
                     "" if demo.is_dir() else "reinstall vheval from a source checkout")]

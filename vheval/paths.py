@@ -7,7 +7,8 @@ from pathlib import Path
 
 from platformdirs import user_cache_dir, user_data_dir
 
-__all__ = ["BUNDLED_CHECKPOINTS", "REPO_FIXTURES", "cache_dir", "data_root", "demo_root"]
+__all__ = ["BUNDLED_CHECKPOINTS", "REPO_FIXTURES", "SHARED_DATA", "benchmarks_dir", "cache_dir",
+           "data_root", "demo_root"]
 
 #: the embedded demo benchmark shipped in the source tree (``fixtures/demo``)
 REPO_FIXTURES = Path(__file__).resolve().parent.parent / "fixtures"
@@ -16,14 +17,74 @@ REPO_FIXTURES = Path(__file__).resolve().parent.parent / "fixtures"
 BUNDLED_CHECKPOINTS = Path(__file__).resolve().parent.parent / "checkpoints"
 
 
-def data_root(explicit: str | Path | None = None) -> Path:
-    """The VirtualHome data root: ``--data``, else ``$VHEVAL_DATA``, else the user data dir."""
+#: the shared VirtualHome data beside a source checkout (``../shared/virtualhome``): the data root
+#: of a development checkout or CI job when nothing else names one
+SHARED_DATA = Path(__file__).resolve().parent.parent.parent / "shared" / "virtualhome"
+
+
+def _holds_data(folder: Path) -> bool:
+    """The folder exists and holds something besides built benchmarks (``benchmarks/``)."""
+    try:
+        return any(not p.name.startswith(".") and p.name != "benchmarks" for p in folder.iterdir())
+    except OSError:
+        return False
+
+
+def data_root(explicit: str | Path | None = None, *, must_exist: bool = True) -> Path:
+    """The VirtualHome data root, by one rule for every command that reads one.
+
+    1. ``--data PATH`` (``explicit``); 2. ``$VHEVAL_DATA``; 3. the user data dir (where
+    ``vheval data fetch`` downloads), when it holds data; 4. ``../shared/virtualhome`` beside the
+    source checkout, when it exists; 5. else the (absent or empty) user data dir, which the
+    command then reports as holding no data, with the ``vheval data fetch`` fix.
+
+    Args:
+        explicit: the ``--data`` value, if given.
+        must_exist: a root named by ``--data`` or ``$VHEVAL_DATA`` must exist (False only for
+            ``vheval data fetch``, which creates it, and ``vheval doctor``, which reports it).
+
+    Raises:
+        ConfigError: the root named by ``--data`` or ``$VHEVAL_DATA`` does not exist; never a
+            fallback to another root.
+    """
+    from vheval.errors import ConfigError
+
     if explicit is not None:
-        return Path(explicit).expanduser()
+        path = Path(explicit).expanduser()
+        if must_exist and not path.exists():
+            raise ConfigError(
+                f"data root not found: --data {str(path)!r} does not exist",
+                hint="check the path (a folder, .zip or .tar.* of the VirtualHome data, e.g. "
+                "../shared/virtualhome), or download it with `vheval data fetch --data PATH`",
+            )
+        return path
     env = os.environ.get("VHEVAL_DATA")
     if env:
+        path = Path(env).expanduser()
+        if must_exist and not path.exists():
+            raise ConfigError(
+                f"data root not found: $VHEVAL_DATA={env!r} does not exist",
+                hint="fix or unset VHEVAL_DATA, or pass --data PATH",
+            )
+        return path
+    user = Path(user_data_dir("vheval"))
+    if _holds_data(user):
+        return user
+    if SHARED_DATA.is_dir():
+        return SHARED_DATA
+    return user
+
+
+def benchmarks_dir(explicit: str | Path | None = None) -> Path:
+    """Where built benchmarks live (``<dir>/<name>/benchmark.json``): ``explicit`` (``vheval
+    data build --out`` / ``vheval run --benchmarks``), else ``$VHEVAL_BENCHMARKS``, else
+    ``benchmarks/`` in the user data dir. Never inside an input data root unless asked."""
+    if explicit is not None:
+        return Path(explicit).expanduser()
+    env = os.environ.get("VHEVAL_BENCHMARKS")
+    if env:
         return Path(env).expanduser()
-    return Path(user_data_dir("vheval"))
+    return Path(user_data_dir("vheval")) / "benchmarks"
 
 
 def cache_dir(explicit: str | Path | None = None) -> Path:

@@ -3,15 +3,15 @@
 - ``demo``: the embedded benchmark in ``fixtures/demo`` (authored by the project), read through
   the same loaders as the official data: program dataset (a ``.zip``), EAI goal specs, scene
   graphs, plus ``summaries.json`` (reference summaries) and ``splits.json`` (held-out titles).
-- ``vh7``: built by ``vheval data build --benchmark vh7`` under ``<data root>/benchmarks/vh7/``
-  (see :mod:`vheval.data.build`), stored as one ``benchmark.json`` in the format of
+- ``vh7``: built by ``vheval data build --benchmark vh7`` into ``<benchmarks dir>/vh7/``
+  (:func:`vheval.paths.benchmarks_dir`: ``--out`` / ``--benchmarks``, ``$VHEVAL_BENCHMARKS``,
+  else ``benchmarks/`` in the user data dir; never inside the input data root unless asked; see
+  :mod:`vheval.data.build`), stored as one ``benchmark.json`` in the format of
   :meth:`Benchmark.to_json`.
 """
 
 from __future__ import annotations
 
-import hashlib
-import os
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,8 +22,8 @@ from vheval.data.goals import load_goal_specs
 from vheval.data.graphs import read_json, source_for
 from vheval.data.layout import DataLayout, find_layout
 from vheval.data.programs import index_programs, iter_program_records
-from vheval.errors import DataError
-from vheval.paths import cache_dir, data_root, demo_root
+from vheval.errors import ConfigError, DataError
+from vheval.paths import benchmarks_dir, data_root, demo_root
 
 __all__ = [
     "BENCHMARKS",
@@ -33,7 +33,6 @@ __all__ = [
     "benchmark_from_layout",
     "benchmark_path",
     "load_benchmark",
-    "writable_benchmark_dir",
 ]
 
 SCHEMA_VERSION = 1
@@ -198,38 +197,10 @@ def benchmark_from_layout(
     return Benchmark(name, tuple(episodes), _envs_of(layout), str(layout.root.resolve()))
 
 
-def _cache_benchmark_dir(name: str, root: Path) -> Path:
-    digest = hashlib.sha256(str(root.resolve()).encode()).hexdigest()[:16]
-    return cache_dir() / "benchmarks" / f"{root.name}-{digest}" / name
-
-
-def benchmark_path(name: str, data: str | Path | None = None) -> Path:
-    """Where a built benchmark is read from: ``<data root>/benchmarks/<name>/benchmark.json``,
-    or, for a read-only data root, the same under ``vheval.paths.cache_dir()``."""
-    root = data_root(data)
-    primary = root / "benchmarks" / name / "benchmark.json"
-    if primary.is_file():
-        return primary
-    fallback = _cache_benchmark_dir(name, root) / "benchmark.json"
-    return fallback if fallback.is_file() else primary
-
-
-def writable_benchmark_dir(name: str, root: Path) -> Path:
-    """The folder a build writes to: under the data root, else (read-only root) the cache."""
-    primary = root / "benchmarks" / name
-    try:
-        # a folder without write bits is read-only by intent, even for root (who could write)
-        if not root.stat().st_mode & 0o222:
-            raise PermissionError(f"{root} is read-only")
-        primary.mkdir(parents=True, exist_ok=True)
-        probe = primary / f".write-probe-{os.getpid()}"
-        probe.write_text("")
-        probe.unlink()
-        return primary
-    except OSError:
-        fallback = _cache_benchmark_dir(name, root)
-        fallback.mkdir(parents=True, exist_ok=True)
-        return fallback
+def benchmark_path(name: str, benchmarks: str | Path | None = None) -> Path:
+    """Where a built benchmark is read from: ``<benchmarks dir>/<name>/benchmark.json``
+    (:func:`vheval.paths.benchmarks_dir`)."""
+    return benchmarks_dir(benchmarks) / name / "benchmark.json"
 
 
 def _load_demo() -> Benchmark:
@@ -248,21 +219,49 @@ def _load_demo() -> Benchmark:
                                  summaries=summaries)
 
 
-def load_benchmark(name: str = "demo", *, data: str | Path | None = None) -> Benchmark:
-    """Load a benchmark by name: ``"demo"`` (embedded) or ``"vh7"`` (built under the data root).
+def load_benchmark(name: str = "demo", *, data: str | Path | None = None,
+                   benchmarks: str | Path | None = None) -> Benchmark:
+    """Load a benchmark by name: ``"demo"`` (embedded) or ``"vh7"`` (built by ``vheval data
+    build`` into ``benchmarks``, see :func:`benchmark_path`).
+
+    Args:
+        name: ``demo`` or ``vh7``.
+        data: the ``--data`` root, if given: it must exist; for ``vh7`` it must be the root the
+            benchmark was built from; the embedded demo reads none, so it is refused there.
+        benchmarks: the folder of built benchmarks (``vheval data build --out``).
 
     Raises:
+        ConfigError: ``data`` does not exist, was given for the demo, or is not the root the
+            built benchmark came from.
         DataError: unknown name, or ``vh7`` not built yet (the hint names the build command).
     """
+    if name not in BENCHMARKS:
+        raise DataError(f"unknown benchmark {name!r}; expected one of {', '.join(BENCHMARKS)}")
+    root = None if data is None else data_root(data)  # a wrong --data is never ignored
     if name == "demo":
-        return _load_demo()
-    if name == "vh7":
-        path = benchmark_path(name, data)
-        if not path.is_file():
-            raise DataError(
-                "the vh7 benchmark has not been built",
-                path=path,
-                hint=f"run `vheval data build --benchmark vh7 --data {data_root(data)}`",
+        if root is not None:
+            raise ConfigError(
+                f"the demo benchmark is embedded in vheval and reads no data root, but --data "
+                f"{str(root)!r} was given",
+                hint="drop --data to run the demo, or add --benchmark vh7 to evaluate on the "
+                "benchmark built from that root (`vheval data build --benchmark vh7 --data ...`)",
             )
-        return Benchmark.from_json(read_json(path), base=path.parent, where=str(path))
-    raise DataError(f"unknown benchmark {name!r}; expected one of {', '.join(BENCHMARKS)}")
+        return _load_demo()
+    path = benchmark_path(name, benchmarks)
+    if not path.is_file():
+        out = "" if benchmarks is None else f" --out {benchmarks}"
+        hint = (f"run `vheval data build --benchmark {name} --data "
+                f"{root if root is not None else data_root(must_exist=False)}{out}`")
+        legacy = (root if root is not None else data_root(must_exist=False)) / "benchmarks"
+        if (legacy / name / "benchmark.json").is_file():
+            hint += (f"; an earlier vheval built it inside the data root, at {legacy / name}: "
+                     f"pass --benchmarks {legacy} to use that build")
+        raise DataError(f"the {name} benchmark has not been built", path=path, hint=hint)
+    bench = Benchmark.from_json(read_json(path), base=path.parent, where=str(path))
+    if root is not None and bench.root and Path(bench.root).resolve() != root.resolve():
+        raise ConfigError(
+            f"{path} was built from the data root {bench.root}, not from --data {root}",
+            hint=f"rebuild it from that root (`vheval data build --benchmark {name} --data "
+            f"{root} --out DIR`, then pass --benchmarks DIR), or drop --data",
+        )
+    return bench

@@ -8,9 +8,12 @@
   dropped counts per scene, and why, are returned and saved in ``counts.json``.
 - Split: whole task titles held out as ``novel``, chosen by ``random.Random(seed)``.
 
-Output, under ``<data root>/benchmarks/vh7/`` (never in the repository): ``benchmark.json``
-(episodes, :meth:`Benchmark.to_json`), ``graphs.zip`` (the scene-1 ``init_and_final_graphs``
-files, deflated, random access) and ``counts.json``.
+Output, under ``<benchmarks dir>/vh7/`` (:func:`vheval.paths.benchmarks_dir`: ``--out DIR``, else
+``$VHEVAL_BENCHMARKS``, else ``benchmarks/`` in vheval's user data dir; never inside the input
+data root unless ``--out`` says so, never in the repository): ``benchmark.json`` (episodes,
+:meth:`Benchmark.to_json`), ``graphs.zip`` (the scene-1 ``init_and_final_graphs`` files,
+deflated, random access) and ``counts.json``. ``vheval run --benchmark vh7`` reads the same
+folder (``--benchmarks DIR`` / ``$VHEVAL_BENCHMARKS`` / the default).
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ from pathlib import Path
 from typing import Any, Final
 
 from vheval.data._io import parse_json
-from vheval.data.benchmark import Benchmark, EnvInfo, writable_benchmark_dir
+from vheval.data.benchmark import Benchmark, EnvInfo
 from vheval.data.episode import Episode, GraphRef
 from vheval.data.goals import GoalSpec, load_goal_specs
 from vheval.data.graphs import check_graph_shape, read_json, source_for
@@ -35,7 +38,7 @@ from vheval.data.programs import ProgramFile, ProgramRecord, index_programs, par
 from vheval.data.resources import load_resources
 from vheval.errors import ConfigError, DataError
 
-__all__ = ["BuildReport", "build_benchmark", "build_vh7", "novel_titles"]
+__all__ = ["BuildReport", "build_benchmark", "build_vh7", "novel_titles", "target_dir"]
 
 N_SCENES = 7
 #: ``executable``: among the same-class candidates, take the binding that lets the gold run (the
@@ -70,12 +73,38 @@ def novel_titles(titles: set[str], seed: int, fraction: float = 0.25) -> frozens
     return frozenset(random.Random(seed).sample(ordered, k))
 
 
-def build_benchmark(name: str, root: str | Path, *, seed: int = 0) -> BuildReport:
-    """Build a named benchmark under ``root`` (only ``vh7`` is built; ``demo`` ships ready)."""
+def build_benchmark(name: str, root: str | Path, *, seed: int = 0,
+                    out: str | Path | None = None) -> BuildReport:
+    """Build a named benchmark from the data ``root`` into ``<out>/<name>/`` (only ``vh7`` is
+    built; ``demo`` ships ready). ``out`` is the benchmarks folder (default
+    :func:`vheval.paths.benchmarks_dir`)."""
     if name != "vh7":
         raise ConfigError(f"cannot build benchmark {name!r}; expected 'vh7' (the demo benchmark "
                           "ships with vheval and needs no build)")
-    return build_vh7(root, seed=seed)
+    return build_vh7(root, seed=seed, out_dir=target_dir(name, out))
+
+
+def target_dir(name: str, out: str | Path | None = None) -> Path:
+    """``<benchmarks dir>/<name>``, created and checked writable before any work.
+
+    Raises:
+        ConfigError: the folder cannot be created or written (named, with the ``--out`` fix).
+    """
+    from vheval.paths import benchmarks_dir
+
+    target = benchmarks_dir(out) / name
+    try:
+        target.mkdir(parents=True, exist_ok=True)
+        probe = target / f".write-probe-{os.getpid()}"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ConfigError(
+            f"cannot write the {name} benchmark into {target}: {exc.strerror or exc}",
+            hint="pass --out DIR (a writable folder; `vheval run --benchmarks DIR` then reads "
+            "it) or set VHEVAL_BENCHMARKS",
+        ) from None
+    return target
 
 
 def _map_goal(vh_goal: dict[str, Any], id_to_key: dict[int, tuple[str, int | None]],
@@ -101,7 +130,8 @@ def _map_goal(vh_goal: dict[str, Any], id_to_key: dict[int, tuple[str, int | Non
 
 
 def build_vh7(root: str | Path, *, seed: int = 0, out_dir: Path | None = None) -> BuildReport:
-    """Build vh7 from a data root holding the program dataset, 7 scene graphs and resources.
+    """Build vh7 from a data root holding the program dataset, 7 scene graphs and resources,
+    into ``out_dir`` (default :func:`target_dir`: ``<benchmarks dir>/vh7``).
 
     Raises:
         DataError: a part of the data root is missing or malformed.
@@ -124,7 +154,8 @@ def build_vh7(root: str | Path, *, seed: int = 0, out_dir: Path | None = None) -
     equivalence = {k: list(v) for k, v in load_resources(layout.resources_dir).equivalence.items()}
     goals: dict[tuple[int, str], GoalSpec] = (
         load_goal_specs(layout.goal_file) if layout.goal_file is not None else {})
-    target = out_dir or writable_benchmark_dir("vh7", layout.root)
+    target = out_dir or target_dir("vh7")
+    target.mkdir(parents=True, exist_ok=True)
     source = source_for(str(layout.programs.resolve()))
     index = index_programs(source)
     recs = {r.member: r for r in index.records if r.scene_number == 1 and r.graphs_member}

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import re
 import tomllib
 from collections.abc import Mapping
@@ -17,6 +18,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from vheval.errors import ConfigError
+from vheval.seeds import check_seeds
 
 __all__ = ["DEFAULT_METRICS", "VIEWS", "Mode", "RunConfig", "SplitChoice"]
 
@@ -42,6 +44,9 @@ DEFAULT_SUM = "blip=bundled:sum-blip"
 DEFAULT_APM = "bart=bundled:apm-bart-reinforce"
 
 _NON_IDENTITY = frozenset({"output", "cache", "name", "batch_size", "progress", "threads"})
+#: settings added after runs were published: part of the identity only when set, so the hashes
+#: (and directory names) of existing runs do not change
+_NEW_IF_SET = frozenset({"benchmarks"})
 
 
 @dataclass(frozen=True, slots=True)
@@ -51,7 +56,11 @@ class RunConfig:
     benchmark: str = "demo"
     """Benchmark name (``demo``, ``vh7``) passed to ``vheval.data.load_benchmark``."""
     data: Path | None = None
-    """Data root (dir/zip/tar); None = ``$VHEVAL_DATA`` or the embedded demo."""
+    """Data root (dir/zip/tar) a built benchmark must come from; None = not checked. It must
+    exist, and the embedded demo refuses it (it reads none)."""
+    benchmarks: Path | None = None
+    """Folder of built benchmarks (``vheval data build --out``); None = ``$VHEVAL_BENCHMARKS``
+    or ``benchmarks/`` in the user data dir (:func:`vheval.paths.benchmarks_dir`)."""
     envs: tuple[str, ...] | None = None
     """Environment ids to run (``("env1", "env2")``); None = all of the benchmark's."""
     split: SplitChoice = "all"
@@ -114,7 +123,7 @@ class RunConfig:
 
     def __post_init__(self) -> None:
         # direct construction may pass str paths or lists: normalise to the declared types
-        for key in ("data", "output", "observations"):
+        for key in ("data", "benchmarks", "output", "observations"):
             value = getattr(self, key)
             if isinstance(value, str):
                 object.__setattr__(self, key, Path(value).expanduser())
@@ -135,10 +144,10 @@ class RunConfig:
             raise ConfigError(f"threads must be a non-negative integer, got {self.threads!r}")
         if self.limit is not None and (isinstance(self.limit, bool) or self.limit < 1):
             raise ConfigError(f"limit must be a positive integer, got {self.limit!r}")
-        if not self.seeds:
-            raise ConfigError("seeds must name at least one seed, got an empty list")
-        if len(set(self.seeds)) != len(self.seeds):
-            raise ConfigError(f"seeds must be distinct, got {list(self.seeds)}")
+        check_seeds(self.seeds)
+        from vheval.env.semantics import get_semantics
+
+        get_semantics(self.semantics)  # unknown profile: ConfigError naming the known ones
         if self.envs is not None and not self.envs:
             raise ConfigError("envs must name at least one environment, got an empty list")
         for key in ("sum", "apm"):
@@ -222,7 +231,7 @@ class RunConfig:
         """The settings that change results (JSON-ready): used for the run hash and resume."""
         out = {}
         for key, value in asdict(self).items():
-            if key in _NON_IDENTITY:
+            if key in _NON_IDENTITY or (key in _NEW_IF_SET and value is None):
                 continue
             out[key] = _jsonable(value)
         return out
@@ -306,10 +315,20 @@ def _metrics(value: Any) -> tuple[str, ...]:
 
 _INT_FIELDS = {"batch_size", "num_beams", "max_steps", "max_output_chars"}
 _BOOL_FIELDS = {"cache", "allow_pickle", "trust_remote_code", "save_observations", "progress"}
-_PATH_FIELDS = {"data", "output", "observations"}
+_PATH_FIELDS = {"data", "benchmarks", "output", "observations"}
+
+
+def _nonfinite(value: Any) -> bool:
+    if isinstance(value, float):
+        return not math.isfinite(value)
+    if isinstance(value, (list, tuple)):
+        return any(_nonfinite(v) for v in value)
+    return False
 
 
 def _coerce(name: str, value: Any) -> Any:
+    if _nonfinite(value):  # TOML's nan / inf, alone or in a list
+        raise ValueError(f"NaN and infinity are not allowed, got {value!r}")
     if name in _PATH_FIELDS:
         if not isinstance(value, (str, Path)):
             raise TypeError(f"expected a path, got {value!r}")
@@ -338,7 +357,8 @@ def _relative_paths(table: dict[str, Any], base: Path) -> dict[str, Any]:
     """Input paths in a TOML file are relative to the file's folder (configs travel with data);
     ``output`` stays relative to the working directory, like the flag."""
     for key in list(table):
-        if key.replace("-", "_") in {"data", "observations"} and isinstance(table[key], str):
+        if key.replace("-", "_") in {"data", "benchmarks", "observations"} \
+                and isinstance(table[key], str):
             path = Path(table[key]).expanduser()
             table[key] = path if path.is_absolute() else base / path
     return table

@@ -80,7 +80,7 @@ def select(config: RunConfig) -> Selection:
     """
     from vheval.data import load_benchmark
 
-    benchmark = load_benchmark(config.benchmark, data=config.data)
+    benchmark = load_benchmark(config.benchmark, data=config.data, benchmarks=config.benchmarks)
     train = training_episodes(benchmark)
     return Selection(benchmark, train, _select(config, benchmark, {ep.id for ep in train}))
 
