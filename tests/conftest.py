@@ -14,6 +14,13 @@ SHARED_VH = (REPO / ".." / "shared" / "virtualhome").resolve()
 PROGRAM_ARCHIVE = SHARED_VH / "programs_processed_precond_nograb_morepreconds_scene1.tar.xz"
 
 
+@pytest.fixture(autouse=True)
+def _own_benchmarks_dir(tmp_path_factory: pytest.TempPathFactory,
+                        monkeypatch: pytest.MonkeyPatch) -> None:
+    """Built benchmarks go to a temporary folder, never the user's data dir."""
+    monkeypatch.setenv("VHEVAL_BENCHMARKS", str(tmp_path_factory.mktemp("benchmarks")))
+
+
 @pytest.fixture(scope="session")
 def repo_root() -> Path:
     """The repository root."""

@@ -156,3 +156,59 @@ def test_semantics_is_settable_on_run_and_recorded(tmp_path: Path) -> None:
     assert json.loads((out / "manifest.json").read_text())["config"]["semantics"] == "vh-current"
     bad = runner.invoke(app, ["run", "--semantics", "vh-bogus", "--output", str(tmp_path / "b")])
     assert bad.exit_code == 2 and "unknown semantics" in _flat(bad.output)
+
+
+# --- one data-root rule -----------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("argv", [
+    ["run", "--data", "{missing}"],
+    ["run", "--benchmark", "vh7", "--data", "{missing}"],
+    ["data", "info", "--data", "{missing}"],
+    ["data", "build", "--benchmark", "vh7", "--data", "{missing}"],
+    ["bench", "interpreter", "--data", "{missing}"],
+    ["bench", "metrics", "--data", "{missing}"],
+    ["train", "apm", "--arch", "bart", "--out", "{out}", "--data", "{missing}"],
+])
+def test_a_missing_data_root_is_exit_2_naming_it(argv: list[str], tmp_path: Path) -> None:
+    missing = tmp_path / "no" / "such" / "root"
+    out = tmp_path / "out"
+    argv = [a.format(missing=missing, out=out) for a in argv]
+    if argv[0] == "run":
+        argv += ["--output", str(out), "--no-progress"]
+    result = runner.invoke(app, argv)
+    flat = _flat(result.output)
+    assert result.exit_code == 2, (argv, result.output)
+    assert "data root not found" in flat and str(missing) in flat, flat
+    assert "has not been built" not in flat and "Traceback" not in result.output
+    assert not out.exists()
+
+
+def test_a_missing_vheval_data_is_exit_2(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("VHEVAL_DATA", str(tmp_path / "gone"))
+    result = runner.invoke(app, ["data", "info"])
+    assert result.exit_code == 2 and "VHEVAL_DATA" in _flat(result.output)
+
+
+def test_the_demo_refuses_an_existing_data_root(tmp_path: Path) -> None:
+    result = runner.invoke(app, ["run", "--data", str(tmp_path), "--output",
+                                 str(tmp_path / "run"), "--no-progress"])
+    assert result.exit_code == 2 and "reads no data root" in _flat(result.output)
+    assert not (tmp_path / "run").exists()
+
+
+def test_bench_commands_share_the_default_root(monkeypatch: pytest.MonkeyPatch,
+                                               tmp_path: Path) -> None:
+    """Without --data, bench interpreter and bench metrics find the same root (here
+    $VHEVAL_DATA pointing at a folder with a ``virtualhome/`` inside)."""
+    from vheval.bench.interpreter import VERDICT_FILES, find_data_root
+    from vheval.bench.metrics import load_program_texts
+
+    inner = tmp_path / "shared" / "virtualhome"
+    (inner / "programs_processed_x" / "executable_programs" / "s").mkdir(parents=True)
+    (inner / "programs_processed_x" / "executable_programs" / "s" / "p.txt").write_text("Walk\n")
+    (inner / VERDICT_FILES["vh-dataset"]).write_text("")
+    monkeypatch.setenv("VHEVAL_DATA", str(tmp_path / "shared"))
+    assert find_data_root() == inner.resolve()
+    ((member, text),) = load_program_texts()
+    assert member.endswith("executable_programs/s/p.txt") and text == "Walk\n"

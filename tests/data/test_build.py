@@ -13,8 +13,9 @@ from typer.testing import CliRunner
 from vheval_cli.app import app
 
 from vheval.data import load_benchmark, load_graph
-from vheval.data.build import build_vh7, novel_titles
+from vheval.data.build import BuildReport, build_benchmark, novel_titles
 from vheval.data.sources import open_source
+from vheval.errors import ConfigError, DataError
 
 N = 12
 
@@ -39,12 +40,21 @@ def mini_root(tmp_path_factory: pytest.TempPathFactory, shared_vh: Path,
     return root
 
 
-def test_build_keeps_scene1_and_regrounds_the_rest(mini_root: Path) -> None:
+@pytest.fixture(scope="module")
+def built(mini_root: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[BuildReport, Path]:
+    """vh7 built from ``mini_root`` with ``--out`` a folder of its own."""
+    out = tmp_path_factory.mktemp("built")
+    return build_benchmark("vh7", mini_root, seed=3, out=out), out
+
+
+def test_build_keeps_scene1_and_regrounds_the_rest(mini_root: Path,
+                                                   built: tuple[BuildReport, Path]) -> None:
     from vheval.env import Goal, execute
     from vheval.program import parse_program
 
-    report = build_vh7(mini_root, seed=3)
-    assert report.path == mini_root / "benchmarks" / "vh7" / "benchmark.json"
+    report, out = built
+    assert report.path == out / "vh7" / "benchmark.json"
+    assert not (mini_root / "benchmarks").exists()  # nothing is written inside the input
     env1 = report.per_env["env1"]
     assert env1["programs"] == N and env1["kept"] == N and env1["dropped"] == 0
     assert env1["gold_success"] == env1["with_goal"] > 0
@@ -55,7 +65,7 @@ def test_build_keeps_scene1_and_regrounds_the_rest(mini_root: Path) -> None:
     saved = json.loads(report.counts_path.read_text())
     assert saved["per_env"] == json.loads(json.dumps(report.per_env))
 
-    bench = load_benchmark("vh7", data=mini_root)
+    bench = load_benchmark("vh7", data=mini_root, benchmarks=out)
     assert len(bench.episodes) == report.kept
     assert list(bench.envs) == [f"env{k}" for k in range(1, 8)]
     for e in bench.episodes:
@@ -73,8 +83,8 @@ def test_build_keeps_scene1_and_regrounds_the_rest(mini_root: Path) -> None:
             assert refs and all(r.graph_id in ids for r in refs), e.id
 
 
-def test_split_holds_out_whole_titles_by_seed(mini_root: Path) -> None:
-    bench = load_benchmark("vh7", data=mini_root)
+def test_split_holds_out_whole_titles_by_seed(built: tuple[BuildReport, Path]) -> None:
+    bench = load_benchmark("vh7", benchmarks=built[1])
     titles = {e.task_title for e in bench.episodes}
     held = novel_titles(titles, bench.meta["seed"])
     assert held == novel_titles(titles, bench.meta["seed"])
@@ -83,7 +93,10 @@ def test_split_holds_out_whole_titles_by_seed(mini_root: Path) -> None:
         assert (e.split == "novel") == (e.task_title in held)
 
 
-def test_read_only_root_builds_into_the_cache(mini_root: Path, tmp_path: Path) -> None:
+def test_build_writes_to_vhevals_own_folder_never_into_the_input(mini_root: Path,
+                                                                  tmp_path: Path) -> None:
+    """A read-only (or shared) data root is only read; the default target is
+    ``$VHEVAL_BENCHMARKS`` (else the user data dir), where `vheval run` looks too."""
     ro = tmp_path / "ro"
     ro.mkdir()
     for part in ("example_graphs", "resources", "eai",
@@ -95,16 +108,57 @@ def test_read_only_root_builds_into_the_cache(mini_root: Path, tmp_path: Path) -
                                        "--seed", "1", "--json"])
         assert res.exit_code == 0, res.output
         path = Path(json.loads(res.stdout)["path"])
-        assert path.is_relative_to(Path(os.environ["VHEVAL_CACHE"]))
+        assert path == Path(os.environ["VHEVAL_BENCHMARKS"]) / "vh7" / "benchmark.json"
         assert not (ro / "benchmarks").exists()
         assert len(load_benchmark("vh7", data=ro).episodes) == json.loads(res.stdout)["kept"]
+        assert len(load_benchmark("vh7").episodes) == json.loads(res.stdout)["kept"]
     finally:
         ro.chmod(0o755)
 
 
-def test_vh7_not_built_names_the_command(tmp_path: Path) -> None:
-    from vheval.errors import DataError
+def test_build_out_and_run_benchmarks_name_one_folder(mini_root: Path, tmp_path: Path) -> None:
+    out = tmp_path / "my-benchmarks"
+    res = CliRunner().invoke(app, ["data", "build", "--benchmark", "vh7", "--data",
+                                   str(mini_root), "--out", str(out), "--json"])
+    assert res.exit_code == 0, res.output
+    assert Path(json.loads(res.stdout)["path"]) == out / "vh7" / "benchmark.json"
+    with pytest.raises(DataError, match="has not been built"):
+        load_benchmark("vh7")  # not in the default folder
+    bench = load_benchmark("vh7", benchmarks=out)
+    assert bench.name == "vh7" and bench.episodes
 
+
+def test_unwritable_out_is_a_config_error(mini_root: Path, tmp_path: Path) -> None:
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    (locked / "vh7").write_text("a file where the folder would go")
+    with pytest.raises(ConfigError, match="cannot write the vh7 benchmark") as exc:
+        build_benchmark("vh7", mini_root, out=locked)
+    assert exc.value.hint and "--out" in exc.value.hint
+
+
+def test_vh7_not_built_names_the_command(tmp_path: Path) -> None:
     with pytest.raises(DataError) as exc:
         load_benchmark("vh7", data=tmp_path)
     assert exc.value.hint and "vheval data build --benchmark vh7" in exc.value.hint
+
+
+def test_a_missing_data_root_is_never_ignored(tmp_path: Path) -> None:
+    missing = tmp_path / "no" / "such" / "root"
+    for name in ("demo", "vh7"):
+        with pytest.raises(ConfigError, match="data root not found") as exc:
+            load_benchmark(name, data=missing)
+        assert str(missing) in exc.value.message
+
+
+def test_data_root_must_match_the_build(built: tuple[BuildReport, Path], tmp_path: Path) -> None:
+    other = tmp_path / "other-root"
+    other.mkdir()
+    with pytest.raises(ConfigError, match="was built from the data root"):
+        load_benchmark("vh7", data=other, benchmarks=built[1])
+
+
+def test_the_demo_refuses_a_data_root(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="reads no data root") as exc:
+        load_benchmark("demo", data=tmp_path)
+    assert exc.value.hint and "--benchmark vh7" in exc.value.hint

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import gc
 import json
-import os
 import statistics
 import tarfile
 import time
@@ -53,19 +52,18 @@ _ROOT_PREFIX = "programs_processed_precond_nograb_morepreconds/"
 
 
 def find_data_root(data: Path | None = None) -> Path:
-    """The folder holding the verdict files and the archive.
+    """The folder holding the verdict files and the archive: the data root of
+    :func:`vheval.paths.data_root` (the one rule of every command: ``--data``, ``$VHEVAL_DATA``,
+    the user data dir, ``../shared/virtualhome``), or its ``virtualhome`` subfolder.
 
-    Order: ``data``; ``$VHEVAL_DATA`` (or its ``virtualhome`` subfolder); ``../shared/virtualhome``
-    next to the repository.
+    Raises:
+        ConfigError: ``--data`` / ``$VHEVAL_DATA`` names a folder that does not exist.
+        DataError: the data root holds no reference verdicts.
     """
-    candidates: list[Path] = []
-    if data is not None:
-        candidates += [Path(data), Path(data) / "virtualhome"]
-    env = os.environ.get("VHEVAL_DATA")
-    if env:
-        candidates += [Path(env), Path(env) / "virtualhome"]
-    repo = Path(__file__).resolve().parents[2]
-    candidates.append(repo / ".." / "shared" / "virtualhome")
+    from vheval.paths import data_root
+
+    root = data_root(data)
+    candidates = [root, root / "virtualhome"]
     for c in candidates:
         if (c / VERDICT_FILES["vh-dataset"]).is_file():
             return c.resolve()

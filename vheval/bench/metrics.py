@@ -52,7 +52,8 @@ def load_program_texts(data: Path | None = None, *, limit: int | None = None
     """``(member, text)`` of the official dataset's program files under ``data``.
 
     ``data`` is a data root (dir, ``.zip`` or ``.tar.*``) or a folder that holds such an archive
-    (``programs_processed*``); default ``$VHEVAL_DATA`` / the user data dir.
+    (``programs_processed*``, directly or in ``virtualhome/``); default: the one data-root rule of
+    :func:`vheval.paths.data_root` (``$VHEVAL_DATA``, the user data dir, ``../shared/virtualhome``).
 
     Raises:
         DataError: no program files found.
@@ -61,9 +62,10 @@ def load_program_texts(data: Path | None = None, *, limit: int | None = None
 
     root = data_root(data)
     candidates = [root]
-    if root.is_dir():
-        candidates += sorted(p for p in root.iterdir()
-                             if p.name.startswith("programs_processed") and is_archive(p))
+    for folder in (root, root / "virtualhome"):
+        if folder.is_dir():
+            candidates += sorted(p for p in folder.iterdir()
+                                 if p.name.startswith("programs_processed") and is_archive(p))
     for path in candidates:
         if not path.exists():
             continue
