@@ -212,3 +212,15 @@ def test_bench_commands_share_the_default_root(monkeypatch: pytest.MonkeyPatch,
     assert find_data_root() == inner.resolve()
     ((member, text),) = load_program_texts()
     assert member.endswith("executable_programs/s/p.txt") and text == "Walk\n"
+
+
+def test_run_refuses_an_output_holding_a_users_scores(tmp_path: Path) -> None:
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "scores.json").write_text('{"my": 1}')
+    result = runner.invoke(app, ["run", "--sum", "oracle", "--apm", "gold", "--limit", "1",
+                                 "--output", str(out), "--no-progress"])
+    assert result.exit_code == 2, result.output
+    assert "scores.json" in _flat(result.output)
+    assert (out / "scores.json").read_text() == '{"my": 1}'
+    assert sorted(p.name for p in out.iterdir()) == ["scores.json"]

@@ -62,3 +62,46 @@ def test_one_writer_per_directory(tmp_path: Path) -> None:
     with RunDir(tmp_path / "r", "h"), pytest.raises(ConfigError, match="another vheval run"):
         RunDir(tmp_path / "r", "h")
     RunDir(tmp_path / "r", "h").close()  # released
+
+
+def _tree(path: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(path)): p.read_bytes() for p in sorted(path.rglob("*"))
+            if p.is_file()}
+
+
+@pytest.mark.parametrize(("name", "content"), [
+    ("scores.json", '{"mine": "a user\'s scores"}'),
+    ("records.jsonl", '{"my": "records"}\n'),
+    ("observations/mine.png", "not vheval's"),
+    ("manifest.json", '{"title": "my own manifest"}'),
+    ("manifest.json", "[1, 2, 3]"),
+])
+def test_a_users_files_are_never_overwritten(tmp_path: Path, name: str, content: str) -> None:
+    """A directory without a vheval manifest that holds a file a run writes is refused before
+    anything is created in it (not even the lock file)."""
+    target = tmp_path / "mine"
+    (target / name).parent.mkdir(parents=True, exist_ok=True)
+    (target / name).write_text(content)
+    before = _tree(target)
+    with pytest.raises(ConfigError, match="manifest") as exc:
+        RunDir(target, "h")
+    assert exc.value.hint and "--output" in exc.value.hint
+    assert _tree(target) == before and not (target / ".lock").exists()
+
+
+def test_a_folder_with_unrelated_files_is_fine(tmp_path: Path) -> None:
+    target = tmp_path / "mine"
+    target.mkdir()
+    (target / "notes.txt").write_text("kept")
+    (target / "records.jsonl").write_text("")  # empty: nothing to lose
+    with RunDir(target, "h") as rd:
+        rd.write_manifest({"config_hash": "h"})
+        rd.append(_rec(0))
+    assert (target / "notes.txt").read_text() == "kept"
+
+
+def test_an_output_that_is_a_file_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "file"
+    path.write_text("x")
+    with pytest.raises(ConfigError, match="is a file"):
+        RunDir(path, "h")

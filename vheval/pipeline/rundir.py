@@ -91,17 +91,25 @@ class RunDir:
         config_hash: the run's identity hash; a directory holding another run's records is refused.
 
     Raises:
-        ConfigError: another process holds the directory, or it holds a different run.
+        ConfigError: another process holds the directory, it holds a different run, or files a
+            run would overwrite (``scores.json``, ``records.jsonl``, ``observations/``) without
+            a vheval manifest (a user's files are never overwritten).
     """
 
     def __init__(self, path: Path, config_hash: str) -> None:
         self.path = path
         self.config_hash = config_hash
+        self._records: IO[bytes] | None = None
+        self._lock: IO[str] | None = None
+        if path.exists() and not path.is_dir():
+            raise ConfigError(f"the run directory {path} is a file",
+                              hint="choose another --output directory")
+        self._check_identity()  # before creating anything in a user's folder
         try:
             path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ConfigError(f"cannot create the run directory {path}: {exc}") from None
-        self._lock: IO[str] | None = open(path / ".lock", "w")  # noqa: SIM115 - held until close()
+        self._lock = open(path / ".lock", "w")  # noqa: SIM115 - held until close()
         try:
             fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -111,8 +119,11 @@ class RunDir:
                 f"another vheval run is writing {path}",
                 hint="wait for it to finish, or choose another --output directory",
             ) from None
-        self._check_identity()
-        self._records: IO[bytes] | None = None
+        try:
+            self._check_identity()  # again, under the lock: another run may have just written
+        except ConfigError:
+            self.close()
+            raise
 
     @property
     def manifest_path(self) -> Path:
@@ -130,16 +141,36 @@ class RunDir:
     def observations_dir(self) -> Path:
         return self.path / "observations"
 
+    def _foreign(self) -> list[str]:
+        """Files a run would write or overwrite that are already there (no manifest)."""
+        found = []
+        if self.records_path.exists() and (not self.records_path.is_file()
+                                           or self.records_path.stat().st_size > 0):
+            found.append("records.jsonl")
+        if self.scores_path.exists() or self.scores_path.is_symlink():
+            found.append("scores.json")
+        obs = self.observations_dir
+        if obs.is_symlink() or obs.exists() and (not obs.is_dir() or any(obs.iterdir())):
+            found.append("observations/")
+        return found
+
     def _check_identity(self) -> None:
         old = self.read_manifest()
         if old is None:
-            if self.records_path.exists() and self.records_path.stat().st_size > 0:
+            foreign = self._foreign()
+            if foreign:
                 raise ConfigError(
-                    f"{self.path} holds records.jsonl without a manifest.json; "
-                    "it cannot be resumed safely",
-                    hint="choose another --output directory or delete that one",
+                    f"{self.path} holds {', '.join(foreign)} without a vheval manifest.json; "
+                    "a run would overwrite or mix with them",
+                    hint="choose another --output directory (or move those files away)",
                 )
             return
+        if "config_hash" not in old:
+            raise ConfigError(
+                f"{self.manifest_path} is not a vheval run manifest (no config_hash); a run "
+                "would overwrite it",
+                hint="choose another --output directory (or move that file away)",
+            )
         if old.get("config_hash") != self.config_hash:
             raise ConfigError(
                 f"{self.path} holds a run with different settings "
@@ -148,6 +179,11 @@ class RunDir:
             )
 
     def read_manifest(self) -> dict[str, Any] | None:
+        """The manifest, None when there is none.
+
+        Raises:
+            ConfigError: it is not valid JSON, or not a JSON object.
+        """
         if not self.manifest_path.exists():
             return None
         try:
@@ -157,7 +193,11 @@ class RunDir:
                 f"{self.manifest_path} is not valid JSON: {exc}",
                 hint="choose another --output directory or delete that one",
             ) from None
-        return obj if isinstance(obj, dict) else None
+        if not isinstance(obj, dict):
+            raise ConfigError(f"{self.manifest_path} is not a vheval run manifest (not a JSON "
+                              "object); a run would overwrite it",
+                              hint="choose another --output directory (or move that file away)")
+        return obj
 
     def finished(self) -> dict[RecordKey, dict[str, Any]]:
         """Records already written, by ``(episode_id, seed)`` (first one wins); repairs the tail."""
