@@ -224,3 +224,25 @@ def test_run_refuses_an_output_holding_a_users_scores(tmp_path: Path) -> None:
     assert "scores.json" in _flat(result.output)
     assert (out / "scores.json").read_text() == '{"my": 1}'
     assert sorted(p.name for p in out.iterdir()) == ["scores.json"]
+
+
+@pytest.mark.parametrize(("args", "needle"), [
+    (["--benchmark", "vh9"], "unknown benchmark 'vh9'"),
+    (["--apm", "bart=bundled:apm-bart-ilx"], "no bundled checkpoint 'apm-bart-ilx'"),
+    (["--apm", "bart=./ckpt/none"], "does not exist"),
+    (["--sum", "oracle", "--apm", "gold", "--device", "cuda"], "cuda"),
+])
+def test_run_input_errors_are_exit_2(args: list[str], needle: str, tmp_path: Path) -> None:
+    import importlib.util
+
+    if "cuda" in args and importlib.util.find_spec("torch") is not None:
+        import torch
+
+        if torch.cuda.is_available():
+            pytest.skip("CUDA is available here")
+    out = tmp_path / "run"
+    result = runner.invoke(app, ["run", *args, "--output", str(out), "--no-progress"])
+    flat = _flat(result.output)
+    assert result.exit_code == 2, result.output
+    assert needle in flat and "Traceback" not in result.output and "hf download" not in flat
+    assert not out.exists()

@@ -7,6 +7,7 @@ and transformers are imported inside the functions.
 from __future__ import annotations
 
 import hashlib
+import pickle
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -16,7 +17,8 @@ from .checkpoint import Checkpoint
 from .threads import apply_threads
 from .types import Decoding
 
-__all__ = ["backend", "check_device", "generate", "generation_kwargs", "load_pretrained", "quiet"]
+__all__ = ["backend", "check_device", "generate", "generation_kwargs", "load_pretrained", "quiet",
+           "refused_pickle"]
 
 
 def backend(name: str) -> Any:
@@ -73,14 +75,29 @@ def load_pretrained(
     try:
         model = cls.from_pretrained(
             str(ckpt.path), local_files_only=True, use_safetensors=ckpt.safetensors,
-            trust_remote_code=trust_remote_code, **kwargs,
+            trust_remote_code=trust_remote_code, weights_only=True, **kwargs,
         )
+    except pickle.UnpicklingError as exc:
+        raise refused_pickle(ckpt, exc) from None
     except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
         raise AdapterError(
             f"cannot load {ckpt.source!r} as {cls_name}: {exc}",
             hint="check that the folder was written by save_pretrained for this architecture",
         ) from exc
     return model.to(device).eval()
+
+
+def refused_pickle(ckpt: Checkpoint, exc: BaseException) -> AdapterError:
+    """The error for pickle weights that hold more than tensors: ``torch.load`` with
+    ``weights_only=True`` refused them, so none of their code ran."""
+    first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+    return AdapterError(
+        f"refused to load {ckpt.source!r}: its pickle weights hold objects other than tensors "
+        f"(torch.load(weights_only=True): {first[:200]}); none of them was run",
+        hint="vheval never unpickles arbitrary objects, even with --allow-pickle: convert the "
+        "checkpoint to safetensors where you trust it (save_pretrained(..., "
+        "safe_serialization=True))",
+    )
 
 
 def load_tokenizer(ckpt: Checkpoint, *, trust_remote_code: bool) -> Any:

@@ -49,6 +49,15 @@ class Checkpoint:
     """``sha256:<hex>`` over config and weight files (see :func:`checkpoint_digest`)."""
 
 
+def _check_local_folder(adapter: str, source: str, role: str) -> str:
+    """The fix for a local checkpoint folder that does not exist (no download can help)."""
+    return (
+        f"check the path (relative to {Path.cwd()}); a checkpoint folder holds config.json and "
+        f"model.safetensors, e.g. one written by `vheval train {role} --out DIR`; the bundled "
+        f"ones are `--{role} {adapter}=bundled:NAME`"
+    )
+
+
 def _how_to_provide(adapter: str, source: str, role: str) -> str:
     return (
         f"either put {source!r} into the local Hugging Face cache on a machine with network "
@@ -72,6 +81,7 @@ def resolve_checkpoint(
     role: str,
     allow_pickle: bool = False,
     cache_dir: str | Path | None = None,
+    trust_remote_code: bool = False,
 ) -> Checkpoint:
     """Locate ``source`` (folder or cached model id; ``None`` = the adapter's default) offline.
 
@@ -79,12 +89,14 @@ def resolve_checkpoint(
         adapter: registry name (``blip``, ``bart``...), used for the default and in messages.
         source: a local folder, a Hugging Face id, or ``None``.
         role: ``sum`` or ``apm`` (the CLI flag named in messages).
-        allow_pickle: accept ``pytorch_model.bin`` weights (arbitrary code on load).
+        allow_pickle: accept ``pytorch_model.bin`` weights (still loaded with
+            ``torch.load(weights_only=True)``: tensors only, never arbitrary objects).
         cache_dir: Hugging Face hub cache to look in (default: ``HF_HUB_CACHE`` / ``HF_HOME``).
+        trust_remote_code: accept a checkpoint that declares its own code (``auto_map``).
 
     Raises:
-        AdapterError: no default, folder or cache entry missing, no weights, or pickle-only
-            weights without ``allow_pickle``.
+        AdapterError: no default, folder or cache entry missing, no weights, pickle-only
+            weights without ``allow_pickle``, or ``auto_map`` without ``trust_remote_code``.
     """
     if source is None:
         if adapter not in DEFAULT_CHECKPOINTS:
@@ -102,7 +114,7 @@ def resolve_checkpoint(
     elif source.startswith((".", "/", "~")) or source.count("/") > 1:
         raise AdapterError(
             f"checkpoint folder {source!r} does not exist",
-            hint=_how_to_provide(adapter, source, role),
+            hint=_check_local_folder(adapter, source, role),
         )
     else:
         local = _from_hf_cache(adapter, source, role, cache_dir)
@@ -123,7 +135,39 @@ def resolve_checkpoint(
             "arbitrary code when loaded",
             hint="convert it to safetensors, or pass --allow-pickle if you trust its origin",
         )
+    if not trust_remote_code:
+        _refuse_remote_code(local, source)
     return Checkpoint(source, local, safe, checkpoint_digest(local, weights))
+
+
+#: the files in which a checkpoint can name its own classes (``auto_map``)
+_CODE_DECLARING = ("config.json", "tokenizer_config.json", "preprocessor_config.json",
+                   "processor_config.json", "image_processor_config.json")
+
+
+def _refuse_remote_code(folder: Path, source: str) -> None:
+    """Raise when a checkpoint declares code of its own (``auto_map``): transformers would fall
+    back to a built-in class without a word, or run that code with ``trust_remote_code``."""
+    import json
+
+    for name in _CODE_DECLARING:
+        path = folder / name
+        if not path.is_file():
+            continue
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise AdapterError(f"checkpoint {source!r}: {name} is not valid JSON: {exc}") from None
+        if isinstance(doc, dict) and doc.get("auto_map"):
+            classes = doc["auto_map"]
+            shown = ", ".join(sorted(map(str, classes))) if isinstance(classes, dict) \
+                else str(classes)
+            raise AdapterError(
+                f"checkpoint {source!r} declares its own code (auto_map in {name}: {shown}); "
+                "vheval runs no code shipped in checkpoints unless told to",
+                hint="pass --trust-remote-code if you trust its origin (the code then runs "
+                "when it loads), or use a checkpoint without auto_map",
+            )
 
 
 def _bundled(source: str, role: str) -> Path:
@@ -155,8 +199,9 @@ def _from_hf_cache(adapter: str, repo_id: str, role: str, cache_dir: str | Path 
         return Path(snapshot_download(repo_id, local_files_only=True, cache_dir=cache_dir))
     except (LocalEntryNotFoundError, HFValidationError, OSError) as exc:
         raise AdapterError(
-            f"checkpoint {repo_id!r} for {role.upper()} {adapter!r} is not in the local Hugging "
-            "Face cache and vheval never downloads while evaluating",
+            f"checkpoint {repo_id!r} for {role.upper()} {adapter!r} is neither a local folder "
+            f"({Path(repo_id).resolve()} does not exist) nor in the local Hugging Face cache, "
+            "and vheval never downloads while evaluating",
             hint=_how_to_provide(adapter, repo_id, role),
         ) from exc
 

@@ -10,6 +10,7 @@ with both halves from it, whose cross-attention is untrained (zero-shot means "u
 from __future__ import annotations
 
 import json
+import pickle
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -135,12 +136,14 @@ def _warm_start(ckpt: Checkpoint, tokenizer: Any, *, device: str, trust_remote_c
     _hf.quiet()
     path = str(ckpt.path)
     common = {"local_files_only": True, "use_safetensors": ckpt.safetensors,
-              "trust_remote_code": trust_remote_code}
+              "trust_remote_code": trust_remote_code, "weights_only": True}
     try:
         model = encoder_decoder.from_encoder_decoder_pretrained(
             path, path, **{f"encoder_{k}": v for k, v in common.items()},
             **{f"decoder_{k}": v for k, v in common.items()},
         )
+    except pickle.UnpicklingError as exc:
+        raise _hf.refused_pickle(ckpt, exc) from None
     except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
         raise AdapterError(f"cannot warm-start an EncoderDecoderModel from {ckpt.source!r}: {exc}") from exc
     start = tokenizer.cls_token_id if tokenizer.cls_token_id is not None else tokenizer.bos_token_id
@@ -154,7 +157,8 @@ def _build(
     name: str, arg: str | None, *, device: str, allow_pickle: bool, trust_remote_code: bool,
     decoding: Decoding | None,
 ) -> HFSeq2Seq:
-    ckpt = resolve_checkpoint(name, arg, role="apm", allow_pickle=allow_pickle)
+    ckpt = resolve_checkpoint(name, arg, role="apm", allow_pickle=allow_pickle,
+                              trust_remote_code=trust_remote_code)
     tokenizer = _hf.load_tokenizer(ckpt, trust_remote_code=trust_remote_code)
     warm = name in ("bert", "roberta") and _model_type(ckpt) in ("bert", "roberta")
     if warm:

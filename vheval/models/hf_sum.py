@@ -92,7 +92,8 @@ def _build(
     name: str, arg: str | None, *, device: str, allow_pickle: bool, trust_remote_code: bool,
     decoding: Decoding | None,
 ) -> HFCaptioner:
-    ckpt = resolve_checkpoint(name, arg, role="sum", allow_pickle=allow_pickle)
+    ckpt = resolve_checkpoint(name, arg, role="sum", allow_pickle=allow_pickle,
+                              trust_remote_code=trust_remote_code)
     model = _hf.load_pretrained(_CLASSES[name], ckpt, device=device,
                                 trust_remote_code=trust_remote_code)
     from transformers import AutoImageProcessor

@@ -137,6 +137,10 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None,
         set_threads(config.threads)
     chosen = selection or select(config)
     benchmark, train, episodes = chosen.benchmark, chosen.train, chosen.episodes
+    if config.device != "cpu":  # also for adapters that would never use it: say so before work
+        from vheval.models._hf import check_device
+
+        check_device(config.device)
     summarizer = build_summarizer(config.sum, device=config.device,
                                   allow_pickle=config.allow_pickle,
                                   trust_remote_code=config.trust_remote_code)
