@@ -46,11 +46,14 @@ def test_open_loop_with_tiny_models_hits_the_cache(
     db = tmp_path / "cache.sqlite"
     with OutputCache(db) as cache:
         first = rollout_open(_models(tiny_specs, cache, manifest), inputs, semantics="vh-dataset")
-        assert (cache.hits, cache.misses) == (0, 8)
+        # one SUM call per image (4 colours); the APM reads task + summary only (its declared
+        # output_depends_on), so episodes whose summaries agree share one APM call
+        calls = 4 + len({rec["summary"] for rec in first})
+        assert (cache.hits, cache.misses) == (0, calls)
     with OutputCache(db) as cache:
         second = rollout_open(_models(tiny_specs, cache, manifest), inputs,
                               semantics="vh-dataset")
-        assert (cache.hits, cache.misses) == (8, 0)
+        assert (cache.hits, cache.misses) == (calls, 0)
     assert first == second
     for rec in first:
         assert isinstance(rec["summary"], str)  # a random tiny model says something or nothing
