@@ -154,9 +154,14 @@ class PrerenderedObservations:
                 digest = hashlib.sha256(path.read_bytes()).hexdigest()
                 self._hashes[path] = digest
         except ObservationFailure:
-            digest = "missing"
+            digest = None
+            why = "missing"
         except OSError:
-            digest = "unreadable"
+            digest = None
+            why = "unreadable"
+        if digest is None:  # no image content to share: a key of this episode step alone
+            return stable_hash({"source": "file", "image": why, "episode": episode_id,
+                                "step": step, "view": view, "state": state_hash})
         return stable_hash({"source": "file", "image": digest, "view": view, "state": state_hash})
 
     def image(
