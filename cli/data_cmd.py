@@ -46,9 +46,9 @@ def fetch_cmd(
 ) -> None:
     """Download the official VirtualHome releases (programs, scene graphs, resources), verified."""
     from vheval.data.fetch import fetch
-    from vheval.paths import data_root
+    from vheval.paths import download_root
 
-    root = data_root(data, must_exist=False)  # fetch creates it
+    root = download_root(data)  # created; never the shared folder data_root() may read
     for r in fetch(root, timeout=timeout):
         console.print(f"{r.status:>10}  {r.target}  {r.size} B  sha256 {r.sha256[:12]}",
                       highlight=False)

@@ -8,7 +8,7 @@ from pathlib import Path
 from platformdirs import user_cache_dir, user_data_dir
 
 __all__ = ["BUNDLED_CHECKPOINTS", "REPO_FIXTURES", "SHARED_DATA", "benchmarks_dir", "cache_dir",
-           "data_root", "demo_root"]
+           "data_root", "demo_root", "download_root"]
 
 #: the embedded demo benchmark shipped in the source tree (``fixtures/demo``)
 REPO_FIXTURES = Path(__file__).resolve().parent.parent / "fixtures"
@@ -41,7 +41,8 @@ def data_root(explicit: str | Path | None = None, *, must_exist: bool = True) ->
     Args:
         explicit: the ``--data`` value, if given.
         must_exist: a root named by ``--data`` or ``$VHEVAL_DATA`` must exist (False only for
-            ``vheval data fetch``, which creates it, and ``vheval doctor``, which reports it).
+            ``vheval doctor``, which reports it; ``vheval data fetch`` writes to
+            :func:`download_root`).
 
     Raises:
         ConfigError: the root named by ``--data`` or ``$VHEVAL_DATA`` does not exist; never a
@@ -73,6 +74,15 @@ def data_root(explicit: str | Path | None = None, *, must_exist: bool = True) ->
     if SHARED_DATA.is_dir():
         return SHARED_DATA
     return user
+
+
+def download_root(explicit: str | Path | None = None) -> Path:
+    """Where ``vheval data fetch`` writes: ``--data``, else ``$VHEVAL_DATA``, else the user data
+    dir; never the shared folder that :func:`data_root` may fall back to for reading."""
+    if explicit is not None:
+        return Path(explicit).expanduser()
+    env = os.environ.get("VHEVAL_DATA")
+    return Path(env).expanduser() if env else Path(user_data_dir("vheval"))
 
 
 def benchmarks_dir(explicit: str | Path | None = None) -> Path:

@@ -246,3 +246,19 @@ def test_run_input_errors_are_exit_2(args: list[str], needle: str, tmp_path: Pat
     assert result.exit_code == 2, result.output
     assert needle in flat and "Traceback" not in result.output and "hf download" not in flat
     assert not out.exists()
+
+
+def test_fetch_never_targets_the_shared_fallback(monkeypatch: pytest.MonkeyPatch,
+                                                 tmp_path: Path) -> None:
+    from vheval import paths
+
+    monkeypatch.setattr(paths, "user_data_dir", lambda name: str(tmp_path / "user"))
+    shared = tmp_path / "shared" / "virtualhome"
+    shared.mkdir(parents=True)
+    monkeypatch.setattr(paths, "SHARED_DATA", shared)
+    assert paths.data_root() == shared  # reading falls back to the shared data...
+    assert paths.download_root() == tmp_path / "user"  # ...downloading never writes there
+    (tmp_path / "user" / "benchmarks").mkdir(parents=True)
+    assert paths.data_root() == shared  # built benchmarks alone are not data
+    (tmp_path / "user" / "example_graphs").mkdir()
+    assert paths.data_root() == tmp_path / "user"
