@@ -255,3 +255,21 @@ def test_closed_loop_on_a_program_mode_checkpoint_warns(tmp_path: Path) -> None:
     assert setting_warnings(RunConfig(sum="oracle", apm=f"bart={folder}"), models) == []
     write_card(folder, {"kind": "apm", "settings": {"mode": "next_step"}})
     assert setting_warnings(closed, models) == []
+
+
+def test_missing_images_never_share_a_key(scene1: tuple[Path, dict[str, Any]],
+                                          tmp_path: Path) -> None:
+    """Two episodes without their image have no content in common: their keys differ, so no
+    output (or cached value) of one can answer the other."""
+    from vheval.pipeline.observe import PrerenderedObservations
+
+    from .pipeline_helpers import write_manifest
+
+    a, b = _inputs(scene1, 2)
+    source = PrerenderedObservations(write_manifest(tmp_path, {"t/0": None, "t/1": None}))
+    models = Models(PixelSummarizer(), Scripted({}), OutputCache(None, enabled=False), source,
+                    "auto", 4096)
+    assert models.sum_input(a, 0, a.state_hash) != models.sum_input(b, 0, b.state_hash)
+    recs = rollout_open(models, [a, b], semantics="vh-dataset")
+    assert [r["error_category"] for r in recs] == ["observation:missing"] * 2
+    assert "t_0.png" in recs[0]["error"] and "t_1.png" in recs[1]["error"]
