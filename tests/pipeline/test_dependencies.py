@@ -273,3 +273,12 @@ def test_missing_images_never_share_a_key(scene1: tuple[Path, dict[str, Any]],
     recs = rollout_open(models, [a, b], semantics="vh-dataset")
     assert [r["error_category"] for r in recs] == ["observation:missing"] * 2
     assert "t_0.png" in recs[0]["error"] and "t_1.png" in recs[1]["error"]
+
+
+def test_observations_a_sum_never_reads_are_a_warning(tmp_path: Path) -> None:
+    from vheval.pipeline.runner import setting_warnings
+
+    cfg = RunConfig(sum="oracle", apm="gold", observations=tmp_path / "obs.jsonl")
+    (warning,) = setting_warnings(cfg, _models(tmp_path, build_summarizer("oracle"), Scripted({})))
+    assert "--observations is not read" in warning and "oracle" in warning
+    assert setting_warnings(cfg, _models(tmp_path, PixelSummarizer(), Scripted({}))) == []
