@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 from vheval_cli._common import DataOpt, JsonOpt, console
 
@@ -20,10 +21,20 @@ SemanticsOpt = Annotated[
 ]
 
 
+IdModeOpt = Annotated[
+    str,
+    typer.Option("--id-mode", help="How a bare (N) is read: node (graph node N, as the "
+                 "reference executors read it; default) | class (the N-th <name>, grounded by "
+                 "class, for model outputs)."),
+]
+
+
 def execute_cmd(
     input: Annotated[Path, typer.Option("--input", help="JSONL: {id, program_text, graph, goal?}.")],
-    output: Annotated[Path, typer.Option("--output", help="JSONL verdicts, one per input line.")],
+    output: Annotated[Path, typer.Option("--output", help="JSONL verdicts: line k answers "
+                                         "input line k (and carries \"line\": k).")],
     semantics: SemanticsOpt = "vh-dataset",
+    id_mode: IdModeOpt = "node",
     jobs: Annotated[int, typer.Option("--jobs", min=1, help="Worker processes.")] = 1,
     equivalence: EquivalenceOpt = None,
 ) -> None:
@@ -31,35 +42,39 @@ def execute_cmd(
     from vheval.env.batch import execute_jsonl, load_equivalence
 
     eq = load_equivalence(equivalence) if equivalence else None
-    s = execute_jsonl(input, output, semantics=semantics, jobs=jobs, equivalence=eq)
-    console.print(f"{s.n} programs: {s.n_executable} executable, {s.n_input_errors} input errors"
-                  f" -> {output}", highlight=False)
+    s = execute_jsonl(input, output, semantics=semantics, id_mode=id_mode, jobs=jobs,
+                      equivalence=eq)
+    console.print(f"{s.n} lines: {s.n_executable} executable, {s.n_input_errors} input errors"
+                  f" ({semantics}, id mode {id_mode}) -> {output}", highlight=False, markup=False)
 
 
 def check_cmd(
     program: Annotated[Path, typer.Argument(help="Program text file.")],
     graph: Annotated[Path, typer.Option("--graph", help="Graph JSON (bare or init_and_final).")],
     semantics: SemanticsOpt = "vh-dataset",
+    id_mode: IdModeOpt = "node",
     equivalence: EquivalenceOpt = None,
 ) -> None:
     """Print a step-by-step trace of one program; exit 1 when it is not executable."""
-    from vheval.env.batch import load_equivalence, load_graph_file
+    from vheval.env.batch import load_equivalence, load_graph_file, read_program_file
     from vheval.env.executor import execute
-    from vheval.program import format_step, parse_program
+    from vheval.env.trace import trace_rows
+    from vheval.program import parse_program
 
-    text = program.read_text(encoding="utf-8", errors="replace")
+    text = read_program_file(program)
     eq = load_equivalence(equivalence) if equivalence else None
-    res = execute(text, load_graph_file(graph), semantics=semantics, equivalence=eq)
-    table = Table("#", "step", "verdict", "why", title=f"{program.name} ({res.semantics})")
-    for s in res.steps:
-        style = "" if s.ok else "bold red"
-        why = s.message or "" if s.ok else f"{s.error_category}: {s.message}"
-        table.add_row(str(s.index), s.text, "ok" if s.ok else "FAILED", why, style=style)
-    for i, step in enumerate(parse_program(text).steps[len(res.steps):], start=len(res.steps)):
-        table.add_row(str(i), format_step(step), "not run", "", style="dim")
+    parsed = parse_program(text)
+    res = execute(parsed, load_graph_file(graph), semantics=semantics, equivalence=eq,
+                  id_mode=id_mode)
+    table = Table("#", "line", "step", "verdict", "why",
+                  title=f"{program.name} ({res.semantics}, id mode {res.id_mode})")
+    styles = {"ok": "", "FAILED": "bold red", "not run": "dim"}
+    for row in trace_rows(text, parsed, res):
+        table.add_row(str(row.index), str(row.line), escape(row.text), row.verdict,
+                      escape(row.why), style=styles[row.verdict])
     console.print(table)
     for w in res.warnings:
-        console.print(f"[yellow]warning:[/] {w}", highlight=False)
+        console.print(f"warning: {w}", highlight=False, markup=False)
     verdict = "executable" if res.executable else f"not executable (step {res.first_failed_step})"
     console.print(f"{verdict}; exec_rate {res.exec_rate:.3f} ({res.n_executed}/{res.n_steps})",
                   highlight=False)

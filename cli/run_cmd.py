@@ -41,6 +41,10 @@ MetricsOpt = Annotated[
     str | None, typer.Option(help="Text metrics (default all: Bleu,METEOR,ROUGE_L,CIDEr,SPICE).")
 ]
 MaxStepsOpt = Annotated[int | None, typer.Option(help="Closed loop: most actions per episode.")]
+IdModeOpt = Annotated[
+    str | None, typer.Option("--id-mode", help="How a predicted (N) is read: class (default: the "
+                             "N-th <name>, grounded by class) | node (graph node N).")
+]
 ThreadsOpt = Annotated[int | None, typer.Option(help="Torch CPU threads (default 1, measured).")]
 ObjectiveOpt = Annotated[str | None, typer.Option(help="Label: APM objective (il, reinforce).")]
 RegimeOpt = Annotated[str | None, typer.Option(help="Label: fine-tuned or zero-shot.")]
@@ -90,6 +94,7 @@ def run(
     allow_pickle: AllowPickleOpt = False,
     trust_remote_code: TrustRemoteCodeOpt = False,
     no_progress: NoProgressOpt = False,
+    id_mode: IdModeOpt = None,
 ) -> None:
     """Run SUM -> APM -> interpreter on a benchmark; write manifest, records and scores."""
     from vheval.pipeline import RunConfig, summary_table
@@ -103,7 +108,7 @@ def run(
         "max_steps": max_steps, "threads": threads, "objective": objective, "regime": regime,
         "name": name, "cache": False if no_cache else None,
         "allow_pickle": allow_pickle or None, "trust_remote_code": trust_remote_code or None,
-        "progress": False if no_progress else None,
+        "progress": False if no_progress else None, "id_mode": id_mode,
     }
     cfg = RunConfig.from_toml(config, **flags) if config else RunConfig.from_mapping(flags)
     result = run_pipeline(cfg)

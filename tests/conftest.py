@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+
+# strict switch: an interpreter bug raises under tests instead of becoming an internal_error verdict
+os.environ.setdefault("VHEVAL_STRICT", "1")
 
 # helper programs run as subprocesses, not test modules (doctest collection would import them)
 collect_ignore = ["metrics/fake_meteor.py", "pipeline/slow_run.py"]

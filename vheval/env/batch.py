@@ -2,34 +2,48 @@
 
 Input line: ``{"id", "program_text", "graph": "/path/graph.json", "goal"?: {EAI vh_goal}}``; the
 graph file is a bare graph or an ``init_and_final_graphs`` file (its ``init_graph``).
-Output line: ``{"id", "executable", "first_failed_step", "error_category", "error", "n_steps",
-"exec_rate", "success", "gcr"}``. A bad input line yields an output line with
-``error_category: "input_error"`` and never stops the batch.
+
+Output: **one line per input line, in input order**: output line k answers input line k and
+carries ``"line": k`` (1-based; the file is split on ``\\n`` only, a final ``\\n`` ends the last
+line). Each output line is ``{"line", "id", "executable", "first_failed_step", "error_category",
+"error", "n_steps", "exec_rate", "success", "gcr", "semantics", "id_mode"}``. A line that cannot
+be run (blank, not JSON, not UTF-8, a bad field or goal, an unreadable graph) gets
+``error_category: "input_error"`` with the reason, and never stops the batch.
+
+Speed: requests are scheduled by graph file within windows of :data:`WINDOW` lines (each graph
+is parsed once per window and cached by file content), results are written back in input order;
+JSON is read and written with orjson. Measured gains: docs/design/interpreter.md.
 """
 
 from __future__ import annotations
 
-import gc
-import json
+import hashlib
+import traceback
 from collections import OrderedDict
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from vheval.env.executor import execute
+import orjson
+
+from vheval.env.executor import execute, strict_mode
 from vheval.env.goals import Goal
 from vheval.env.graph import EnvGraph
 from vheval.env.grounding import Equivalence
-from vheval.env.semantics import get_semantics
+from vheval.env.semantics import check_id_mode, get_semantics
 from vheval.errors import DataError, VhevalError
+from vheval.fileio import atomic_output, check_output_path
 
-__all__ = ["BatchSummary", "execute_jsonl", "execute_request", "load_equivalence",
-           "load_graph_file"]
+__all__ = ["WINDOW", "BatchSummary", "execute_jsonl", "execute_request", "load_equivalence",
+           "load_graph_file", "read_program_file"]
 
 _OUTPUT_KEYS = ("executable", "first_failed_step", "error_category", "error", "n_steps",
                 "exec_rate", "success", "gcr")
-_CACHE_SIZE = 16
+_REQUEST_KEYS = frozenset({"id", "program_text", "graph", "goal"})
+WINDOW = 4096
+"""Input lines scheduled together (graph grouping happens inside a window; bounds memory)."""
+_CACHE_SIZE = 8
 
 
 @dataclass(frozen=True, slots=True)
@@ -37,122 +51,232 @@ class BatchSummary:
     """Counts of one batch."""
 
     n: int
-    """Output lines written."""
+    """Output lines written (= input lines)."""
     n_executable: int
     """Programs judged executable."""
     n_input_errors: int
-    """Input lines that could not be run."""
+    """Input lines that could not be run (blank lines included)."""
 
 
-def load_graph_file(path: str | Path) -> EnvGraph:
-    """Load a bare graph or an init_and_final_graphs file (``init_graph``) as an EnvGraph."""
-    p = Path(path)
+def _parse_graph_bytes(raw: bytes, where: Path) -> EnvGraph:
     try:
-        raw = p.read_bytes()
-        was_enabled = gc.isenabled()
-        gc.disable()  # json.loads of a multi-MB graph: collection passes would dominate
-        try:
-            data = json.loads(raw)
-        finally:
-            if was_enabled:
-                gc.enable()
-    except OSError as exc:
-        raise DataError(f"cannot read graph file: {exc.strerror}", path=p) from None
-    except json.JSONDecodeError as exc:
-        raise DataError(f"graph file is not JSON: {exc}", path=p) from None
+        data = orjson.loads(raw)
+    except orjson.JSONDecodeError as exc:
+        raise DataError(f"graph file is not JSON: {exc}", path=where) from None
     if isinstance(data, dict) and "nodes" not in data and "init_graph" in data:
         data = data["init_graph"]
     try:
         return EnvGraph.from_dict(data)
     except DataError as exc:
-        raise type(exc)(f"{p}: {exc.message}") from None
+        raise type(exc)(f"{where}: {exc.message}") from None
+
+
+def load_graph_file(path: str | Path) -> EnvGraph:
+    """Load a bare graph or an init_and_final_graphs file (``init_graph``) as an EnvGraph."""
+    p = Path(path)
+    if p.is_dir():
+        raise DataError("graph path is a directory, not a JSON file", path=p)
+    try:
+        raw = p.read_bytes()
+    except OSError as exc:
+        raise DataError(f"cannot read graph file: {exc.strerror}", path=p) from None
+    return _parse_graph_bytes(raw, p)
 
 
 class _GraphCache:
+    """Parsed graphs keyed by file content (a copy under another name is parsed once)."""
+
     def __init__(self) -> None:
-        self._items: OrderedDict[str, EnvGraph] = OrderedDict()
+        self._by_digest: OrderedDict[bytes, EnvGraph] = OrderedDict()
+        self.loads = 0
 
     def get(self, path: str) -> EnvGraph:
-        g = self._items.get(path)
+        p = Path(path)
+        if p.is_dir():
+            raise DataError("graph path is a directory, not a JSON file", path=p)
+        try:
+            raw = p.read_bytes()
+        except OSError as exc:
+            raise DataError(f"cannot read graph file: {exc.strerror}", path=p) from None
+        key = hashlib.blake2b(raw, digest_size=16).digest()
+        g = self._by_digest.get(key)
         if g is None:
-            g = load_graph_file(path)
-            self._items[path] = g
-            if len(self._items) > _CACHE_SIZE:
-                self._items.popitem(last=False)
+            g = _parse_graph_bytes(raw, p)
+            self.loads += 1
+            self._by_digest[key] = g
+            if len(self._by_digest) > _CACHE_SIZE:
+                self._by_digest.popitem(last=False)
         else:
-            self._items.move_to_end(path)
+            self._by_digest.move_to_end(key)
         return g
 
 
-def _input_error(rid: Any, message: str) -> dict[str, Any]:
-    return {"id": rid, "executable": None, "first_failed_step": None,
+def _input_error(line: int, rid: Any, message: str, semantics: str, id_mode: str
+                 ) -> dict[str, Any]:
+    return {"line": line, "id": rid, "executable": None, "first_failed_step": None,
             "error_category": "input_error", "error": message, "n_steps": None,
-            "exec_rate": None, "success": None, "gcr": None}
+            "exec_rate": None, "success": None, "gcr": None, "semantics": semantics,
+            "id_mode": id_mode}
 
 
-def execute_request(line: str, *, semantics: str = "vh-dataset",
-                    cache: _GraphCache | None = None, base_dir: Path | None = None,
-                    equivalence: Equivalence | None = None) -> dict[str, Any]:
-    """Run one input line; always returns an output record."""
+@dataclass(frozen=True, slots=True)
+class _Request:
+    line: int
+    rid: Any
+    text: str
+    graph: str
+    goal: Goal | None
+
+
+def _read_request(line: int, raw: bytes, base_dir: Path | None
+                  ) -> _Request | tuple[Any, str]:
+    """The request of one input line, or (id, reason) when it cannot be run."""
+    if not raw.strip():
+        return None, "blank line: no request (output lines stay aligned with input lines)"
     try:
-        req = json.loads(line)
-    except json.JSONDecodeError as exc:
-        return _input_error(None, f"input line is not JSON: {exc}")
+        req = orjson.loads(raw)
+    except orjson.JSONDecodeError as exc:
+        return None, f"input line {line} is not JSON: {exc.msg} at column {exc.colno}"
     if not isinstance(req, dict):
-        return _input_error(None, f"input line must be a JSON object, got {type(req).__name__}")
+        return None, f"input line {line} must be a JSON object, got {type(req).__name__}"
     rid = req.get("id")
+    unknown = sorted(k for k in req if k not in _REQUEST_KEYS)
+    if unknown:
+        return rid, (f"unknown key {unknown[0]!r} in input line {line}; expected "
+                     "id, program_text, graph, goal")
     text = req.get("program_text")
     graph = req.get("graph")
     if not isinstance(text, str):
-        return _input_error(rid, "'program_text' must be a string")
+        return rid, "'program_text' must be a string"
     if not isinstance(graph, str) or not graph:
-        return _input_error(rid, "'graph' must be the path of a graph JSON file")
+        return rid, "'graph' must be the path of a graph JSON file"
+    goal = None
+    if req.get("goal") is not None:
+        try:
+            goal = Goal.from_eai(req["goal"])
+        except DataError as exc:
+            return rid, f"'goal': {exc.message}"
     path = Path(graph)
     if base_dir is not None and not path.is_absolute():
         path = base_dir / path
+    return _Request(line, rid, text, str(path), goal)
+
+
+def _run(req: _Request, cache: _GraphCache, semantics: str, id_mode: str,
+         equivalence: Equivalence | None) -> dict[str, Any]:
     try:
-        g = (cache or _GraphCache()).get(str(path))
-        goal = None
-        if req.get("goal") is not None:
-            if not isinstance(req["goal"], dict):
-                return _input_error(rid, "'goal' must be an EAI vh_goal object")
-            goal = Goal.from_eai(req["goal"])
-        res = execute(text, g, semantics=semantics, goal=goal, equivalence=equivalence)
+        g = cache.get(req.graph)
     except VhevalError as exc:
-        return _input_error(rid, exc.message)
-    out = {"id": rid}
-    out.update({k: v for k, v in res.to_json().items() if k in _OUTPUT_KEYS})
+        return _input_error(req.line, req.rid, exc.message, semantics, id_mode)
+    try:
+        res = execute(req.text, g, semantics=semantics, goal=req.goal, equivalence=equivalence,
+                      id_mode=id_mode)
+    except VhevalError as exc:
+        return _input_error(req.line, req.rid, exc.message, semantics, id_mode)
+    except Exception as exc:
+        if strict_mode():
+            raise
+        bad = _input_error(req.line, req.rid, f"internal error {type(exc).__name__}: {exc}",
+                           semantics, id_mode)
+        bad["error_category"] = "internal_error"
+        bad["traceback"] = traceback.format_exc()
+        return bad
+    out: dict[str, Any] = {"line": req.line, "id": req.rid}
+    js = res.to_json()
+    for k in _OUTPUT_KEYS:
+        out[k] = js[k]
+    out["semantics"] = res.semantics
+    out["id_mode"] = res.id_mode
+    if res.traceback is not None:
+        out["traceback"] = res.traceback
     return out
 
 
-def _worker(args: tuple[list[str], str, str | None, Equivalence | None]) -> list[str]:
-    lines, semantics, base, equivalence = args
-    cache = _GraphCache()
+def execute_request(line: str, *, semantics: str = "vh-dataset", id_mode: str = "node",
+                    cache: _GraphCache | None = None, base_dir: Path | None = None,
+                    equivalence: Equivalence | None = None, line_no: int = 1) -> dict[str, Any]:
+    """Run one input line; always returns an output record."""
+    got = _read_request(line_no, line.encode("utf-8", "surrogatepass"), base_dir)
+    if not isinstance(got, _Request):
+        return _input_error(line_no, got[0], got[1], semantics, id_mode)
+    return _run(got, cache or _GraphCache(), semantics, id_mode, equivalence)
+
+
+def _run_window(args: tuple[list[tuple[int, bytes]], str, str, str | None,
+                            Equivalence | None]) -> list[bytes]:
+    """Run one window of lines grouped by graph; returns output lines in input order."""
+    lines, semantics, id_mode, base, equivalence = args
+    cache = _worker_cache()
     base_dir = Path(base) if base else None
-    return [json.dumps(execute_request(ln, semantics=semantics, cache=cache, base_dir=base_dir,
-                                       equivalence=equivalence))
-            for ln in lines]
+    out: list[bytes] = [b""] * len(lines)
+    groups: dict[str, list[tuple[int, _Request]]] = {}
+    for pos, (lineno, raw) in enumerate(lines):
+        got = _read_request(lineno, raw, base_dir)
+        if isinstance(got, _Request):
+            groups.setdefault(got.graph, []).append((pos, got))
+        else:
+            out[pos] = orjson.dumps(_input_error(lineno, got[0], got[1], semantics, id_mode))
+    for items in groups.values():
+        for pos, req in items:
+            out[pos] = orjson.dumps(_run(req, cache, semantics, id_mode, equivalence))
+    return out
+
+
+_CACHE: _GraphCache | None = None
+
+
+def _worker_cache() -> _GraphCache:
+    global _CACHE
+    if _CACHE is None:
+        _CACHE = _GraphCache()
+    return _CACHE
+
+
+def read_program_file(path: Path) -> str:
+    """A program text file (UTF-8, BOM dropped); DataError for a missing file or a folder."""
+    if path.is_dir():
+        raise DataError("program path is a directory, not a text file", path=path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise DataError(f"cannot read program file: {exc.strerror}", path=path) from None
+    try:
+        return raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise DataError(f"program file is not UTF-8 text (byte {exc.start})", path=path) from None
 
 
 def load_equivalence(path: Path) -> dict[str, list[str]]:
     """Read ``class_name_equivalence.json`` (script name -> equivalent graph class names)."""
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
+        data = orjson.loads(path.read_bytes())
+    except IsADirectoryError:
+        raise DataError("equivalence path is a directory, not a JSON file", path=path) from None
     except OSError as exc:
         raise DataError(f"cannot read equivalence file: {exc.strerror}", path=path) from None
-    except json.JSONDecodeError as exc:
+    except orjson.JSONDecodeError as exc:
         raise DataError(f"equivalence file is not JSON: {exc}", path=path) from None
     if not isinstance(data, dict) or not all(isinstance(v, list) for v in data.values()):
         raise DataError("expected a JSON object {name: [class, ...]}", path=path)
     return {str(k): [str(x) for x in v] for k, v in data.items()}
 
 
-def _chunks(lines: Iterable[str], size: int) -> Iterator[list[str]]:
-    chunk: list[str] = []
-    for ln in lines:
-        if not ln.strip():
-            continue
-        chunk.append(ln)
+def _split_lines(data: bytes) -> Iterator[tuple[int, bytes]]:
+    """(1-based line number, bytes) for every line; only ``\\n`` separates lines."""
+    if data.startswith(b"\xef\xbb\xbf"):
+        data = data[3:]
+    parts = data.split(b"\n")
+    if parts and parts[-1] == b"":
+        parts.pop()
+    for i, part in enumerate(parts, start=1):
+        yield i, part.removesuffix(b"\r")
+
+
+def _windows(lines: Iterable[tuple[int, bytes]], size: int
+             ) -> Iterator[list[tuple[int, bytes]]]:
+    chunk: list[tuple[int, bytes]] = []
+    for item in lines:
+        chunk.append(item)
         if len(chunk) >= size:
             yield chunk
             chunk = []
@@ -161,40 +285,50 @@ def _chunks(lines: Iterable[str], size: int) -> Iterator[list[str]]:
 
 
 def execute_jsonl(input_path: Path, output_path: Path, *, semantics: str = "vh-dataset",
-                  jobs: int = 1, chunk_size: int = 64,
+                  id_mode: str = "node", jobs: int = 1, window: int = WINDOW,
                   equivalence: Equivalence | None = None) -> BatchSummary:
-    """Execute every request of a JSONL file into an output JSONL file, in input order.
+    """Execute every request of a JSONL file into an output JSONL file, line for line.
 
-    Relative graph paths are resolved against the input file's folder. ``jobs > 1`` runs chunks
-    in worker processes (each caches its graphs).
+    Relative graph paths are resolved against the input file's folder. ``jobs > 1`` runs
+    windows in worker processes (each caches its graphs). The output is written to a temporary
+    file and renamed into place when complete; an output that is also the input is refused.
+
+    Raises:
+        ConfigError: unknown semantics or id mode; an output path that is the input, a
+            directory, or in a missing or read-only folder.
+        DataError: the input file is missing or is a directory.
     """
-    get_semantics(semantics)  # fail fast on a bad name
+    get_semantics(semantics)
+    check_id_mode(id_mode)
+    if input_path.is_dir():
+        raise DataError("input is a directory, not a JSONL file", path=input_path)
     if not input_path.is_file():
         raise DataError("input file not found", path=input_path)
+    out = check_output_path(output_path, inputs=[input_path])
     base = str(input_path.resolve().parent)
-    n = n_exec = n_err = 0
-    with input_path.open(encoding="utf-8", errors="replace") as fin, \
-            output_path.open("w", encoding="utf-8") as fout:
-        tasks = ((chunk, semantics, base, equivalence) for chunk in _chunks(fin, chunk_size))
+    try:
+        data = input_path.read_bytes()
+    except OSError as exc:
+        raise DataError(f"cannot read input file: {exc.strerror}", path=input_path) from None
+    tasks = ((w, semantics, id_mode, base, equivalence)
+             for w in _windows(_split_lines(data), window))
+    with atomic_output(out, "wb", encoding=None) as fout:
         if jobs > 1:
             import multiprocessing as mp
 
             with mp.get_context("spawn").Pool(jobs) as pool:
-                results: Iterable[list[str]] = pool.imap(_worker, tasks)
-                n, n_exec, n_err = _write(results, fout)
-        else:
-            n, n_exec, n_err = _write(map(_worker, tasks), fout)
-    return BatchSummary(n, n_exec, n_err)
+                return _write(pool.imap(_run_window, tasks), fout)
+        return _write(map(_run_window, tasks), fout)
 
 
-def _write(results: Iterable[list[str]], fout: Any) -> tuple[int, int, int]:
+def _write(results: Iterable[Sequence[bytes]], fout: Any) -> BatchSummary:
     n = n_exec = n_err = 0
     for chunk in results:
-        for out in chunk:
-            fout.write(out + "\n")
+        for line in chunk:
+            fout.write(line + b"\n")
             n += 1
-            if '"executable": true' in out:
+            if b'"executable":true' in line:
                 n_exec += 1
-            elif '"error_category": "input_error"' in out:
+            elif b'"error_category":"input_error"' in line:
                 n_err += 1
-    return n, n_exec, n_err
+    return BatchSummary(n, n_exec, n_err)

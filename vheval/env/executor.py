@@ -8,6 +8,8 @@ in its :class:`StepResult`. Semantics: docs/design/interpreter.md.
 
 from __future__ import annotations
 
+import os
+import traceback
 from collections.abc import Mapping
 from typing import Any
 
@@ -26,12 +28,18 @@ from vheval.env.rules import (
     walk_check,
     walk_effect,
 )
-from vheval.env.semantics import Semantics, get_semantics
+from vheval.env.semantics import IdMode, Semantics, check_id_mode, get_semantics
 from vheval.program.model import ObjectRef, Program, Step
 from vheval.program.parser import parse_program
 from vheval.program.verbs import ARITY
 
-__all__ = ["Simulator", "execute", "prepare", "step_text"]
+__all__ = ["Simulator", "execute", "prepare", "step_text", "strict_mode"]
+
+
+def strict_mode() -> bool:
+    """True when ``$VHEVAL_STRICT`` is set (tests/conftest.py sets it): an internal error raises
+    instead of becoming an ``internal_error`` verdict (whose record keeps the traceback)."""
+    return os.environ.get("VHEVAL_STRICT", "") not in ("", "0")
 
 
 def step_text(step: Step, index: int) -> str:
@@ -166,12 +174,12 @@ def run_step(x: Ctx, step: Step, index: int) -> tuple[list[int], str | None]:
     return ids, note
 
 
-def prepare(program: Program | str, g: EnvGraph, equivalence: Equivalence | None
-            ) -> tuple[Program, tuple[str, ...]]:
+def prepare(program: Program | str, g: EnvGraph, equivalence: Equivalence | None,
+            id_mode: IdMode | str = "node") -> tuple[Program, tuple[str, ...]]:
     """Parse (leniently) and ground a program for execution; returns it and grounding warnings."""
     if not isinstance(program, Program):
         program = parse_program(program)
-    gr = ground_program(program, g, equivalence=equivalence)
+    gr = ground_program(program, g, equivalence=equivalence, id_mode=id_mode)
     return gr.program, gr.warnings
 
 
@@ -189,6 +197,7 @@ def execute(
     goal: Goal | None = None,
     gold: Program | str | None = None,
     equivalence: Equivalence | None = None,
+    id_mode: IdMode | str = "node",
 ) -> ExecutionResult:
     """Execute a program from a graph's state, as VirtualHome's executor does.
 
@@ -201,6 +210,8 @@ def execute(
         gold: when given, a failing program is also classified against it
             (``missing_step`` / ``wrong_order`` / ``additional_step``).
         equivalence: class-name equivalence for grounding ``(script_id)``-only references.
+        id_mode: how a bare ``(N)`` is read: ``node`` (default, the reference's reading: graph
+            node N) or ``class`` (the N-th ``<name>`` grounded by class; model outputs).
 
     Returns:
         The :class:`ExecutionResult`. Never raises for any program text. Its state history
@@ -213,8 +224,9 @@ def execute(
         ConfigError: for an unknown semantics name.
     """
     sem = get_semantics(semantics)
+    mode = check_id_mode(id_mode)
     g = graph if isinstance(graph, EnvGraph) else EnvGraph.from_dict(graph)
-    prog, warnings = prepare(program, g, equivalence)
+    prog, warnings = prepare(program, g, equivalence, mode)
     n_steps = prog.n_steps
     fatal = prog.first_fatal
     records: list[StepResult] = []
@@ -224,6 +236,7 @@ def execute(
     error: str | None = None
     changes: tuple[Any, ...] = ()
     n_executed = 0
+    trace: str | None = None
     if fatal is not None:
         executable = False
         first_failed = fatal.step_index if fatal.step_index is not None else 0
@@ -252,11 +265,14 @@ def execute(
                 records.append(StepResult(i, step_text(step, i), True, None, note,
                                           g.journal_since(before), tuple(ids)))
                 n_executed += 1
-        except Exception as exc:  # noqa: BLE001 - the executor must never crash a batch
+        except Exception as exc:
+            if strict_mode():  # the test suite: a bug fails the test, never scores a model
+                raise
             executable = False
             first_failed = len(records)
             category = "internal_error"
             error = f"internal error {type(exc).__name__}: {exc}"
+            trace = traceback.format_exc()
             g.rollback(before)
         finally:
             changes = g.journal_since(mark)
@@ -291,6 +307,8 @@ def execute(
         gcr=gcr,
         steps=tuple(records),
         semantics=sem.name,
+        id_mode=mode,
+        traceback=trace,
         warnings=warnings,
         gold_category=gold_cat,
         goal_detail=detail,
@@ -310,12 +328,14 @@ class Simulator:
 
     def __init__(self, graph: EnvGraph | Mapping[str, Any], *,
                  semantics: str | Semantics = "vh-dataset",
-                 equivalence: Equivalence | None = None) -> None:
+                 equivalence: Equivalence | None = None,
+                 id_mode: IdMode | str = "node") -> None:
         base = graph if isinstance(graph, EnvGraph) else EnvGraph.from_dict(graph)
         self.graph = base.copy()
         self.graph.begin()
         self.semantics = get_semantics(semantics)
         self.equivalence = equivalence
+        self.id_mode = check_id_mode(id_mode)
         self._ctx = Ctx(self.graph, self.semantics)
         self._marks: list[int] = []
         self._grounding: dict[tuple[str, int | None], int] = {}
@@ -326,9 +346,12 @@ class Simulator:
         """Ground ``(script)`` refs consistently with the episode's earlier steps."""
         if all(r.graph_id is not None for r in step.args):
             return step
+        if self.id_mode == "node":
+            return ground_program(Program(steps=(step,)), self.graph,
+                                  id_mode="node").program.steps[0]
         known = [ObjectRef(n, s, gid) for (n, s), gid in self._grounding.items()]
         prog = Program(steps=(Step("WALK", tuple(known)), step))
-        gr = ground_program(prog, self.graph, equivalence=self.equivalence)
+        gr = ground_program(prog, self.graph, equivalence=self.equivalence, id_mode="class")
         grounded = gr.program.steps[1]
         for ref, new in zip(step.args, grounded.args, strict=True):
             if ref.graph_id is None and new.graph_id is not None:

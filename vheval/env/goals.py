@@ -9,12 +9,39 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from vheval.env.graph import EnvGraph
+from vheval.env.graph import RELATIONS, STATES, EnvGraph
 from vheval.errors import DataError
 
 __all__ = ["Goal"]
 
 _IGNORED_DIFF_RELATIONS = frozenset({"CLOSE", "FACING", "BETWEEN"})
+_PARENT_KEYS = frozenset({"vh_goal", "tl_goal"})
+_VH_GOAL_KEYS = frozenset({"goal", "actions"})
+_STATE_KEYS = frozenset({"id", "class_name", "state"})
+_EDGE_KEYS = frozenset({"from_id", "relation_type", "to_id"})
+
+
+def _only_keys(obj: Mapping[str, Any], allowed: frozenset[str], where: str) -> None:
+    unknown = [k for k in obj if k not in allowed]
+    if unknown:
+        raise DataError(f"{where}: unknown key {unknown[0]!r}; expected only "
+                        f"{', '.join(sorted(allowed))}")
+
+
+def _int(item: Mapping[str, Any], key: str, where: str) -> int:
+    value = item.get(key)
+    if type(value) is not int:
+        raise DataError(f"{where}: {key!r} must be an integer node id, got {value!r:.40}")
+    return value
+
+
+def _name(item: Mapping[str, Any], key: str, allowed: frozenset[str], where: str) -> str:
+    value = item.get(key)
+    name = value.upper() if isinstance(value, str) else None
+    if name is None or name not in allowed:
+        raise DataError(f"{where}: {key!r} must be one of {', '.join(sorted(allowed))}, "
+                        f"got {value!r:.40}")
+    return name
 
 
 @dataclass(frozen=True, slots=True)
@@ -35,25 +62,49 @@ class Goal:
 
     @classmethod
     def from_eai(cls, vh_goal: Mapping[str, Any]) -> Goal:
-        """From an EAI ``vh_goal`` (``{"actions": [...], "goal": [...]}``) or its parent entry."""
-        if "vh_goal" in vh_goal and isinstance(vh_goal["vh_goal"], Mapping):
+        """From an EAI ``vh_goal`` (``{"actions": [...], "goal": [...]}``) or its parent entry
+        (``{"vh_goal": ..., "tl_goal": ...}``).
+
+        Validated strictly, because a goal that silently reads as empty scores ``success``:
+        an unknown key, a ``goal``/``actions`` that is not a list, a condition that is neither
+        ``{id, state}`` nor ``{from_id, relation_type, to_id}``, a non-integer id, or an unknown
+        state or relation raises :class:`DataError` naming it.
+        """
+        if not isinstance(vh_goal, Mapping):
+            raise DataError(f"an EAI goal must be an object, got {type(vh_goal).__name__}")
+        if "vh_goal" in vh_goal:
+            _only_keys(vh_goal, _PARENT_KEYS, "goal entry")
             vh_goal = vh_goal["vh_goal"]
+            if not isinstance(vh_goal, Mapping):
+                raise DataError(f"'vh_goal' must be an object, got {type(vh_goal).__name__}")
+        _only_keys(vh_goal, _VH_GOAL_KEYS, "vh_goal")
+        conds = vh_goal.get("goal", [])
+        acts = vh_goal.get("actions", [])
+        for key, value in (("goal", conds), ("actions", acts)):
+            if not isinstance(value, list):
+                raise DataError(f"goal key {key!r} must be a list, got "
+                                f"{type(value).__name__} {value!r:.60}")
         states: list[tuple[int, str]] = []
         edges: list[tuple[int, str, int]] = []
-        for item in vh_goal.get("goal", ()) or ():
-            try:
-                if "state" in item:
-                    states.append((int(item["id"]), str(item["state"]).upper()))
-                else:
-                    edges.append((int(item["from_id"]), str(item["relation_type"]).upper(),
-                                  int(item["to_id"])))
-            except (KeyError, TypeError, ValueError):
-                raise DataError(f"malformed EAI goal condition {item!r}: expected "
-                                "{id, class_name, state} or {from_id, relation_type, to_id}"
-                                ) from None
-        actions = tuple(tuple(a.strip().upper() for a in str(x).split("|") if a.strip())
-                        for x in vh_goal.get("actions", ()) or ())
-        return cls(tuple(states), tuple(edges), actions)
+        for pos, item in enumerate(conds):
+            where = f"goal condition #{pos} {item!r:.120}"
+            if not isinstance(item, Mapping):
+                raise DataError(f"{where}: expected an object")
+            if "state" in item:
+                _only_keys(item, _STATE_KEYS, where)
+                state = _name(item, "state", STATES, where)
+                states.append((_int(item, "id", where), state))
+            else:
+                _only_keys(item, _EDGE_KEYS, where)
+                rel = _name(item, "relation_type", RELATIONS, where)
+                edges.append((_int(item, "from_id", where), rel, _int(item, "to_id", where)))
+        actions: list[tuple[str, ...]] = []
+        for pos, x in enumerate(acts):
+            if not isinstance(x, str) or not x.strip():
+                raise DataError(f"goal action #{pos} {x!r:.60}: expected a verb such as "
+                                "'WATCH' or 'LOOKAT|WATCH'")
+            actions.append(tuple(a.strip().upper() for a in x.split("|") if a.strip()))
+        return cls(tuple(states), tuple(edges), tuple(actions))
 
     @classmethod
     def from_graphs(cls, init: Mapping[str, Any] | EnvGraph, final: Mapping[str, Any] | EnvGraph

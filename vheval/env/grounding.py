@@ -1,5 +1,9 @@
 """Grounding: bind a program's ``(script_id)`` references to graph nodes.
 
+How a bare ``(N)`` is read is the id mode (:data:`vheval.env.semantics.IdMode`): ``node`` (the
+reference's reading, the default of :func:`ground_program`) makes N the graph id, unchanged;
+``class`` grounds it by class as described below. The rest of this docstring is class mode.
+
 ``(script_id.graph_id)`` keeps its graph id (as the reference does; a name that disagrees with
 the node's class is only a warning). ``(script_id)`` alone is grounded consistently within the
 program: the same (name, script id) always gets the same node (also when another of its references
@@ -19,6 +23,7 @@ from types import MappingProxyType
 from typing import Literal
 
 from vheval.env.graph import EnvGraph
+from vheval.env.semantics import IdMode, check_id_mode
 from vheval.program.model import ObjectRef, Program, Step
 
 __all__ = ["ROOM_EQUIVALENCE", "GroundingResult", "candidate_classes", "ground_program"]
@@ -76,6 +81,17 @@ def _name_matches(name: str, cls: str, equivalence: Equivalence | None) -> bool:
     return name in (equivalence or {}).get(cls, ())
 
 
+def _script_ids_as_node_ids(program: Program) -> Program:
+    """Every bare ``(N)`` read as graph node N (the reference executors' reading)."""
+    if all(r.graph_id is not None or r.script_id is None for s in program.steps for r in s.args):
+        return program
+    steps = tuple(
+        Step(s.action, tuple(r if r.graph_id is not None or r.script_id is None
+                             else ObjectRef(r.name, None, r.script_id) for r in s.args), s.line)
+        for s in program.steps)
+    return replace(program, steps=steps)
+
+
 def ground_program(
     program: Program,
     graph: EnvGraph | Mapping[str, object],
@@ -85,6 +101,7 @@ def ground_program(
     strategy: Literal["first", "executable"] = "first",
     semantics: str = "vh-dataset",
     max_candidates: int = 24,
+    id_mode: IdMode | str = "node",
 ) -> GroundingResult:
     """Ground a program's references in a graph.
 
@@ -101,8 +118,14 @@ def ground_program(
             wins) - the dataset's own grounding searched in the same spirit.
         semantics: executor profile for the ``executable`` strategy.
         max_candidates: candidates tried per reference by the ``executable`` strategy.
+        id_mode: ``node`` (default): a bare ``(N)`` is graph node N, as the reference reads it
+            (a name that disagrees with the node's class is a warning; an N that is no node
+            fails the step that uses it); ``class``: ground it by class (this docstring's
+            module doc). With ``keep_graph_ids=False`` every reference is grounded by class.
     """
     g = graph if isinstance(graph, EnvGraph) else EnvGraph.from_dict(graph)
+    if check_id_mode(id_mode) == "node" and keep_graph_ids:
+        program = _script_ids_as_node_ids(program)
     hallucinated: list[str] = []
     warnings: list[str] = []
     kept: set[int] = set()
@@ -169,7 +192,7 @@ def ground_program(
             for cand in cands[key][:max_candidates]:
                 trial = dict(fixed)
                 trial[key] = cand
-                res = execute(build(assign(trial)), g, semantics=semantics)
+                res = execute(build(assign(trial)), g, semantics=semantics, id_mode="class")
                 score = (res.executable, res.n_executed)
                 if best is None or score > best:
                     best, best_node = score, cand

@@ -61,6 +61,10 @@ class ExecutionResult:
     """Per attempted step, in order (the failing one last)."""
     semantics: str = "vh-dataset"
     """Profile used."""
+    id_mode: str = "node"
+    """How bare ``(N)`` ids were read (``node`` / ``class``, see ``vheval.env.semantics``)."""
+    traceback: str | None = None
+    """For ``internal_error`` only: the traceback, so a bug is never scored without trace."""
     warnings: tuple[str, ...] = ()
     """Grounding warnings (name/class disagreements...)."""
     gold_category: str | None = None

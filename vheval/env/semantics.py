@@ -11,11 +11,12 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Final
+from typing import Final, Literal, cast
 
 from vheval.errors import ConfigError
 
-__all__ = ["DEFAULT_SEMANTICS", "PROFILES", "Semantics", "get_semantics"]
+__all__ = ["DEFAULT_ID_MODE", "DEFAULT_SEMANTICS", "ID_MODES", "PROFILES", "IdMode", "Semantics",
+           "check_id_mode", "get_semantics"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -67,3 +68,27 @@ def get_semantics(semantics: str | Semantics) -> Semantics:
         raise ConfigError(
             f"unknown semantics {semantics!r}; expected one of {', '.join(PROFILES)}"
         ) from None
+
+
+IdMode = Literal["node", "class"]
+"""How a bare ``(N)`` script id is read (``(script.graph)`` always keeps its graph id).
+
+``node``: N is the graph node id, as both reference executors read it (EXECUTOR_SEMANTICS.md
+section 2, "(1) is taken to be node 1"; EAI writes every id this way). ``class``: N is an
+instance number of ``<name>``, grounded by class (model outputs such as ``[WALK] <kitchen> (1)``);
+a vheval choice the reference does not make, so it is always named explicitly."""
+
+ID_MODES: Final[tuple[str, ...]] = ("node", "class")
+"""The id modes, the reference's reading first."""
+
+DEFAULT_ID_MODE: Final = "node"
+"""``vheval execute`` / ``check`` default: the reference executors' reading."""
+
+
+def check_id_mode(id_mode: str) -> IdMode:
+    """Validate an id mode name; raises ConfigError naming the choices."""
+    if id_mode not in ID_MODES:
+        raise ConfigError(f"unknown id mode {id_mode!r}; expected one of {', '.join(ID_MODES)}",
+                          hint="node: (N) is graph node N (the reference); class: the N-th "
+                               "<name> of the scene, grounded by class")
+    return cast(IdMode, id_mode)

@@ -98,6 +98,9 @@ class RunConfig:
     """Model outputs longer than this are truncated (recorded) before parsing."""
     semantics: str = "vh-dataset"
     """Interpreter semantics profile."""
+    id_mode: str = "class"
+    """How a predicted ``(N)`` is read: ``class`` (default: models write instance numbers, the
+    N-th ``<name>`` grounded by class) or ``node`` (graph node N, the reference's reading)."""
     metrics: tuple[str, ...] = DEFAULT_METRICS
     """Text metrics written to scores.json (SPICE is null when unavailable)."""
     allow_pickle: bool = False
@@ -127,6 +130,7 @@ class RunConfig:
         _check_choice("device", self.device, DEVICES)
         _check_choice("eval_set", self.eval_set, EVAL_SETS)
         _check_choice("view", self.view, VIEWS)
+        _check_choice("id_mode", self.id_mode, ("class", "node"))
         for key in ("batch_size", "num_beams", "max_steps", "max_output_chars"):
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -224,6 +228,8 @@ class RunConfig:
         for key, value in asdict(self).items():
             if key in _NON_IDENTITY:
                 continue
+            if key == "id_mode" and value == "class":
+                continue  # added later: the default keeps every earlier run's hash
             out[key] = _jsonable(value)
         return out
 

@@ -269,6 +269,7 @@ def rollout_open(
     semantics: str,
     equivalence: Any = None,
     save_observation: SaveObservation | None = None,
+    id_mode: str = "class",
 ) -> list[dict[str, Any]]:
     """One observation of the initial state -> one summary -> a whole program -> execute."""
     from vheval.env import execute
@@ -301,11 +302,13 @@ def rollout_open(
         program = parse_program(outcome.text)
         try:
             result = execute(program, inp.graph, semantics=semantics, goal=inp.goal,
-                             gold=inp.gold, equivalence=equivalence)
+                             gold=inp.gold, equivalence=equivalence, id_mode=id_mode)
         except VhevalError as exc:  # a graph the interpreter rejects: this episode only
             _fail(rec, Outcome(None, str(exc), category="graph_error"))
             continue
         rec["steps"] = [_step_json(sr) for sr in result.steps]
+        if result.traceback is not None:  # internal_error: never scored without its trace
+            rec["traceback"] = result.traceback
         executable, category = bool(result.executable), result.error_category
         if program.n_steps == 0:
             # VirtualHome calls an empty program executable; an APM that produced no step has
@@ -350,6 +353,7 @@ def rollout_closed(
     max_steps: int,
     equivalence: Any = None,
     save_observation: SaveObservation | None = None,
+    id_mode: str = "class",
 ) -> list[dict[str, Any]]:
     """Step by step: observe the current state, summarise, predict the next action, execute it.
 
@@ -366,7 +370,8 @@ def rollout_closed(
     for inp in batch:
         rec = _base_record(inp, "closed")
         try:
-            sim = Simulator(inp.graph, semantics=semantics, equivalence=equivalence)
+            sim = Simulator(inp.graph, semantics=semantics, equivalence=equivalence,
+                            id_mode=id_mode)
         except VhevalError as exc:  # a graph the interpreter rejects: this episode only
             _fail(rec, Outcome(None, str(exc), category="graph_error"))
             live.append(_Live(inp, rec, None, done=True))
@@ -390,8 +395,11 @@ def rollout_closed(
             else:
                 # the simulator is deterministic: the state after the executed steps is named
                 # by them, so a cached step needs neither the graph copy nor its hash
-                shash = stable_hash({"init": lv.inp.state_hash, "semantics": semantics,
-                                     "equivalence": eq_hash, "executed": lv.history})
+                key = {"init": lv.inp.state_hash, "semantics": semantics,
+                       "equivalence": eq_hash, "executed": lv.history}
+                if id_mode != "class":  # the default keeps earlier cache keys
+                    key["id_mode"] = id_mode
+                shash = stable_hash(key)
                 states.append((lv.inp, t, _once(lv.sim.graph_dict), shash))
         sums = _summaries(models, states)
         asking: list[tuple[_Live, str, GraphFn, str]] = []

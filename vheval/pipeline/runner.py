@@ -177,9 +177,11 @@ def rollout(plan: Plan, inputs: Sequence[EpisodeInput], save: Any = None) -> lis
     cfg = plan.config
     if cfg.mode == "open":
         return rollout_open(plan.models, inputs, semantics=cfg.semantics,
-                            equivalence=plan.equivalence, save_observation=save)
+                            equivalence=plan.equivalence, save_observation=save,
+                            id_mode=cfg.id_mode)
     return rollout_closed(plan.models, inputs, semantics=cfg.semantics, max_steps=cfg.max_steps,
-                          equivalence=plan.equivalence, save_observation=save)
+                          equivalence=plan.equivalence, save_observation=save,
+                          id_mode=cfg.id_mode)
 
 
 def run(config: RunConfig, *, progress: bool | None = None,

@@ -80,7 +80,8 @@ def score_programs(examples: Sequence[ApmExample], programs: Sequence[str],
     gcrs: list[float] = []
     for ex, text in zip(examples, programs, strict=True):
         ctx = contexts[ex.episode_id]
-        res = execute(text, ctx.graph, semantics=semantics, goal=ctx.goal, gold=ctx.gold)
+        res = execute(text, ctx.graph, semantics=semantics, goal=ctx.goal, gold=ctx.gold,
+                      id_mode="class")
         # an empty program does nothing: not executable (as the pipeline records it)
         executable += 1.0 if res.executable and res.n_steps > 0 else 0.0
         exec_rate += res.exec_rate

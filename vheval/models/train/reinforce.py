@@ -202,7 +202,8 @@ def interpreter_reward(
         key = (example.episode_id, text)
         if key not in memo:
             ctx = contexts[example.episode_id]
-            result = execute(text, ctx.graph, semantics=semantics, goal=ctx.goal, gold=ctx.gold)
+            result = execute(text, ctx.graph, semantics=semantics, goal=ctx.goal, gold=ctx.gold,
+                             id_mode="class")
             if kind == "exec":
                 value = 1.0 if result.executable and result.n_steps > 0 else 0.0
             elif kind == "success":
