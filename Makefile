@@ -17,8 +17,11 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml setup.py
 	touch $@
 
 # Test install adds the model back-ends (CPU torch, pinned) and the test tools.
+# The peer executor (EAI's evolving graph, for the side-by-side tests and bench) installs without
+# its declared dependencies (pddlgym, openai, ipdb, ...): its evolving_graph imports only numpy.
 $(VENV)/.installed-test: $(VENV)/.installed
 	$(BIN)/pip install -q -e '.[models,test,dev]'
+	$(BIN)/pip install -q --no-deps 'virtualhome-eval==0.1.1'
 	touch $@
 
 install: $(VENV)/.installed

@@ -194,6 +194,9 @@ class FidelityReport:
     outcomes: list[RecordOutcome] = field(default_factory=list)
     goal_failures: list[tuple[str, str]] = field(default_factory=list)
     goals_checked: int = 0
+    peer_outcomes: list[tuple[str, str | None, tuple[bool, int | None, int],
+                              tuple[bool, int | None, int]]] = field(default_factory=list)
+    """(program file, mutation, peer's (executable, first_failed_step, n_steps), vheval's)."""
 
     def select(self, semantics: str, *, originals: bool | None = None) -> list[RecordOutcome]:
         out = [o for o in self.outcomes if o.semantics == semantics]
@@ -236,13 +239,17 @@ def state_signature(g: EnvGraph) -> tuple[set[tuple[int, str]], set[tuple[int, s
     return g.state_set(), g.edge_set()
 
 
-def evaluate_fidelity(root: Path, *, goals: Mapping[str, Any] | None = None) -> FidelityReport:
+def evaluate_fidelity(root: Path, *, goals: Mapping[str, Any] | None = None,
+                      peer: Any = None) -> FidelityReport:
     """Run every reference record under its profile and compare (one archive pass).
 
     Args:
         root: data folder (see :func:`find_data_root`).
         goals: optional EAI goal file contents; each original with a goal spec is checked for
             success under ``vh-dataset``.
+        peer: a :class:`vheval.bench.peer.Peer`: every ``vh-current`` record is also run in
+            EAI's ``(node_id)`` form by the peer and by vheval (``id_mode="node"``), and the two
+            verdicts are kept in :attr:`FidelityReport.peer_outcomes`.
     """
     from vheval.env.goals import Goal
 
@@ -254,6 +261,7 @@ def evaluate_fidelity(root: Path, *, goals: Mapping[str, Any] | None = None) -> 
     for case in iter_cases(root):
         data = case.graphs()
         init = EnvGraph.from_dict(data["init_graph"])
+        peer_graph = None if peer is None else peer.load_graph(data["init_graph"])
         final_sig: tuple[Any, Any] | None = None
         for prof, recs in case.records.items():
             for idx, rec in recs:
@@ -274,6 +282,16 @@ def evaluate_fidelity(root: Path, *, goals: Mapping[str, Any] | None = None) -> 
                     rec["n_steps"], res.n_steps, rec["error"], res.error, res.error_category,
                     rec.get("final_state_matches_dataset"), final_matches,
                 ))
+                if peer is not None and prof == "vh-current":
+                    from vheval.bench.peer import to_node_id_form
+
+                    text = to_node_id_form(rec["program_text"])
+                    pv = peer.run(text, peer_graph)
+                    ours = execute(text, init, semantics=prof, id_mode="node")
+                    report.peer_outcomes.append((
+                        rec["program_file"], rec["mutation"],
+                        (pv.executable, pv.first_failed_step, pv.n_steps),
+                        (ours.executable, ours.first_failed_step, ours.n_steps)))
                 if goal is not None:
                     report.goals_checked += 1
                     if not res.success:
