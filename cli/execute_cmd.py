@@ -85,31 +85,46 @@ def check_cmd(
 def bench_interpreter(
     data: DataOpt = None,
     as_json: JsonOpt = False,
-    repeats: Annotated[int, typer.Option("--repeats", min=1, help="Runs per program (best kept).")] = 3,
+    repeats: Annotated[int, typer.Option("--repeats", min=1,
+                                         help="Timed runs per program per side (best kept).")] = 3,
+    limit: Annotated[int | None, typer.Option("--limit", min=1,
+                                              help="Only the first N graph files.")] = None,
 ) -> None:
-    """Interpreter speed on the 518 originals and the mutated records vs the reference."""
+    """vheval vs the peer executor (virtualhome-eval, when installed), measured in one run."""
     from vheval.bench.interpreter import find_data_root, run_benchmark
 
-    r = run_benchmark(find_data_root(data), repeats=repeats)
+    r = run_benchmark(find_data_root(data), repeats=repeats, limit=limit)
     if as_json:
         typer.echo(json.dumps(r, indent=2))
         return
-    table = Table("measure", "vheval", "reference", title=f"interpreter ({r['programs']} programs)")
-    rows: list[tuple[str, Any, Any]] = [
-        ("median ms / program", r["median_ms_per_program"], r["reference_median_ms_per_program"]),
-        ("median ms / program (with per-step history)", r["median_ms_per_program"],
-         r["reference_median_ms_per_program_with_history"]),
-        ("median ms to rebuild one step's state", r["median_ms_state_snapshot"], None),
-        ("ms / step", r["ms_per_step"], r["reference_ms_per_step"]),
-        ("programs / s", r["programs_per_s"], None),
-        ("median graph load ms (JSON + index)", r["median_graph_load_ms"], None),
-        ("median graph index ms", r["median_graph_index_ms"], None),
-    ]
-    for name, ours, ref in rows:
-        table.add_row(name, f"{ours:.4g}", "" if ref is None else f"{ref:.4g}")
+    peer = r.get("peer")
+    table = Table("measure", "vheval", "peer", "peer / vheval",
+                  title=f"interpreter: {r['programs']} programs, {r['graphs']} graphs "
+                        f"({r['semantics']}, parse included)")
+    rows = [("median ms / program (best of repeats)", "median_ms_per_program"),
+            ("ms / step", "ms_per_step"), ("total ms, all programs", "total_ms"),
+            ("median graph load ms (JSON + index)", "median_graph_load_ms")]
+
+    def cell(v: Any) -> str:
+        return "" if v is None else f"{v:.4g}"
+
+    for label, key in rows:
+        table.add_row(label, cell(r.get(f"vheval_{key}")), cell(r.get(f"peer_{key}")),
+                      cell(r.get(f"ratio_{key}")))
+    if "vheval_command_s" in r:
+        table.add_row(f"whole command s ({r['command_lines']} lines)", cell(r["vheval_command_s"]),
+                      cell(r["peer_command_s"]), cell(r["ratio_command"]))
+        table.add_row("whole command CPU s", cell(r["vheval_command_cpu_s"]),
+                      cell(r["peer_command_cpu_s"]), cell(r["ratio_command_cpu"]))
+        table.add_row("whole command peak RSS MiB", cell(r["vheval_command_peak_rss_mib"]),
+                      cell(r["peer_command_peak_rss_mib"]), "")
     console.print(table)
-    console.print(f"speed-up per program: {r['speedup_per_program']:.1f}x, per step: "
-                  f"{r['speedup_per_step']:.1f}x (reference numbers from issue 3)", highlight=False)
+    if peer is None:
+        console.print("peer executor not installed: vheval's own times only, no ratio "
+                      "(pip install --no-deps virtualhome-eval==0.1.1)", highlight=False)
+    elif "command_verdicts_agree" in r:
+        console.print(f"whole-command verdicts agree with the peer on "
+                      f"{100 * r['command_verdicts_agree']:.2f}% of lines", highlight=False)
 
 
 def register(app: typer.Typer, *, data: typer.Typer, bench: typer.Typer, setup: typer.Typer,

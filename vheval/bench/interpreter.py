@@ -1,32 +1,29 @@
-"""The interpreter's fidelity harness and speed benchmark on the shared VirtualHome files.
+"""The interpreter's fidelity harness on the shared VirtualHome files.
 
-One pass over the program archive (``vheval.data.open_source`` streaming, plain ``tarfile`` when
-the data layer is absent, or an unpacked directory) yields each
-program's init/final graphs with the reference verdict records that use them; nothing else is
-kept in memory, so the 375 MB of graphs never sit in RAM at once.
+One pass over the program archive (``vheval.data.open_source`` streaming, or an unpacked
+directory) yields each program's init/final graphs with the reference verdict records that use
+them; nothing else is kept in memory, so the 375 MB of graphs never sit in RAM at once. The
+speed benchmark (vheval against the peer, measured in the same run) is
+:mod:`vheval.bench.interpreter_speed`.
 """
 
 from __future__ import annotations
 
-import gc
 import json
-import os
-import statistics
-import tarfile
-import time
 from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from vheval.bench.interpreter_speed import run_benchmark
+from vheval.data.sources import open_source
 from vheval.env.executor import execute
 from vheval.env.graph import EnvGraph
 from vheval.errors import DataError
+from vheval.paths import data_root
 
 __all__ = [
     "ARCHIVE_NAME",
-    "REFERENCE_MS_PER_PROGRAM",
-    "REFERENCE_MS_PER_STEP",
     "VERDICT_FILES",
     "FidelityReport",
     "RecordOutcome",
@@ -43,35 +40,19 @@ VERDICT_FILES = {
     "vh-dataset": "reference_verdicts_vh_dataset.jsonl",
     "vh-current": "reference_verdicts_vh_current.jsonl",
 }
-REFERENCE_MS_PER_PROGRAM = 14.0
-"""The reference executor's median ms per program (graphs loaded; issue 3)."""
-REFERENCE_MS_PER_PROGRAM_WITH_HISTORY = 70.0
-"""The same with a state snapshot per step (``w_graph_list=True``)."""
-REFERENCE_MS_PER_STEP = 0.63
-"""The reference executor's ms per step."""
 _ROOT_PREFIX = "programs_processed_precond_nograb_morepreconds/"
 
 
 def find_data_root(data: Path | None = None) -> Path:
-    """The folder holding the verdict files and the archive.
-
-    Order: ``data``; ``$VHEVAL_DATA`` (or its ``virtualhome`` subfolder); ``../shared/virtualhome``
-    next to the repository.
-    """
-    candidates: list[Path] = []
-    if data is not None:
-        candidates += [Path(data), Path(data) / "virtualhome"]
-    env = os.environ.get("VHEVAL_DATA")
-    if env:
-        candidates += [Path(env), Path(env) / "virtualhome"]
-    repo = Path(__file__).resolve().parents[2]
-    candidates.append(repo / ".." / "shared" / "virtualhome")
-    for c in candidates:
+    """The folder holding the verdict files and the archive, by vheval's one data-root rule
+    (:func:`vheval.paths.data_root`: ``--data``, else ``$VHEVAL_DATA``, else the user data dir),
+    or its ``virtualhome`` subfolder."""
+    root = data_root(data)
+    for c in (root, root / "virtualhome"):
         if (c / VERDICT_FILES["vh-dataset"]).is_file():
             return c.resolve()
     raise DataError(
-        "reference verdict files not found (looked in "
-        + ", ".join(str(c) for c in candidates) + ")",
+        f"reference verdict files not found in data root {root} (nor in {root / 'virtualhome'})",
         hint="pass --data PATH (the folder holding reference_verdicts_vh_dataset.jsonl and "
              f"{ARCHIVE_NAME}) or set VHEVAL_DATA",
     )
@@ -124,26 +105,11 @@ def _iter_graph_bytes(root: Path, wanted: set[str]) -> Iterator[tuple[str, bytes
     archive = root / ARCHIVE_NAME
     if not archive.is_file():
         raise DataError(f"program archive not found: {archive}")
-    try:
-        from vheval.data.sources import open_source
-    except ImportError:  # the data layer is optional for this harness
-        open_source = None  # type: ignore[assignment]
-    if open_source is not None:
-        prefix = len(_ROOT_PREFIX)
-        src = open_source(archive)
-        for name, data in src.iter_members(lambda n: n[prefix:] in wanted
-                                           and n.startswith(_ROOT_PREFIX)):
-            yield name[prefix:], data
-        return
-    with tarfile.open(archive, "r|xz") as tar:
-        for member in tar:
-            if not member.isfile() or not member.name.startswith(_ROOT_PREFIX):
-                continue
-            rel = member.name[len(_ROOT_PREFIX):]
-            if rel in wanted:
-                fh = tar.extractfile(member)
-                if fh is not None:
-                    yield rel, fh.read()
+    prefix = len(_ROOT_PREFIX)
+    src = open_source(archive)
+    for name, data in src.iter_members(lambda n: n[prefix:] in wanted
+                                       and n.startswith(_ROOT_PREFIX)):
+        yield name[prefix:], data
 
 
 def iter_cases(root: Path, profiles: Sequence[str] = ("vh-dataset", "vh-current")
@@ -298,79 +264,3 @@ def evaluate_fidelity(root: Path, *, goals: Mapping[str, Any] | None = None,
                         failed = [c for c, ok in res.goal_detail if not ok]
                         report.goal_failures.append((key, ", ".join(failed)))
     return report
-
-
-def run_benchmark(root: Path, *, repeats: int = 3, limit: int | None = None) -> dict[str, Any]:
-    """Time graph loading and execution on the originals and the mutated records.
-
-    Programs are parsed and graphs loaded outside the timed execution (as the reference's
-    14 ms/program was measured); every timed run also records its per-step state history
-    (deltas). Graph loading is timed separately: ``median_graph_load_ms`` parses the
-    init_and_final file (both graphs) and indexes ``init_graph``; ``median_graph_index_ms`` is
-    :meth:`EnvGraph.from_dict` alone. ``median_ms_state_snapshot`` rebuilds one mid-program
-    state from the deltas. Each program's best of ``repeats`` runs is kept.
-    """
-    from vheval.program.parser import parse_program
-
-    load_ms: list[float] = []
-    index_ms: list[float] = []
-    per_prog: dict[str, list[float]] = {"original": [], "mutated": []}
-    steps: dict[str, int] = {"original": 0, "mutated": 0}
-    snapshot_ms: list[float] = []
-    for n_case, case in enumerate(iter_cases(root, profiles=("vh-dataset",))):
-        if limit is not None and n_case >= limit:
-            break
-        t0 = time.perf_counter()
-        gc.disable()  # as vheval.env.batch.load_graph_file does
-        try:
-            data = json.loads(case.raw)
-        finally:
-            gc.enable()
-        t1 = time.perf_counter()
-        g = EnvGraph.from_dict(data["init_graph"])
-        t2 = time.perf_counter()
-        load_ms.append((t2 - t0) * 1000)
-        index_ms.append((t2 - t1) * 1000)
-        del data
-        for _, rec in case.records["vh-dataset"]:
-            prog = parse_program(rec["program_text"])
-            kind = "original" if rec["mutation"] is None else "mutated"
-            best = float("inf")
-            res = None
-            for _ in range(repeats):
-                t = time.perf_counter()
-                res = execute(prog, g)
-                best = min(best, time.perf_counter() - t)
-            if res is None:  # repeats < 1
-                continue
-            per_prog[kind].append(best * 1000)
-            steps[kind] += max(1, len(res.steps))
-            if kind == "original" and res.n_executed:
-                t = time.perf_counter()
-                res.state_at(res.n_executed // 2)
-                snapshot_ms.append((time.perf_counter() - t) * 1000)
-    allp = per_prog["original"] + per_prog["mutated"]
-    total_ms = sum(allp)
-    n_steps = steps["original"] + steps["mutated"]
-    med = statistics.median(allp) if allp else 0.0
-    out: dict[str, Any] = {
-        "programs": len(allp),
-        "programs_per_s": (len(allp) / (total_ms / 1000)) if total_ms else 0.0,
-        "median_ms_per_program": med,
-        "median_ms_per_program_original": statistics.median(per_prog["original"])
-        if per_prog["original"] else 0.0,
-        "median_ms_per_program_mutated": statistics.median(per_prog["mutated"])
-        if per_prog["mutated"] else 0.0,
-        "ms_per_step": (total_ms / n_steps) if n_steps else 0.0,
-        "median_graph_load_ms": statistics.median(load_ms) if load_ms else 0.0,
-        "median_graph_index_ms": statistics.median(index_ms) if index_ms else 0.0,
-        "graphs": len(load_ms),
-        "median_ms_state_snapshot": statistics.median(snapshot_ms) if snapshot_ms else 0.0,
-        "reference_median_ms_per_program": REFERENCE_MS_PER_PROGRAM,
-        "reference_median_ms_per_program_with_history": REFERENCE_MS_PER_PROGRAM_WITH_HISTORY,
-        "reference_ms_per_step": REFERENCE_MS_PER_STEP,
-    }
-    out["speedup_per_program"] = (REFERENCE_MS_PER_PROGRAM / med) if med else None
-    out["speedup_per_step"] = (REFERENCE_MS_PER_STEP / out["ms_per_step"]) if out[
-        "ms_per_step"] else None
-    return out

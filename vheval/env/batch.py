@@ -17,6 +17,7 @@ JSON is read and written with orjson. Measured gains: docs/design/interpreter.md
 
 from __future__ import annotations
 
+import gc
 import hashlib
 import traceback
 from collections import OrderedDict
@@ -59,10 +60,15 @@ class BatchSummary:
 
 
 def _parse_graph_bytes(raw: bytes, where: Path) -> EnvGraph:
+    was_enabled = gc.isenabled()
+    gc.disable()  # tens of thousands of small containers: collection passes would dominate
     try:
         data = orjson.loads(raw)
     except orjson.JSONDecodeError as exc:
         raise DataError(f"graph file is not JSON: {exc}", path=where) from None
+    finally:
+        if was_enabled:
+            gc.enable()
     if isinstance(data, dict) and "nodes" not in data and "init_graph" in data:
         data = data["init_graph"]
     try:
@@ -163,17 +169,18 @@ def _read_request(line: int, raw: bytes, base_dir: Path | None
 
 
 def _run(req: _Request, cache: _GraphCache, semantics: str, id_mode: str,
-         equivalence: Equivalence | None) -> dict[str, Any]:
+         equivalence: Equivalence | None, graph: EnvGraph | None = None) -> dict[str, Any]:
+    if graph is None:
+        try:
+            graph = cache.get(req.graph)
+        except VhevalError as exc:
+            return _input_error(req.line, req.rid, exc.message, semantics, id_mode)
     try:
-        g = cache.get(req.graph)
+        res = execute(req.text, graph, semantics=semantics, goal=req.goal,
+                      equivalence=equivalence, id_mode=id_mode)
     except VhevalError as exc:
         return _input_error(req.line, req.rid, exc.message, semantics, id_mode)
-    try:
-        res = execute(req.text, g, semantics=semantics, goal=req.goal, equivalence=equivalence,
-                      id_mode=id_mode)
-    except VhevalError as exc:
-        return _input_error(req.line, req.rid, exc.message, semantics, id_mode)
-    except Exception as exc:
+    except Exception as exc:  # noqa: BLE001 - one bad record must not stop the batch
         if strict_mode():
             raise
         bad = _input_error(req.line, req.rid, f"internal error {type(exc).__name__}: {exc}",
@@ -216,9 +223,16 @@ def _run_window(args: tuple[list[tuple[int, bytes]], str, str, str | None,
             groups.setdefault(got.graph, []).append((pos, got))
         else:
             out[pos] = orjson.dumps(_input_error(lineno, got[0], got[1], semantics, id_mode))
-    for items in groups.values():
+    for path, items in groups.items():  # each graph file is read and parsed once per window
+        try:
+            graph = cache.get(path)
+        except VhevalError as exc:
+            for pos, req in items:
+                out[pos] = orjson.dumps(_input_error(req.line, req.rid, exc.message, semantics,
+                                                     id_mode))
+            continue
         for pos, req in items:
-            out[pos] = orjson.dumps(_run(req, cache, semantics, id_mode, equivalence))
+            out[pos] = orjson.dumps(_run(req, cache, semantics, id_mode, equivalence, graph))
     return out
 
 

@@ -82,6 +82,8 @@ class Node:
 def _upper_names(values: Any, allowed: frozenset[str], what: str, where: str) -> list[str]:
     if values is None:
         return []
+    if type(values) is list and allowed.issuperset(values):  # the common case: already valid
+        return values
     if not isinstance(values, (list, tuple)):
         raise GraphError(f"{where}: {what} must be a list, got {type(values).__name__}")
     out = []
@@ -110,6 +112,7 @@ class EnvGraph:
         "_journal",
         "_memory",
         "_out",
+        "_body_parts",
         "_states",
         "by_class",
         "character",
@@ -128,6 +131,7 @@ class EnvGraph:
         self._edges: dict[tuple[int, str, int], None] = {}
         self._memory: dict[Any, Any] = {}
         self._journal: list[Change] | None = None
+        self._body_parts: tuple[int, ...] | None = None
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -159,6 +163,8 @@ class EnvGraph:
             raise GraphError("a graph needs 'nodes' and 'edges' lists")
         g = cls()
         order: list[int] = []
+        prop_sets: dict[tuple[str, ...], frozenset[str]] = {}
+        state_sets: dict[tuple[str, ...], frozenset[str]] = {}
         for pos, nj in enumerate(nodes_json):
             if not isinstance(nj, Mapping):
                 raise GraphError(f"node #{pos}: expected an object, got {type(nj).__name__}")
@@ -177,9 +183,15 @@ class EnvGraph:
             )
             if nid not in g.nodes:
                 order.append(nid)
-            g.nodes[nid] = Node(nid, str(nj["class_name"]), nj.get("category"),
-                                frozenset(props), tuple(props), extra)
-            g._states[nid] = frozenset(states)
+            pkey, skey = tuple(props), tuple(states)
+            pset = prop_sets.get(pkey)
+            if pset is None:
+                pset = prop_sets[pkey] = frozenset(pkey)
+            sset = state_sets.get(skey)
+            if sset is None:
+                sset = state_sets[skey] = frozenset(skey)
+            g.nodes[nid] = Node(nid, str(nj["class_name"]), nj.get("category"), pset, pkey, extra)
+            g._states[nid] = sset
         if len(order) != len(g.nodes):  # pragma: no cover - defensive
             raise GraphError("duplicate node bookkeeping failed")
         # keep file order of first appearance, content of the last
@@ -256,9 +268,17 @@ class EnvGraph:
         g._edges = dict(self._edges)
         g._memory = dict(self._memory)
         g._journal = None
+        g._body_parts = self._body_parts
         return g
 
     # ------------------------------------------------------------------ queries
+    def body_parts(self) -> tuple[int, ...]:
+        """Ids of BODY_PART nodes in file order (static node data: computed once)."""
+        if self._body_parts is None:
+            self._body_parts = tuple(nid for nid, n in self.nodes.items()
+                                     if "BODY_PART" in n.properties)
+        return self._body_parts
+
     def has_node(self, nid: int) -> bool:
         """True when ``nid`` is a node."""
         return nid in self.nodes

@@ -354,8 +354,8 @@ def walk_effect(x: Ctx, n: int, nr: int) -> None:
             x.close_both(c, k)
 
 
-def _body_parts(g: EnvGraph) -> list[int]:
-    return [nid for nid, node in g.nodes.items() if "BODY_PART" in node.properties]
+def _body_parts(g: EnvGraph) -> tuple[int, ...]:
+    return g.body_parts()
 
 
 def find_effect(x: Ctx, n: int) -> None:

@@ -1,0 +1,225 @@
+"""``vheval bench interpreter``: vheval against the peer executor, measured in the same run.
+
+Both sides get the same records (the ``vh-current`` verdict records, written the EAI way with
+``(node_id)`` ids), the same semantics (``vh-current``) and the same work (parse + execute), with
+the repeats alternating (peer, vheval, peer, vheval, ...) so drift on a shared machine hits both
+alike. Measured: per program (each program's best of ``repeats``, median and total), per step,
+graph load (JSON + index) and the whole command (``vheval execute`` in a subprocess against a
+plain loop over the peer with a 16-graph LRU cache, in a subprocess, on the same JSONL input in
+a fixed shuffled order), with each command's peak RSS. Without the peer installed only vheval's
+own times are reported and every ratio is None: no constant ever stands in for a measurement.
+"""
+
+from __future__ import annotations
+
+import json
+import random
+import resource
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections import OrderedDict
+from pathlib import Path
+from typing import Any
+
+import orjson
+
+from vheval.env.executor import execute
+from vheval.env.graph import EnvGraph
+
+__all__ = ["peer_loop", "run_benchmark"]
+
+
+def _ms(t: float) -> float:
+    return t * 1000.0
+
+
+def _ratio(peer: float | None, ours: float) -> float | None:
+    return None if peer is None or ours <= 0 else peer / ours
+
+
+_HWM = ("import atexit, sys\n"
+        "_HWM_FILE = sys.argv.pop(1)\n"
+        "def _hwm():\n"
+        "    with open('/proc/self/status') as fh, open(_HWM_FILE, 'w') as out:\n"
+        "        out.write(next(l for l in fh if l.startswith('VmHWM')).split()[1])\n"
+        "atexit.register(_hwm)\n")
+"""Prefix of each timed child: at exit it writes its own peak RSS (VmHWM, KiB) to a file (the
+parent's rusage would include the pre-exec image of a forked 80 MB parent)."""
+
+
+def _child(code: str, args: list[str], tmp: Path) -> tuple[float, float | None, float]:
+    """Run ``python -c code args``; (wall s, peak RSS MiB of that process or None, CPU s)."""
+    hwm = tmp / "hwm.txt"
+    hwm.unlink(missing_ok=True)
+    has_proc = Path("/proc/self/status").is_file()
+    argv = [sys.executable, "-c", (_HWM if has_proc else "") + code]
+    argv += ([str(hwm)] if has_proc else []) + args
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    proc = subprocess.run(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, check=False)
+    wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime + after.ru_stime) - (before.ru_utime + before.ru_stime)
+    if proc.returncode != 0:
+        err = proc.stderr.decode(errors="replace")
+        raise RuntimeError(f"benchmark command exited {proc.returncode}: {err[-400:]}")
+    rss = int(hwm.read_text()) / 1024.0 if has_proc and hwm.is_file() else None
+    return wall, rss, cpu
+
+
+def peer_loop(input_path: Path, output_path: Path, cache_size: int = 16) -> None:
+    """The baseline command: read JSONL requests, run each with the peer (LRU graph cache)."""
+    from vheval.bench.peer import load_peer
+
+    peer = load_peer()
+    cache: OrderedDict[str, Any] = OrderedDict()
+    with input_path.open(encoding="utf-8") as fin, output_path.open("w") as fout:
+        for line in fin:
+            req = json.loads(line)
+            g = cache.get(req["graph"])
+            if g is None:
+                with open(req["graph"], encoding="utf-8") as fh:
+                    g = peer.load_graph(json.load(fh))
+                cache[req["graph"]] = g
+                if len(cache) > cache_size:
+                    cache.popitem(last=False)
+            else:
+                cache.move_to_end(req["graph"])
+            v = peer.run(req["program_text"], g)
+            fout.write(json.dumps({"id": req["id"], "executable": v.executable,
+                                   "first_failed_step": v.first_failed_step,
+                                   "n_steps": v.n_steps, "error": v.error}) + "\n")
+
+
+def run_benchmark(root: Path, *, repeats: int = 3, limit: int | None = None,
+                  whole_command: bool = True) -> dict[str, Any]:
+    """Measure vheval (and the peer, when installed) on the same records in one run.
+
+    Args:
+        root: data folder holding the verdict files and the program archive.
+        repeats: timed runs per program per side (alternating); the best is kept.
+        limit: only the first N graph files (their records), for quick runs.
+        whole_command: also time the two whole commands on a JSONL of the records, twice each
+            (2 x records lines) in a fixed shuffled order.
+    """
+    from vheval.bench.interpreter import iter_cases
+    from vheval.bench.peer import load_peer, to_node_id_form
+    from vheval.errors import ConfigError
+
+    try:
+        peer: Any = load_peer()
+    except ConfigError:
+        peer = None
+    ours_ms: list[float] = []
+    peer_ms: list[float] = []
+    ours_load: list[float] = []
+    peer_load: list[float] = []
+    n_steps = 0
+    requests: list[dict[str, Any]] = []
+    with tempfile.TemporaryDirectory(prefix="vheval-bench-") as tmp:
+        gdir = Path(tmp) / "graphs"
+        gdir.mkdir()
+        for n_case, case in enumerate(iter_cases(root, profiles=("vh-current",))):
+            if limit is not None and n_case >= limit:
+                break
+            gpath = gdir / f"g{n_case}.json"
+            gpath.write_bytes(case.raw)
+            t0 = time.perf_counter()
+            data = orjson.loads(case.raw)
+            g = EnvGraph.from_dict(data["init_graph"])
+            ours_load.append(_ms(time.perf_counter() - t0))
+            pg = None
+            if peer is not None:
+                t0 = time.perf_counter()
+                pg = peer.load_graph(json.loads(case.raw)["init_graph"])
+                peer_load.append(_ms(time.perf_counter() - t0))
+            del data
+            for _, rec in case.records["vh-current"]:
+                text = to_node_id_form(rec["program_text"])
+                requests.append({"id": f"{n_case}:{len(requests)}", "program_text": text,
+                                 "graph": str(gpath)})
+                best_ours = best_peer = float("inf")
+                steps = 0
+                for _ in range(repeats):
+                    if peer is not None:
+                        t = time.perf_counter()
+                        peer.run(text, pg)
+                        best_peer = min(best_peer, time.perf_counter() - t)
+                    t = time.perf_counter()
+                    res = execute(text, g, semantics="vh-current", id_mode="node")
+                    best_ours = min(best_ours, time.perf_counter() - t)
+                    steps = max(1, len(res.steps))
+                ours_ms.append(_ms(best_ours))
+                if peer is not None:
+                    peer_ms.append(_ms(best_peer))
+                n_steps += steps
+        out: dict[str, Any] = {
+            "programs": len(ours_ms), "graphs": len(ours_load), "steps": n_steps,
+            "repeats": repeats, "peer": "virtualhome-eval 0.1.1" if peer is not None else None,
+            "semantics": "vh-current", "id_mode": "node",
+        }
+
+        def side(name: str, per: list[float], load: list[float]) -> None:
+            out[f"{name}_median_ms_per_program"] = statistics.median(per) if per else None
+            out[f"{name}_total_ms"] = sum(per) if per else None
+            out[f"{name}_ms_per_step"] = sum(per) / n_steps if per and n_steps else None
+            out[f"{name}_median_graph_load_ms"] = statistics.median(load) if load else None
+
+        side("vheval", ours_ms, ours_load)
+        side("peer", peer_ms, peer_load)
+        for key in ("median_ms_per_program", "total_ms", "ms_per_step", "median_graph_load_ms"):
+            out[f"ratio_{key}"] = _ratio(out[f"peer_{key}"], out[f"vheval_{key}"] or 0.0)
+        if whole_command and requests:
+            out.update(_whole_command(Path(tmp), requests, peer is not None))
+    return out
+
+
+def _whole_command(tmp: Path, requests: list[dict[str, Any]], with_peer: bool
+                   ) -> dict[str, Any]:
+    lines = requests + requests
+    random.Random(0).shuffle(lines)
+    inp = tmp / "requests.jsonl"
+    inp.write_text("".join(json.dumps(r) + "\n" for r in lines), encoding="utf-8")
+    ours_code = "import sys; from vheval_cli.app import main; main()"
+    ours_args = ["execute", "--input", str(inp), "--output", str(tmp / "ours.jsonl"),
+                 "--semantics", "vh-current", "--id-mode", "node"]
+    peer_code = ("import sys; from pathlib import Path; "
+                 "from vheval.bench.interpreter_speed import peer_loop; "
+                 "peer_loop(Path(sys.argv[1]), Path(sys.argv[2]))")
+    peer_args = [str(inp), str(tmp / "peer.jsonl")]
+    out: dict[str, Any] = {"command_lines": len(lines)}
+    ours: list[tuple[float, float | None, float]] = []
+    theirs: list[tuple[float, float | None, float]] = []
+    for _ in range(2):  # alternate vheval, peer, vheval, peer; keep each side's best wall time
+        ours.append(_child(ours_code, ours_args, tmp))
+        if with_peer:
+            theirs.append(_child(peer_code, peer_args, tmp))
+    out["vheval_command_s"] = min(w for w, _, _ in ours)
+    out["vheval_command_cpu_s"] = min(c for _, _, c in ours)
+    out["vheval_command_peak_rss_mib"] = _max_rss(ours)
+    out["peer_command_s"] = min(w for w, _, _ in theirs) if theirs else None
+    out["peer_command_cpu_s"] = min(c for _, _, c in theirs) if theirs else None
+    out["peer_command_peak_rss_mib"] = _max_rss(theirs)
+    out["ratio_command"] = _ratio(out["peer_command_s"], out["vheval_command_s"])
+    out["ratio_command_cpu"] = _ratio(out["peer_command_cpu_s"], out["vheval_command_cpu_s"])
+    if with_peer:
+        agree = _agreement(tmp / "ours.jsonl", tmp / "peer.jsonl")
+        out["command_verdicts_agree"] = agree
+    return out
+
+
+def _max_rss(runs: list[tuple[float, float | None, float]]) -> float | None:
+    vals = [r for _, r, _ in runs if r is not None]
+    return max(vals) if vals else None
+
+
+def _agreement(ours: Path, peer: Path) -> float:
+    """Fraction of command output lines whose (executable, first_failed_step) agree, by id."""
+    mine = {r["id"]: (r["executable"], r["first_failed_step"])
+            for r in map(json.loads, ours.read_text().splitlines())}
+    theirs = [json.loads(x) for x in peer.read_text().splitlines()]
+    hits = sum(mine.get(r["id"]) == (r["executable"], r["first_failed_step"]) for r in theirs)
+    return hits / max(1, len(theirs))
