@@ -180,7 +180,7 @@ def _run(req: _Request, cache: _GraphCache, semantics: str, id_mode: str,
                       equivalence=equivalence, id_mode=id_mode)
     except VhevalError as exc:
         return _input_error(req.line, req.rid, exc.message, semantics, id_mode)
-    except Exception as exc:  # noqa: BLE001 - one bad record must not stop the batch
+    except Exception as exc:
         if strict_mode():
             raise
         bad = _input_error(req.line, req.rid, f"internal error {type(exc).__name__}: {exc}",

@@ -107,12 +107,12 @@ class EnvGraph:
     """
 
     __slots__ = (
+        "_body_parts",
         "_edges",
         "_in",
         "_journal",
         "_memory",
         "_out",
-        "_body_parts",
         "_states",
         "by_class",
         "character",
