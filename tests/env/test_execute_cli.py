@@ -11,8 +11,8 @@ from typer.testing import CliRunner
 from vheval_cli.app import app
 
 runner = CliRunner()
-_KEYS = {"id", "executable", "first_failed_step", "error_category", "error", "n_steps",
-         "exec_rate", "success", "gcr"}
+_KEYS = {"line", "id", "executable", "first_failed_step", "error_category", "error", "n_steps",
+         "exec_rate", "success", "gcr", "semantics", "id_mode"}
 
 
 @pytest.fixture()
@@ -41,7 +41,9 @@ def test_execute_reports_bad_lines_without_aborting(tmp_path: Path, scene1_file:
     assert result.exit_code == 0, result.output
     rows = [json.loads(x) for x in out.read_text().splitlines()]
     assert [r["id"] for r in rows] == ["ok", None, "nograph", "wrapped"]
+    assert [r["line"] for r in rows] == [1, 2, 3, 4]
     assert all(set(r) == _KEYS for r in rows)
+    assert "input line 2 is not JSON" in rows[1]["error"]
     assert rows[0]["executable"] is True and rows[0]["success"] is True and rows[0]["gcr"] == 1.0
     assert rows[1]["error_category"] == rows[2]["error_category"] == "input_error"
     assert rows[3]["first_failed_step"] == 0
@@ -60,12 +62,38 @@ def test_execute_grounds_script_ids_with_equivalence(tmp_path: Path, scene1_file
     inp.write_text(json.dumps({"id": 1, "program_text": "[WALK] <tv> (1)\n[SWITCHON] <tv> (1)",
                                "graph": str(scene1_file)}) + "\n")
     eq = shared_vh / "resources" / "class_name_equivalence.json"
-    assert runner.invoke(app, ["execute", "--input", str(inp), "--output", str(out)]
+    cls = ["--id-mode", "class"]
+    assert runner.invoke(app, ["execute", "--input", str(inp), "--output", str(out), *cls]
                          ).exit_code == 0
     assert json.loads(out.read_text())["error_category"] == "hallucinated_object"
-    assert runner.invoke(app, ["execute", "--input", str(inp), "--output", str(out),
+    assert runner.invoke(app, ["execute", "--input", str(inp), "--output", str(out), *cls,
                                "--equivalence", str(eq)]).exit_code == 0
-    assert json.loads(out.read_text())["executable"] is True
+    row = json.loads(out.read_text())
+    assert row["executable"] is True and row["id_mode"] == "class"
+
+
+@pytest.mark.parametrize("semantics", ["vh-dataset", "vh-current"])
+def test_execute_reads_bare_ids_as_node_ids_by_default(tmp_path: Path, scene1_file: Path,
+                                                       semantics: str) -> None:
+    # issue 11: EAI writes (node_id); node 417 is the computer, 170 another computer (off)
+    inp, out = tmp_path / "in.jsonl", tmp_path / "out.jsonl"
+    text = "[WALK] <computer> (417)\n[SWITCHON] <computer> (417)"
+    inp.write_text(json.dumps({"id": 1, "program_text": text, "graph": str(scene1_file)}) + "\n")
+    assert runner.invoke(app, ["execute", "--input", str(inp), "--output", str(out),
+                               "--semantics", semantics]).exit_code == 0
+    row = json.loads(out.read_text())
+    assert row["id_mode"] == "node" and row["semantics"] == semantics
+    assert row["executable"] is True, row
+    # an instance number: node mode reads node 1 (a room, no switch), class mode the 1st computer
+    text = "[WALK] <computer> (1)\n[SWITCHON] <computer> (1)"
+    inp.write_text(json.dumps({"id": 2, "program_text": text, "graph": str(scene1_file)}) + "\n")
+    got = {}
+    for mode in ("node", "class"):
+        assert runner.invoke(app, ["execute", "--input", str(inp), "--output", str(out),
+                                   "--semantics", semantics, "--id-mode", mode]).exit_code == 0
+        row = json.loads(out.read_text())
+        got[mode] = (row["executable"], row["first_failed_step"], row["error_category"])
+    assert got == {"node": (False, 1, "affordance"), "class": (True, None, None)}
 
 
 def test_execute_rejects_unknown_semantics(tmp_path: Path) -> None:
@@ -96,7 +124,7 @@ def test_bench_interpreter_json_fields(monkeypatch: pytest.MonkeyPatch, tmp_path
     fake = {"programs": 2, "median_ms_per_program": 0.1, "ms_per_step": 0.01,
             "median_graph_load_ms": 5.0}
     monkeypatch.setattr(bench, "find_data_root", lambda data: tmp_path)
-    monkeypatch.setattr(bench, "run_benchmark", lambda root, repeats: fake)
+    monkeypatch.setattr(bench, "run_benchmark", lambda root, **kw: fake)
     result = runner.invoke(app, ["bench", "interpreter", "--json"])
     assert result.exit_code == 0, result.output
     assert json.loads(result.output) == fake

@@ -56,10 +56,11 @@ def test_unknown_graph_id_is_a_hallucinated_object(scene1: EnvGraph) -> None:
 
 
 def test_script_ids_are_grounded_by_class_consistently(scene1: EnvGraph) -> None:
-    res = execute("[WALK] <chair> (1)\n[WALK] <chair> (2)\n[FIND] <chair> (1)", scene1)
+    res = execute("[WALK] <chair> (1)\n[WALK] <chair> (2)\n[FIND] <chair> (1)", scene1,
+                  id_mode="class")
     assert res.executable
     assert [s.node_ids for s in res.steps] == [(103,), (106,), (103,)]
-    missing = execute("[WALK] <spaceship> (1)", scene1)
+    missing = execute("[WALK] <spaceship> (1)", scene1, id_mode="class")
     assert missing.error_category == "hallucinated_object"
 
 
@@ -128,7 +129,7 @@ def test_per_step_history_replays_to_each_state(scene1: EnvGraph) -> None:
 
 
 def test_simulator_steps_undo_and_goal(scene1: EnvGraph) -> None:
-    sim = Simulator(scene1)
+    sim = Simulator(scene1, id_mode="class")
     assert sim.step("[WALK] <computer> (1.417)").ok
     assert sim.character_room() == "home_office"
     failed = sim.step("[GRAB] <computer> (1.417)")
@@ -175,7 +176,7 @@ def test_program_objects_and_text_give_the_same_verdict(scene1: EnvGraph) -> Non
 
 
 def test_simulator_grounds_script_ids_across_steps(scene1: EnvGraph) -> None:
-    sim = Simulator(scene1)
+    sim = Simulator(scene1, id_mode="class")
     first = sim.step("[WALK] <chair> (1)")
     second = sim.step("[WALK] <chair> (2)")
     again = sim.step("[FIND] <chair> (1)")

@@ -24,11 +24,12 @@ def test_graph_ids_are_kept_and_mismatches_warned(scene_graphs: dict[int, Any]) 
 def test_equivalent_class_names_ground(scene_graphs: dict[int, Any],
                                        equivalence: dict[str, list[str]]) -> None:
     g = EnvGraph.from_dict(scene_graphs[1])
-    gr = ground_program(parse_program("[WALK] <tv> (1)\n[WALK] <kitchen> (1)"), g,
+    gr = ground_program(parse_program("[WALK] <tv> (1)\n[WALK] <kitchen> (1)"), g, id_mode="class",
                         equivalence=equivalence)
     nodes = [g.nodes[s.args[0].graph_id or -1].class_name for s in gr.program.steps]
     assert nodes == ["television", "dining_room"] and gr.ok
-    bad = ground_program(parse_program("[WALK] <spaceship> (1)"), g, equivalence=equivalence)
+    bad = ground_program(parse_program("[WALK] <spaceship> (1)"), g, equivalence=equivalence,
+                         id_mode="class")
     assert bad.hallucinated == ("spaceship",) and bad.program.steps[0].args[0].graph_id is None
 
 

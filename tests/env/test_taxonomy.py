@@ -19,7 +19,8 @@ def test_action_table_covers_the_vocabulary() -> None:
 def test_every_category_used_is_defined() -> None:
     used = {chk.category for spec in ACTIONS.values() for chk in spec.checks}
     src = Path(__file__).resolve().parents[2] / "vheval" / "env"
-    for name in ("rules.py", "executor.py"):
+    for name in ("context.py", "preconditions.py", "movement.py", "manipulation.py",
+                 "posture.py", "rules.py", "executor.py"):
         used |= set(re.findall(r'Failure\(\s*"([a-z_:]+)"', (src / name).read_text()))
     used |= {"parse_error", "unknown_action", "wrong_arity"}
     assert used - set(CATEGORIES) == set()

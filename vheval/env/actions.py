@@ -1,6 +1,7 @@
 """The action table: per verb, how arguments resolve, the checks in order, and the effect.
 
-Data, not control flow: :mod:`vheval.env.rules` holds the named predicates and effects, and
+Data, not control flow: :mod:`vheval.env.preconditions` and :mod:`vheval.env.rules` hold the named predicates
+and effects, and
 :mod:`vheval.env.executor` runs a verb by walking its row. Messages are the reference's
 (``{C}`` the character, ``{O}`` the first object, ``{D}`` the second), categories are the
 error taxonomy of docs/design/interpreter.md.
@@ -25,7 +26,7 @@ class Check:
     """One precondition."""
 
     test: str
-    """Name of a predicate in :data:`vheval.env.rules.PREDICATES`."""
+    """Name of a predicate in :data:`vheval.env.preconditions.PREDICATES`."""
     category: str
     """Error category when it fails."""
     message: str

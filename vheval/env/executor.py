@@ -14,20 +14,15 @@ from collections.abc import Mapping
 from typing import Any
 
 from vheval.env.actions import ACTIONS, UNSUPPORTED
+from vheval.env.context import Failure, StepContext
 from vheval.env.goals import Goal
 from vheval.env.graph import EnvGraph
 from vheval.env.grounding import Equivalence, ground_program
+from vheval.env.manipulation import put_check, put_into
+from vheval.env.movement import find_effect, only_find_case, walk_check, walk_effect
+from vheval.env.preconditions import run_checks
 from vheval.env.result import ExecutionResult, StepResult
-from vheval.env.rules import (
-    Ctx,
-    Failure,
-    find_effect,
-    only_find_case,
-    put_check,
-    run_checks,
-    walk_check,
-    walk_effect,
-)
+from vheval.env.rules import EFFECTS
 from vheval.env.semantics import IdMode, Semantics, check_id_mode, get_semantics
 from vheval.program.model import ObjectRef, Program, Step
 from vheval.program.parser import parse_program
@@ -52,10 +47,10 @@ def step_text(step: Step, index: int) -> str:
     return " ".join(parts)
 
 
-def _resolve(x: Ctx, step: Step, spec_resolve: str) -> list[int]:
+def _resolve(ctx: StepContext, step: Step, spec_resolve: str) -> list[int]:
     """Argument node ids, or raise Failure (hallucinated / not found)."""
     ids: list[int] = []
-    g = x.g
+    g = ctx.graph
     for ref in step.args:
         nid = ref.graph_id
         num = nid if nid is not None else ref.script_id
@@ -63,7 +58,7 @@ def _resolve(x: Ctx, step: Step, spec_resolve: str) -> list[int]:
         if nid is None:
             raise Failure("hallucinated_object", f"{shown} is not in the scene "
                           f"(no node of class {ref.name!r})")
-        if spec_resolve == "bound" and x.sem.binding:
+        if spec_resolve == "bound" and ctx.sem.binding:
             if g.memory(("bind", ref.name, nid)) is None:
                 cat = "precondition:not_found" if nid in g.nodes else "hallucinated_object"
                 raise Failure(cat, f"{shown} cannot be found")
@@ -76,63 +71,61 @@ def _resolve(x: Ctx, step: Step, spec_resolve: str) -> list[int]:
     return ids
 
 
-def _walk(x: Ctx, step: Step) -> None:
-    nr = walk_check(x, x.o)
-    walk_effect(x, x.o, nr)
-    _bind(x, step)
+def _walk(ctx: StepContext, step: Step) -> None:
+    nr = walk_check(ctx, ctx.obj)
+    walk_effect(ctx, ctx.obj, nr)
+    _bind(ctx, step)
 
 
-def _bind(x: Ctx, step: Step) -> None:
-    if x.sem.binding:
+def _bind(ctx: StepContext, step: Step) -> None:
+    if ctx.sem.binding:
         ref = step.args[0]
-        x.g.set_memory(("bind", ref.name, ref.graph_id), x.o)
+        ctx.graph.set_memory(("bind", ref.name, ref.graph_id), ctx.obj)
 
 
-def _only_find(x: Ctx, step: Step) -> None:
-    if not x.close(x.o):
-        raise Failure("precondition:not_close", f"{x.label(x.c)} is not close to {x.label(x.o)}")
-    find_effect(x, x.o)
-    _bind(x, step)
+def _only_find(ctx: StepContext, step: Step) -> None:
+    if not ctx.close(ctx.obj):
+        raise Failure("precondition:not_close", f"{ctx.label(ctx.char)} is not close to {ctx.label(ctx.obj)}")
+    find_effect(ctx, ctx.obj)
+    _bind(ctx, step)
 
 
-def _find(x: Ctx, step: Step) -> None:
-    if only_find_case(x, x.o):
-        _only_find(x, step)
+def _find(ctx: StepContext, step: Step) -> None:
+    if only_find_case(ctx, ctx.obj):
+        _only_find(ctx, step)
         return
     try:
-        _walk(x, step)
+        _walk(ctx, step)
     except Failure as walk_failure:
-        x.messages.append(walk_failure.message)
+        ctx.messages.append(walk_failure.message)
         try:
-            _only_find(x, step)
+            _only_find(ctx, step)
         except Failure as find_failure:
             raise Failure(walk_failure.category, find_failure.message) from None
 
 
-def _putobjback(x: Ctx) -> None:
-    origin = x.g.memory(("origin", x.o))
+def _putobjback(ctx: StepContext) -> None:
+    origin = ctx.graph.memory(("origin", ctx.obj))
     dest, rel = origin
-    x.d = dest
-    fail = put_check(x, x.o, dest, rel)
+    ctx.dest = dest
+    fail = put_check(ctx, ctx.obj, dest, rel)
     if fail is not None:
-        if x.sem.putobjback_lenient:
-            x.messages.append(fail.message)
+        if ctx.sem.putobjback_lenient:
+            ctx.messages.append(fail.message)
             return
         raise fail
-    from vheval.env.rules import _put_into
-
-    _put_into(x, x.o, dest, rel)
+    put_into(ctx, ctx.obj, dest, rel)
 
 
-def run_step(x: Ctx, step: Step, index: int) -> tuple[list[int], str | None]:
+def run_step(ctx: StepContext, step: Step, index: int) -> tuple[list[int], str | None]:
     """Run one step in place; returns (node ids, non-fatal note) or raises Failure.
 
     Partial effects never happen: every check runs before the first mutation.
     """
     verb = step.action
     line = step_text(step, index)
-    x.o = x.d = -1
-    n_before = len(x.messages)
+    ctx.obj = ctx.dest = -1
+    n_before = len(ctx.messages)
     try:
         if verb in UNSUPPORTED:
             raise Failure("unknown_action", f"Execution of Action.{verb} is not supported")
@@ -142,35 +135,33 @@ def run_step(x: Ctx, step: Step, index: int) -> tuple[list[int], str | None]:
         if len(step.args) != spec.arity:
             raise Failure("wrong_arity", f'Wrong number of parameters for "{verb}". '
                           f"Got {len(step.args)}, expected {ARITY[verb]}")
-        ids = _resolve(x, step, spec.resolve)
+        ids = _resolve(ctx, step, spec.resolve)
         if ids:
-            x.o = ids[0]
+            ctx.obj = ids[0]
         if len(ids) > 1:
-            x.d = ids[1]
+            ctx.dest = ids[1]
         if spec.effect == "walk":
-            _walk(x, step)
+            _walk(ctx, step)
         elif spec.effect == "find":
-            _find(x, step)
+            _find(ctx, step)
         else:
-            fail = run_checks(x, spec, spec.checks)
+            fail = run_checks(ctx, spec, spec.checks)
             if fail is not None:
                 raise fail
             if spec.effect == "putobjback":
-                _putobjback(x)
+                _putobjback(ctx)
             else:
-                from vheval.env.rules import EFFECTS
-
-                EFFECTS[spec.effect](x, spec)
+                EFFECTS[spec.effect](ctx, spec)
     except Failure as f:
-        x.messages.append(f.message)
-        for i in range(n_before, len(x.messages)):
-            x.messages[i] = f"{x.messages[i]} when executing \"{line}\""
+        ctx.messages.append(f.message)
+        for i in range(n_before, len(ctx.messages)):
+            ctx.messages[i] = f"{ctx.messages[i]} when executing \"{line}\""
         raise
     note = None
-    if len(x.messages) > n_before:
-        for i in range(n_before, len(x.messages)):
-            x.messages[i] = f"{x.messages[i]} when executing \"{line}\""
-        note = ",".join(x.messages[n_before:])
+    if len(ctx.messages) > n_before:
+        for i in range(n_before, len(ctx.messages)):
+            ctx.messages[i] = f"{ctx.messages[i]} when executing \"{line}\""
+        note = ",".join(ctx.messages[n_before:])
     return ids, note
 
 
@@ -246,20 +237,20 @@ def execute(
     else:
         own_journal = g._journal is None
         mark = g.begin()
-        x = Ctx(g, sem)
+        ctx = StepContext(g, sem)
         before = mark
         try:
             for i, step in enumerate(prog.steps):
                 before = len(g._journal or ())
                 try:
-                    ids, note = run_step(x, step, i)
+                    ids, note = run_step(ctx, step, i)
                 except Failure as f:
                     executable = False
                     first_failed = i
                     category = f.category
-                    error = ",".join(x.messages)
+                    error = ",".join(ctx.messages)
                     records.append(StepResult(i, step_text(step, i), False, f.category,
-                                              x.messages[-1] if x.messages else f.message))
+                                              ctx.messages[-1] if ctx.messages else f.message))
                     g.rollback(before)
                     break
                 records.append(StepResult(i, step_text(step, i), True, None, note,
@@ -336,7 +327,7 @@ class Simulator:
         self.semantics = get_semantics(semantics)
         self.equivalence = equivalence
         self.id_mode = check_id_mode(id_mode)
-        self._ctx = Ctx(self.graph, self.semantics)
+        self._ctx = StepContext(self.graph, self.semantics)
         self._marks: list[int] = []
         self._grounding: dict[tuple[str, int | None], int] = {}
         self.history: list[StepResult] = []
@@ -407,5 +398,5 @@ class Simulator:
 
     def character_room(self) -> str | None:
         """Class name of the character's room, or None."""
-        r = self._ctx.room(self._ctx.c)
+        r = self._ctx.room(self._ctx.char)
         return None if r is None else self.graph.nodes[r].class_name
