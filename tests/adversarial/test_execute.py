@@ -87,7 +87,7 @@ def test_bad_input_path(tmp_path: Path, kind: str) -> None:
 
 def test_a_crash_leaves_no_output_looking_complete(tmp_path: Path, graph_file: Path,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    import vheval.env.batch as batch
+    from vheval.env import batch
 
     out = tmp_path / "out.jsonl"
     out.write_text("previous results\n")
@@ -258,8 +258,8 @@ def _table_rows(output: str) -> list[list[str]]:
 @pytest.mark.parametrize("text, verdicts", [
     ("[WALK] <home_office>\n[WALK] <television>\n[FLY] <couch>\n[SIT] <couch>",
      ["FAILED", "not run", "not run", "not run"]),
-    ("[WALK] <home_office> (319)\n\n[WALK] <television> (410)\n[FLY] <couch> (352)\n"
-     "[SIT] <couch> (352)", ["not run", "not run", "FAILED", "not run"]),
+    (("[WALK] <home_office> (319)\n\n[WALK] <television> (410)\n[FLY] <couch> (352)\n"
+     "[SIT] <couch> (352)"), ["not run", "not run", "FAILED", "not run"]),
     ("Title\n[WALK] <home_office> (319)\n[GRAB] <television> (410)\n[WALK] <couch> (352)",
      ["ok", "FAILED", "not run"]),
 ])
