@@ -44,7 +44,9 @@ _OUTPUT_KEYS = ("executable", "first_failed_step", "error_category", "error", "n
 _REQUEST_KEYS = frozenset({"id", "program_text", "graph", "goal"})
 WINDOW = 4096
 """Input lines scheduled together (graph grouping happens inside a window; bounds memory)."""
-_CACHE_SIZE = 8
+_CACHE_SIZE = 1
+"""Parsed graphs kept (requests are grouped by graph within a window, so one suffices; peak
+RSS grows by a parsed graph, ~7 MiB, per extra entry: docs/design/interpreter.md)."""
 
 
 @dataclass(frozen=True, slots=True)
