@@ -141,3 +141,23 @@ def test_find_data_root_prefers_data_then_env(monkeypatch: pytest.MonkeyPatch,
     monkeypatch.setenv("VHEVAL_DATA", str(tmp_path / "b"))
     assert find_data_root(a) == a.resolve()
     assert find_data_root(None) == b.resolve()
+
+
+def test_bench_without_peer_reports_own_times_and_no_ratio(monkeypatch: pytest.MonkeyPatch,
+                                                           shared_vh: Path,
+                                                           program_archive: Path) -> None:
+    from vheval.bench import peer
+    from vheval.bench.interpreter_speed import run_benchmark
+    from vheval.errors import ConfigError
+
+    if not program_archive.is_file():
+        pytest.skip("program archive not found")
+
+    def absent() -> None:
+        raise ConfigError("the peer executor is not installed")
+
+    monkeypatch.setattr(peer, "load_peer", absent)
+    r = run_benchmark(shared_vh, repeats=1, limit=2, whole_command=False)
+    assert r["peer"] is None and r["programs"] >= 2
+    assert r["vheval_median_ms_per_program"] > 0 and r["vheval_median_graph_load_ms"] > 0
+    assert all(v is None for k, v in r.items() if k.startswith(("ratio_", "peer_")))
