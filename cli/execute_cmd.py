@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 from vheval_cli._common import DataOpt, JsonOpt, console
 
@@ -20,10 +21,20 @@ SemanticsOpt = Annotated[
 ]
 
 
+IdModeOpt = Annotated[
+    str,
+    typer.Option("--id-mode", help="How a bare (N) is read: node (graph node N, as the "
+                 "reference executors read it; default) | class (the N-th <name>, grounded by "
+                 "class, for model outputs)."),
+]
+
+
 def execute_cmd(
     input: Annotated[Path, typer.Option("--input", help="JSONL: {id, program_text, graph, goal?}.")],
-    output: Annotated[Path, typer.Option("--output", help="JSONL verdicts, one per input line.")],
+    output: Annotated[Path, typer.Option("--output", help="JSONL verdicts: line k answers "
+                                         "input line k (and carries \"line\": k).")],
     semantics: SemanticsOpt = "vh-dataset",
+    id_mode: IdModeOpt = "node",
     jobs: Annotated[int, typer.Option("--jobs", min=1, help="Worker processes.")] = 1,
     equivalence: EquivalenceOpt = None,
 ) -> None:
@@ -31,35 +42,39 @@ def execute_cmd(
     from vheval.env.batch import execute_jsonl, load_equivalence
 
     eq = load_equivalence(equivalence) if equivalence else None
-    s = execute_jsonl(input, output, semantics=semantics, jobs=jobs, equivalence=eq)
-    console.print(f"{s.n} programs: {s.n_executable} executable, {s.n_input_errors} input errors"
-                  f" -> {output}", highlight=False)
+    s = execute_jsonl(input, output, semantics=semantics, id_mode=id_mode, jobs=jobs,
+                      equivalence=eq)
+    console.print(f"{s.n} lines: {s.n_executable} executable, {s.n_input_errors} input errors"
+                  f" ({semantics}, id mode {id_mode}) -> {output}", highlight=False, markup=False)
 
 
 def check_cmd(
     program: Annotated[Path, typer.Argument(help="Program text file.")],
     graph: Annotated[Path, typer.Option("--graph", help="Graph JSON (bare or init_and_final).")],
     semantics: SemanticsOpt = "vh-dataset",
+    id_mode: IdModeOpt = "node",
     equivalence: EquivalenceOpt = None,
 ) -> None:
     """Print a step-by-step trace of one program; exit 1 when it is not executable."""
-    from vheval.env.batch import load_equivalence, load_graph_file
+    from vheval.env.batch import load_equivalence, load_graph_file, read_program_file
     from vheval.env.executor import execute
-    from vheval.program import format_step, parse_program
+    from vheval.env.trace import trace_rows
+    from vheval.program import parse_program
 
-    text = program.read_text(encoding="utf-8", errors="replace")
+    text = read_program_file(program)
     eq = load_equivalence(equivalence) if equivalence else None
-    res = execute(text, load_graph_file(graph), semantics=semantics, equivalence=eq)
-    table = Table("#", "step", "verdict", "why", title=f"{program.name} ({res.semantics})")
-    for s in res.steps:
-        style = "" if s.ok else "bold red"
-        why = s.message or "" if s.ok else f"{s.error_category}: {s.message}"
-        table.add_row(str(s.index), s.text, "ok" if s.ok else "FAILED", why, style=style)
-    for i, step in enumerate(parse_program(text).steps[len(res.steps):], start=len(res.steps)):
-        table.add_row(str(i), format_step(step), "not run", "", style="dim")
+    parsed = parse_program(text)
+    res = execute(parsed, load_graph_file(graph), semantics=semantics, equivalence=eq,
+                  id_mode=id_mode)
+    table = Table("#", "line", "step", "verdict", "why",
+                  title=f"{program.name} ({res.semantics}, id mode {res.id_mode})")
+    styles = {"ok": "", "FAILED": "bold red", "not run": "dim"}
+    for row in trace_rows(text, parsed, res):
+        table.add_row(str(row.index), str(row.line), escape(row.text), row.verdict,
+                      escape(row.why), style=styles[row.verdict])
     console.print(table)
     for w in res.warnings:
-        console.print(f"[yellow]warning:[/] {w}", highlight=False)
+        console.print(f"warning: {w}", highlight=False, markup=False)
     verdict = "executable" if res.executable else f"not executable (step {res.first_failed_step})"
     console.print(f"{verdict}; exec_rate {res.exec_rate:.3f} ({res.n_executed}/{res.n_steps})",
                   highlight=False)
@@ -70,31 +85,46 @@ def check_cmd(
 def bench_interpreter(
     data: DataOpt = None,
     as_json: JsonOpt = False,
-    repeats: Annotated[int, typer.Option("--repeats", min=1, help="Runs per program (best kept).")] = 3,
+    repeats: Annotated[int, typer.Option("--repeats", min=1,
+                                         help="Timed runs per program per side (best kept).")] = 3,
+    limit: Annotated[int | None, typer.Option("--limit", min=1,
+                                              help="Only the first N graph files.")] = None,
 ) -> None:
-    """Interpreter speed on the 518 originals and the mutated records vs the reference."""
+    """vheval vs the peer executor (virtualhome-eval, when installed), measured in one run."""
     from vheval.bench.interpreter import find_data_root, run_benchmark
 
-    r = run_benchmark(find_data_root(data), repeats=repeats)
+    r = run_benchmark(find_data_root(data), repeats=repeats, limit=limit)
     if as_json:
         typer.echo(json.dumps(r, indent=2))
         return
-    table = Table("measure", "vheval", "reference", title=f"interpreter ({r['programs']} programs)")
-    rows: list[tuple[str, Any, Any]] = [
-        ("median ms / program", r["median_ms_per_program"], r["reference_median_ms_per_program"]),
-        ("median ms / program (with per-step history)", r["median_ms_per_program"],
-         r["reference_median_ms_per_program_with_history"]),
-        ("median ms to rebuild one step's state", r["median_ms_state_snapshot"], None),
-        ("ms / step", r["ms_per_step"], r["reference_ms_per_step"]),
-        ("programs / s", r["programs_per_s"], None),
-        ("median graph load ms (JSON + index)", r["median_graph_load_ms"], None),
-        ("median graph index ms", r["median_graph_index_ms"], None),
-    ]
-    for name, ours, ref in rows:
-        table.add_row(name, f"{ours:.4g}", "" if ref is None else f"{ref:.4g}")
+    peer = r.get("peer")
+    table = Table("measure", "vheval", "peer", "peer / vheval",
+                  title=f"interpreter: {r['programs']} programs, {r['graphs']} graphs "
+                        f"({r['semantics']}, parse included)")
+    rows = [("median ms / program (best of repeats)", "median_ms_per_program"),
+            ("ms / step", "ms_per_step"), ("total ms, all programs", "total_ms"),
+            ("median graph load ms (JSON + index)", "median_graph_load_ms")]
+
+    def cell(v: Any) -> str:
+        return "" if v is None else f"{v:.4g}"
+
+    for label, key in rows:
+        table.add_row(label, cell(r.get(f"vheval_{key}")), cell(r.get(f"peer_{key}")),
+                      cell(r.get(f"ratio_{key}")))
+    if "vheval_command_s" in r:
+        table.add_row(f"whole command s ({r['command_lines']} lines)", cell(r["vheval_command_s"]),
+                      cell(r["peer_command_s"]), cell(r["ratio_command"]))
+        table.add_row("whole command CPU s", cell(r["vheval_command_cpu_s"]),
+                      cell(r["peer_command_cpu_s"]), cell(r["ratio_command_cpu"]))
+        table.add_row("whole command peak RSS MiB", cell(r["vheval_command_peak_rss_mib"]),
+                      cell(r["peer_command_peak_rss_mib"]), "")
     console.print(table)
-    console.print(f"speed-up per program: {r['speedup_per_program']:.1f}x, per step: "
-                  f"{r['speedup_per_step']:.1f}x (reference numbers from issue 3)", highlight=False)
+    if peer is None:
+        console.print("peer executor not installed: vheval's own times only, no ratio "
+                      "(pip install --no-deps virtualhome-eval==0.1.1)", highlight=False)
+    elif "command_verdicts_agree" in r:
+        console.print(f"whole-command verdicts agree with the peer on "
+                      f"{100 * r['command_verdicts_agree']:.2f}% of lines", highlight=False)
 
 
 def register(app: typer.Typer, *, data: typer.Typer, bench: typer.Typer, setup: typer.Typer,

@@ -57,6 +57,9 @@ MaxStepsOpt = Annotated[int | None, typer.Option(help="Closed loop: most actions
 SemanticsOpt = Annotated[str | None, typer.Option(
     help="Interpreter semantics: vh-dataset (the 2019 executor) | vh-current (VirtualHome 2.3).",
     show_default="vh-dataset")]
+IdModeOpt = Annotated[str | None, typer.Option(
+    "--id-mode", help="How a predicted (N) is read: class (the N-th <name>, grounded by class) | "
+    "node (graph node N).", show_default="class")]
 ThreadsOpt = Annotated[int | None, typer.Option(
     help="Torch CPU threads (0 = torch's choice).", show_default="$VHEVAL_THREADS, else 1")]
 ObjectiveOpt = Annotated[str | None, typer.Option(
@@ -110,6 +113,7 @@ def run(
     allow_pickle: AllowPickleOpt = False,
     trust_remote_code: TrustRemoteCodeOpt = False,
     no_progress: NoProgressOpt = False,
+    id_mode: IdModeOpt = None,
 ) -> None:
     """Run SUM -> APM -> interpreter on a benchmark; write manifest, records and scores."""
     from vheval.pipeline import RunConfig, summary_table
@@ -124,7 +128,7 @@ def run(
         "objective": objective, "regime": regime,
         "name": name, "cache": False if no_cache else None,
         "allow_pickle": allow_pickle or None, "trust_remote_code": trust_remote_code or None,
-        "progress": False if no_progress else None,
+        "progress": False if no_progress else None, "id_mode": id_mode,
     }
     cfg = RunConfig.from_toml(config, **flags) if config else RunConfig.from_mapping(flags)
     result = run_pipeline(cfg)

@@ -33,3 +33,16 @@ def test_blank_lines_are_skipped_and_numbers_kept(tmp_path: Path) -> None:
     path = tmp_path / "ok.jsonl"
     path.write_text('\n{"a": 1}\n  \n{"a": 2}\n')
     assert [(n, o["a"]) for n, o in iter_jsonl(path, what="x")] == [(2, 1), (4, 2)]
+
+
+def test_atomic_output_gets_the_usual_file_mode(tmp_path) -> None:  # type: ignore[no-untyped-def]
+    import os
+
+    from vheval.fileio import write_text_atomic
+
+    umask = os.umask(0o022)
+    try:
+        write_text_atomic(tmp_path / "o.txt", "x")
+    finally:
+        os.umask(umask)
+    assert (tmp_path / "o.txt").stat().st_mode & 0o777 == 0o644

@@ -8,30 +8,33 @@ in its :class:`StepResult`. Semantics: docs/design/interpreter.md.
 
 from __future__ import annotations
 
+import os
+import traceback
 from collections.abc import Mapping
 from typing import Any
 
 from vheval.env.actions import ACTIONS, UNSUPPORTED
+from vheval.env.context import Failure, StepContext
 from vheval.env.goals import Goal
 from vheval.env.graph import EnvGraph
 from vheval.env.grounding import Equivalence, ground_program
+from vheval.env.manipulation import put_check, put_into
+from vheval.env.movement import find_effect, only_find_case, walk_check, walk_effect
+from vheval.env.preconditions import run_checks
 from vheval.env.result import ExecutionResult, StepResult
-from vheval.env.rules import (
-    Ctx,
-    Failure,
-    find_effect,
-    only_find_case,
-    put_check,
-    run_checks,
-    walk_check,
-    walk_effect,
-)
-from vheval.env.semantics import Semantics, get_semantics
+from vheval.env.rules import EFFECTS
+from vheval.env.semantics import IdMode, Semantics, check_id_mode, get_semantics
 from vheval.program.model import ObjectRef, Program, Step
 from vheval.program.parser import parse_program
 from vheval.program.verbs import ARITY
 
-__all__ = ["Simulator", "execute", "prepare", "step_text"]
+__all__ = ["Simulator", "execute", "prepare", "step_text", "strict_mode"]
+
+
+def strict_mode() -> bool:
+    """True when ``$VHEVAL_STRICT`` is set (tests/conftest.py sets it): an internal error raises
+    instead of becoming an ``internal_error`` verdict (whose record keeps the traceback)."""
+    return os.environ.get("VHEVAL_STRICT", "") not in ("", "0")
 
 
 def step_text(step: Step, index: int) -> str:
@@ -44,10 +47,10 @@ def step_text(step: Step, index: int) -> str:
     return " ".join(parts)
 
 
-def _resolve(x: Ctx, step: Step, spec_resolve: str) -> list[int]:
+def _resolve(ctx: StepContext, step: Step, spec_resolve: str) -> list[int]:
     """Argument node ids, or raise Failure (hallucinated / not found)."""
     ids: list[int] = []
-    g = x.g
+    g = ctx.graph
     for ref in step.args:
         nid = ref.graph_id
         num = nid if nid is not None else ref.script_id
@@ -55,7 +58,7 @@ def _resolve(x: Ctx, step: Step, spec_resolve: str) -> list[int]:
         if nid is None:
             raise Failure("hallucinated_object", f"{shown} is not in the scene "
                           f"(no node of class {ref.name!r})")
-        if spec_resolve == "bound" and x.sem.binding:
+        if spec_resolve == "bound" and ctx.sem.binding:
             if g.memory(("bind", ref.name, nid)) is None:
                 cat = "precondition:not_found" if nid in g.nodes else "hallucinated_object"
                 raise Failure(cat, f"{shown} cannot be found")
@@ -68,63 +71,61 @@ def _resolve(x: Ctx, step: Step, spec_resolve: str) -> list[int]:
     return ids
 
 
-def _walk(x: Ctx, step: Step) -> None:
-    nr = walk_check(x, x.o)
-    walk_effect(x, x.o, nr)
-    _bind(x, step)
+def _walk(ctx: StepContext, step: Step) -> None:
+    nr = walk_check(ctx, ctx.obj)
+    walk_effect(ctx, ctx.obj, nr)
+    _bind(ctx, step)
 
 
-def _bind(x: Ctx, step: Step) -> None:
-    if x.sem.binding:
+def _bind(ctx: StepContext, step: Step) -> None:
+    if ctx.sem.binding:
         ref = step.args[0]
-        x.g.set_memory(("bind", ref.name, ref.graph_id), x.o)
+        ctx.graph.set_memory(("bind", ref.name, ref.graph_id), ctx.obj)
 
 
-def _only_find(x: Ctx, step: Step) -> None:
-    if not x.close(x.o):
-        raise Failure("precondition:not_close", f"{x.label(x.c)} is not close to {x.label(x.o)}")
-    find_effect(x, x.o)
-    _bind(x, step)
+def _only_find(ctx: StepContext, step: Step) -> None:
+    if not ctx.close(ctx.obj):
+        raise Failure("precondition:not_close", f"{ctx.label(ctx.char)} is not close to {ctx.label(ctx.obj)}")
+    find_effect(ctx, ctx.obj)
+    _bind(ctx, step)
 
 
-def _find(x: Ctx, step: Step) -> None:
-    if only_find_case(x, x.o):
-        _only_find(x, step)
+def _find(ctx: StepContext, step: Step) -> None:
+    if only_find_case(ctx, ctx.obj):
+        _only_find(ctx, step)
         return
     try:
-        _walk(x, step)
+        _walk(ctx, step)
     except Failure as walk_failure:
-        x.messages.append(walk_failure.message)
+        ctx.messages.append(walk_failure.message)
         try:
-            _only_find(x, step)
+            _only_find(ctx, step)
         except Failure as find_failure:
             raise Failure(walk_failure.category, find_failure.message) from None
 
 
-def _putobjback(x: Ctx) -> None:
-    origin = x.g.memory(("origin", x.o))
+def _putobjback(ctx: StepContext) -> None:
+    origin = ctx.graph.memory(("origin", ctx.obj))
     dest, rel = origin
-    x.d = dest
-    fail = put_check(x, x.o, dest, rel)
+    ctx.dest = dest
+    fail = put_check(ctx, ctx.obj, dest, rel)
     if fail is not None:
-        if x.sem.putobjback_lenient:
-            x.messages.append(fail.message)
+        if ctx.sem.putobjback_lenient:
+            ctx.messages.append(fail.message)
             return
         raise fail
-    from vheval.env.rules import _put_into
-
-    _put_into(x, x.o, dest, rel)
+    put_into(ctx, ctx.obj, dest, rel)
 
 
-def run_step(x: Ctx, step: Step, index: int) -> tuple[list[int], str | None]:
+def run_step(ctx: StepContext, step: Step, index: int) -> tuple[list[int], str | None]:
     """Run one step in place; returns (node ids, non-fatal note) or raises Failure.
 
     Partial effects never happen: every check runs before the first mutation.
     """
     verb = step.action
     line = step_text(step, index)
-    x.o = x.d = -1
-    n_before = len(x.messages)
+    ctx.obj = ctx.dest = -1
+    n_before = len(ctx.messages)
     try:
         if verb in UNSUPPORTED:
             raise Failure("unknown_action", f"Execution of Action.{verb} is not supported")
@@ -134,44 +135,42 @@ def run_step(x: Ctx, step: Step, index: int) -> tuple[list[int], str | None]:
         if len(step.args) != spec.arity:
             raise Failure("wrong_arity", f'Wrong number of parameters for "{verb}". '
                           f"Got {len(step.args)}, expected {ARITY[verb]}")
-        ids = _resolve(x, step, spec.resolve)
+        ids = _resolve(ctx, step, spec.resolve)
         if ids:
-            x.o = ids[0]
+            ctx.obj = ids[0]
         if len(ids) > 1:
-            x.d = ids[1]
+            ctx.dest = ids[1]
         if spec.effect == "walk":
-            _walk(x, step)
+            _walk(ctx, step)
         elif spec.effect == "find":
-            _find(x, step)
+            _find(ctx, step)
         else:
-            fail = run_checks(x, spec, spec.checks)
+            fail = run_checks(ctx, spec, spec.checks)
             if fail is not None:
                 raise fail
             if spec.effect == "putobjback":
-                _putobjback(x)
+                _putobjback(ctx)
             else:
-                from vheval.env.rules import EFFECTS
-
-                EFFECTS[spec.effect](x, spec)
+                EFFECTS[spec.effect](ctx, spec)
     except Failure as f:
-        x.messages.append(f.message)
-        for i in range(n_before, len(x.messages)):
-            x.messages[i] = f"{x.messages[i]} when executing \"{line}\""
+        ctx.messages.append(f.message)
+        for i in range(n_before, len(ctx.messages)):
+            ctx.messages[i] = f"{ctx.messages[i]} when executing \"{line}\""
         raise
     note = None
-    if len(x.messages) > n_before:
-        for i in range(n_before, len(x.messages)):
-            x.messages[i] = f"{x.messages[i]} when executing \"{line}\""
-        note = ",".join(x.messages[n_before:])
+    if len(ctx.messages) > n_before:
+        for i in range(n_before, len(ctx.messages)):
+            ctx.messages[i] = f"{ctx.messages[i]} when executing \"{line}\""
+        note = ",".join(ctx.messages[n_before:])
     return ids, note
 
 
-def prepare(program: Program | str, g: EnvGraph, equivalence: Equivalence | None
-            ) -> tuple[Program, tuple[str, ...]]:
+def prepare(program: Program | str, g: EnvGraph, equivalence: Equivalence | None,
+            id_mode: IdMode | str = "node") -> tuple[Program, tuple[str, ...]]:
     """Parse (leniently) and ground a program for execution; returns it and grounding warnings."""
     if not isinstance(program, Program):
         program = parse_program(program)
-    gr = ground_program(program, g, equivalence=equivalence)
+    gr = ground_program(program, g, equivalence=equivalence, id_mode=id_mode)
     return gr.program, gr.warnings
 
 
@@ -189,6 +188,7 @@ def execute(
     goal: Goal | None = None,
     gold: Program | str | None = None,
     equivalence: Equivalence | None = None,
+    id_mode: IdMode | str = "node",
 ) -> ExecutionResult:
     """Execute a program from a graph's state, as VirtualHome's executor does.
 
@@ -201,6 +201,8 @@ def execute(
         gold: when given, a failing program is also classified against it
             (``missing_step`` / ``wrong_order`` / ``additional_step``).
         equivalence: class-name equivalence for grounding ``(script_id)``-only references.
+        id_mode: how a bare ``(N)`` is read: ``node`` (default, the reference's reading: graph
+            node N) or ``class`` (the N-th ``<name>`` grounded by class; model outputs).
 
     Returns:
         The :class:`ExecutionResult`. Never raises for any program text. Its state history
@@ -213,8 +215,9 @@ def execute(
         ConfigError: for an unknown semantics name.
     """
     sem = get_semantics(semantics)
+    mode = check_id_mode(id_mode)
     g = graph if isinstance(graph, EnvGraph) else EnvGraph.from_dict(graph)
-    prog, warnings = prepare(program, g, equivalence)
+    prog, warnings = prepare(program, g, equivalence, mode)
     n_steps = prog.n_steps
     fatal = prog.first_fatal
     records: list[StepResult] = []
@@ -224,6 +227,7 @@ def execute(
     error: str | None = None
     changes: tuple[Any, ...] = ()
     n_executed = 0
+    trace: str | None = None
     if fatal is not None:
         executable = False
         first_failed = fatal.step_index if fatal.step_index is not None else 0
@@ -233,30 +237,33 @@ def execute(
     else:
         own_journal = g._journal is None
         mark = g.begin()
-        x = Ctx(g, sem)
+        ctx = StepContext(g, sem)
         before = mark
         try:
             for i, step in enumerate(prog.steps):
                 before = len(g._journal or ())
                 try:
-                    ids, note = run_step(x, step, i)
+                    ids, note = run_step(ctx, step, i)
                 except Failure as f:
                     executable = False
                     first_failed = i
                     category = f.category
-                    error = ",".join(x.messages)
+                    error = ",".join(ctx.messages)
                     records.append(StepResult(i, step_text(step, i), False, f.category,
-                                              x.messages[-1] if x.messages else f.message))
+                                              ctx.messages[-1] if ctx.messages else f.message))
                     g.rollback(before)
                     break
                 records.append(StepResult(i, step_text(step, i), True, None, note,
                                           g.journal_since(before), tuple(ids)))
                 n_executed += 1
-        except Exception as exc:  # noqa: BLE001 - the executor must never crash a batch
+        except Exception as exc:
+            if strict_mode():  # the test suite: a bug fails the test, never scores a model
+                raise
             executable = False
             first_failed = len(records)
             category = "internal_error"
             error = f"internal error {type(exc).__name__}: {exc}"
+            trace = traceback.format_exc()
             g.rollback(before)
         finally:
             changes = g.journal_since(mark)
@@ -291,6 +298,8 @@ def execute(
         gcr=gcr,
         steps=tuple(records),
         semantics=sem.name,
+        id_mode=mode,
+        traceback=trace,
         warnings=warnings,
         gold_category=gold_cat,
         goal_detail=detail,
@@ -310,13 +319,15 @@ class Simulator:
 
     def __init__(self, graph: EnvGraph | Mapping[str, Any], *,
                  semantics: str | Semantics = "vh-dataset",
-                 equivalence: Equivalence | None = None) -> None:
+                 equivalence: Equivalence | None = None,
+                 id_mode: IdMode | str = "node") -> None:
         base = graph if isinstance(graph, EnvGraph) else EnvGraph.from_dict(graph)
         self.graph = base.copy()
         self.graph.begin()
         self.semantics = get_semantics(semantics)
         self.equivalence = equivalence
-        self._ctx = Ctx(self.graph, self.semantics)
+        self.id_mode = check_id_mode(id_mode)
+        self._ctx = StepContext(self.graph, self.semantics)
         self._marks: list[int] = []
         self._grounding: dict[tuple[str, int | None], int] = {}
         self.history: list[StepResult] = []
@@ -326,9 +337,12 @@ class Simulator:
         """Ground ``(script)`` refs consistently with the episode's earlier steps."""
         if all(r.graph_id is not None for r in step.args):
             return step
+        if self.id_mode == "node":
+            return ground_program(Program(steps=(step,)), self.graph,
+                                  id_mode="node").program.steps[0]
         known = [ObjectRef(n, s, gid) for (n, s), gid in self._grounding.items()]
         prog = Program(steps=(Step("WALK", tuple(known)), step))
-        gr = ground_program(prog, self.graph, equivalence=self.equivalence)
+        gr = ground_program(prog, self.graph, equivalence=self.equivalence, id_mode="class")
         grounded = gr.program.steps[1]
         for ref, new in zip(step.args, grounded.args, strict=True):
             if ref.graph_id is None and new.graph_id is not None:
@@ -384,5 +398,5 @@ class Simulator:
 
     def character_room(self) -> str | None:
         """Class name of the character's room, or None."""
-        r = self._ctx.room(self._ctx.c)
+        r = self._ctx.room(self._ctx.char)
         return None if r is None else self.graph.nodes[r].class_name
