@@ -33,3 +33,27 @@ def test_blank_lines_are_skipped_and_numbers_kept(tmp_path: Path) -> None:
     path = tmp_path / "ok.jsonl"
     path.write_text('\n{"a": 1}\n  \n{"a": 2}\n')
     assert [(n, o["a"]) for n, o in iter_jsonl(path, what="x")] == [(2, 1), (4, 2)]
+
+
+@pytest.mark.parametrize("sep", ["\u2028", "\u2029", "\x85"])
+def test_only_newline_separates_lines(tmp_path: Path, sep: str) -> None:
+    """Raw separators inside strings are valid JSON text, not line breaks (str.splitlines)."""
+    path = tmp_path / "x.jsonl"
+    path.write_bytes(('{"a": "one' + sep + 'two"}\n{"a": "three"}\n').encode("utf-8"))
+    assert list(iter_jsonl(path, what="demo file")) == [(1, {"a": f"one{sep}two"}),
+                                                        (2, {"a": "three"})]
+
+
+def test_leading_bom_is_ignored(tmp_path: Path) -> None:
+    path = tmp_path / "x.jsonl"
+    path.write_bytes(b'\xef\xbb\xbf{"a": 1}\n{"a": 2}\n')
+    assert [o["a"] for _, o in iter_jsonl(path, what="demo file")] == [1, 2]
+
+
+@pytest.mark.parametrize("sep", ["\x0b", "\x0c", "\x1c", "\r"])
+def test_raw_control_characters_in_strings_are_invalid_json(tmp_path: Path, sep: str) -> None:
+    path = tmp_path / "x.jsonl"
+    path.write_bytes(('{"a": "one' + sep + 'two"}\n').encode("utf-8"))
+    with pytest.raises(DataError, match="not JSON: Invalid control character") as info:
+        list(iter_jsonl(path, what="demo file"))
+    assert info.value.line == 1

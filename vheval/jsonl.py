@@ -15,6 +15,10 @@ __all__ = ["iter_jsonl"]
 def iter_jsonl(path: str | Path, *, what: str) -> Iterator[tuple[int, dict[str, Any]]]:
     """Stream ``(line number, object)`` from a JSONL file, skipping blank lines.
 
+    Lines end at ``"\n"`` only: U+2028, U+2029 and U+0085 are ordinary characters inside JSON
+    strings (``str.splitlines`` would split on them). A UTF-8 byte-order mark at the start of
+    the file is ignored.
+
     Args:
         path: the file.
         what: what the file is, for messages (``"observations manifest"``).
@@ -41,7 +45,7 @@ def iter_jsonl(path: str | Path, *, what: str) -> Iterator[tuple[int, dict[str, 
     with handle:
         for lineno, raw in enumerate(handle, start=1):
             try:
-                line = raw.decode("utf-8")
+                line = raw.decode("utf-8-sig" if lineno == 1 else "utf-8")
             except UnicodeDecodeError as exc:
                 raise DataError(f"{what} is not UTF-8 text ({exc.reason})", path=path,
                                 line=lineno) from None

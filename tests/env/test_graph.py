@@ -59,12 +59,25 @@ def test_malformed_graphs_name_the_culprit(graph: dict[str, Any], fragment: str)
         EnvGraph.from_dict(graph)
 
 
-def test_duplicate_nodes_later_wins_and_edges_dedupe() -> None:
+def test_duplicate_edges_dedupe() -> None:
     data = _tiny()
-    data["nodes"].append({"id": 3, "class_name": "mug", "properties": [], "states": []})
     data["edges"].append({"from_id": 2, "relation_type": "INSIDE", "to_id": 1})
     g = EnvGraph.from_dict(data)
-    assert g.nodes[3].class_name == "mug" and len(list(g.edges())) == 2
+    assert len(list(g.edges())) == 2
+
+
+def test_duplicate_node_id_is_a_graph_error_naming_both() -> None:
+    data = _tiny()
+    data["nodes"].append({"id": 3, "class_name": "mug", "properties": [], "states": []})
+    with pytest.raises(GraphError, match=r"duplicate node id 3: node #\d+ \(\w+\) and node #3 \(mug\)"):
+        EnvGraph.from_dict(data)
+
+
+def test_two_character_nodes_are_a_graph_error_naming_them() -> None:
+    data = _tiny()
+    data["nodes"].append({"id": 9, "class_name": "character", "properties": [], "states": []})
+    with pytest.raises(GraphError, match=r"2 character nodes \(ids \d+, 9\)"):
+        EnvGraph.from_dict(data)
 
 
 def test_journal_rollback_and_copy_are_independent() -> None:

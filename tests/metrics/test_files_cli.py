@@ -148,3 +148,76 @@ def test_score_end_to_end(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> No
                              "CIDEr", "SPICE"]
     assert out["SPICE"] is None and out["n"] == 2
     assert 0.5 < out["Bleu_1"] <= 1.0 and 0.0 < out["METEOR"] < 1.0
+
+
+SEPARATORS = {"LS": "\u2028", "PS": "\u2029", "NEL": "\x85"}
+
+
+@pytest.mark.parametrize("sep", list(SEPARATORS.values()), ids=list(SEPARATORS))
+def test_jsonl_with_raw_unicode_separators_is_read_intact(tmp_path: Path, sep: str) -> None:
+    refs = {"a": [f"walk to the{sep}kitchen", "go"], "b": ["grab cup"]}
+    hyps = {"a": f"walk{sep}kitchen", "b": "grab the cup"}
+    r = tmp_path / "r.jsonl"
+    h = tmp_path / "h.jsonl"
+    r.write_bytes("".join(json.dumps({"id": k, "refs": v}, ensure_ascii=False) + "\n"
+                          for k, v in refs.items()).encode("utf-8"))
+    h.write_bytes("".join(json.dumps({"id": k, "hyp": v}, ensure_ascii=False) + "\n"
+                          for k, v in hyps.items()).encode("utf-8"))
+    assert sep.encode("utf-8") in r.read_bytes()  # raw, not escaped
+    assert load_refs(r) == refs and load_hyps(h) == hyps
+
+
+@pytest.mark.java
+@pytest.mark.parametrize("sep", list(SEPARATORS.values()), ids=list(SEPARATORS))
+def test_score_with_raw_separators_equals_pycocoevalcap(tmp_path: Path, sep: str) -> None:
+    """The CLI scores such files as pycocoevalcap scores the same text with the separator as a
+    space (what it does for "\\n"; any other separator would shift its tokenizer's lines)."""
+    from pycocoevalcap.bleu.bleu import Bleu
+    from pycocoevalcap.cider.cider import Cider
+    from pycocoevalcap.rouge.rouge import Rouge
+    from pycocoevalcap.tokenizer.ptbtokenizer import PTBTokenizer
+
+    refs = {"a": [f"walk to the{sep}kitchen and open it", "go to the kitchen"],
+            "b": ["grab the cup", f"take{sep}cup"], "c": ["sit on the sofa", "sit down"]}
+    hyps = {"a": f"walk to{sep}kitchen", "b": "grab cup", "c": "sit on sofa"}
+    r = tmp_path / "r.jsonl"
+    h = tmp_path / "h.jsonl"
+    r.write_text("".join(json.dumps({"id": k, "refs": v}, ensure_ascii=False) + "\n"
+                         for k, v in refs.items()), encoding="utf-8")
+    h.write_text("".join(json.dumps({"id": k, "hyp": v}, ensure_ascii=False) + "\n"
+                         for k, v in hyps.items()), encoding="utf-8")
+    result = runner.invoke(app, ["score", "--refs", str(r), "--hyps", str(h), "--json",
+                                 "--metrics", "Bleu,ROUGE_L,CIDEr"])
+    assert result.exit_code == 0, result.output
+    got = json.loads(result.stdout)
+    tok = PTBTokenizer()
+    gts = tok.tokenize({k: [{"caption": x.replace(sep, " ")} for x in v] for k, v in refs.items()})
+    res = tok.tokenize({k: [{"caption": v.replace(sep, " ")}] for k, v in hyps.items()})
+    bleu, _ = Bleu(4).compute_score(gts, res, verbose=0)
+    assert [got[f"Bleu_{n}"] for n in range(1, 5)] == pytest.approx(bleu, abs=1e-12)
+    assert got["ROUGE_L"] == pytest.approx(Rouge().compute_score(gts, res)[0], abs=1e-12)
+    assert got["CIDEr"] == pytest.approx(Cider().compute_score(gts, res)[0], abs=1e-12)
+
+
+@pytest.mark.parametrize(("name", "text", "line"), [
+    ("refs.json", '{"a": ["ok"],\n "b": ["bad \\ud800 text"]}', 2),
+    ("refs.jsonl", '{"id": "a", "refs": ["ok"]}\n{"id": "b", "refs": ["\\udc00"]}\n', 2),
+    ("refs2.json", '{"a": ["pair \\ud83d\\ude00 ok"],\n"b": ["\\\\ud800 is text"],\n'
+                   '"c": ["x\\ud83d"]}', 3),
+])
+def test_lone_surrogate_is_one_error_with_file_and_line(tmp_path: Path, name: str, text: str,
+                                                        line: int) -> None:
+    refs = _write(tmp_path / name, text)
+    hyps = _write(tmp_path / "h.json", '{"a": "ok", "b": "x", "c": "y"}')
+    result = runner.invoke(app, ["score", "--refs", str(refs), "--hyps", str(hyps)])
+    assert result.exit_code == 2
+    assert f"{refs.name}:{line}: " in result.stderr and "lone surrogate" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_lone_surrogate_in_library_call_is_a_metric_input_error() -> None:
+    from vheval.errors import MetricInputError
+    from vheval.metrics import score_text
+
+    with pytest.raises(MetricInputError, match=r"id 'a'.*lone surrogate U\+D800"):
+        score_text({"a": ["ok"]}, {"a": "bad \ud800"})

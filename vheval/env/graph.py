@@ -134,9 +134,10 @@ class EnvGraph:
     def from_dict(cls, graph: Mapping[str, Any], *, require_character: bool = True) -> EnvGraph:
         """Build from a graph JSON object (``nodes``, ``edges``).
 
-        Nodes are deduplicated by id (the later entry wins) and edges by triple, as the
-        reference does. Raises :class:`GraphError` naming the node or edge for an unknown
-        relation, property or state, an edge whose end is not a node, or no ``character`` node.
+        Edges are deduplicated by triple, as the reference does. Raises :class:`GraphError`
+        naming the node or edge for an unknown relation, property or state, an edge whose end is
+        not a node, a node id listed twice, no ``character`` node, or several (which node
+        acts, and which state a goal is checked on, would be a guess).
         An ``init_and_final_graphs`` object is accepted too (its ``init_graph`` is used).
         """
         if not isinstance(graph, Mapping):
@@ -175,15 +176,16 @@ class EnvGraph:
                 (k, v) for k, v in nj.items()
                 if k not in ("id", "class_name", "category", "properties", "states")
             )
-            if nid not in g.nodes:
-                order.append(nid)
+            if nid in g.nodes:
+                first = g.nodes[nid]
+                raise GraphError(
+                    f"duplicate node id {nid}: node #{order.index(nid)} "
+                    f"({first.class_name}) and node #{pos} ({nj['class_name']})",
+                    hint="every node id must appear once; remove or renumber one of them")
+            order.append(nid)
             g.nodes[nid] = Node(nid, str(nj["class_name"]), nj.get("category"),
                                 frozenset(props), tuple(props), extra)
             g._states[nid] = frozenset(states)
-        if len(order) != len(g.nodes):  # pragma: no cover - defensive
-            raise GraphError("duplicate node bookkeeping failed")
-        # keep file order of first appearance, content of the last
-        g.nodes = {nid: g.nodes[nid] for nid in order}
         for nid in order:
             g.by_class.setdefault(g.nodes[nid].class_name, []).append(nid)
             g._out[nid] = {}
@@ -227,6 +229,11 @@ class EnvGraph:
         chars = tuple(nid for nid in order if g.nodes[nid].class_name == "character")
         if not chars and require_character:
             raise GraphError("the graph has no node with class_name 'character'")
+        if len(chars) > 1:
+            raise GraphError(
+                f"the graph has {len(chars)} character nodes (ids "
+                f"{', '.join(str(c) for c in chars)}); vheval evaluates one agent",
+                hint="keep one node with class_name 'character'")
         g.characters = chars
         g.character = chars[0] if chars else -1
         return g

@@ -7,12 +7,16 @@ Accepted layouts (detected from the content, not the suffix):
 - hyps: JSON ``{id: [hyp]}`` (or ``{id: hyp}``), JSONL lines ``{"id": ..., "hyp": ...}``, or a
   COCO results list ``[{"image_id": ..., "caption": ...}]``.
 
-Ids are compared as strings, so ``1`` in one file matches ``"1"`` in the other.
+Ids are compared as strings, so ``1`` in one file matches ``"1"`` in the other. JSONL lines are
+separated by ``"\n"`` only (raw U+2028, U+2029 or U+0085 inside a string are text, as JSON says);
+a leading UTF-8 byte-order mark is ignored. A string holding a lone UTF-16 surrogate (``"\ud800"``)
+cannot be scored (it is no character) and is reported with its file, line and id.
 """
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -22,8 +26,10 @@ __all__ = ["load_hyps", "load_refs"]
 
 
 def _read(path: Path) -> str:
+    if path.is_dir():
+        raise DataError("is a directory, not a file", path=path)
     try:
-        return path.read_text(encoding="utf-8")
+        return path.read_text(encoding="utf-8-sig")  # -sig: a leading BOM is not content
     except FileNotFoundError:
         raise DataError("file not found", path=path) from None
     except UnicodeDecodeError as exc:
@@ -48,7 +54,9 @@ def _records(path: Path) -> tuple[Any, list[tuple[int, Any]] | None]:
     try:
         return json.loads(text), None
     except json.JSONDecodeError as whole:
-        lines = [(i, ln) for i, ln in enumerate(text.splitlines(), 1) if ln.strip()]
+        # "\n" only: str.splitlines() also splits on U+2028/U+2029/U+0085, which JSON strings
+        # may hold raw, and would break valid lines apart
+        lines = [(i, ln) for i, ln in enumerate(text.split("\n"), 1) if ln.strip()]
         if len(lines) <= 1 or not _parses(lines[0][1]):  # not JSONL: one broken JSON document
             raise DataError(f"invalid JSON: {whole.msg} (column {whole.colno})", path=path,
                             line=whole.lineno) from None
@@ -62,11 +70,49 @@ def _records(path: Path) -> tuple[Any, list[tuple[int, Any]] | None]:
     return None, out
 
 
+# one JSON string escape; scanning escapes left to right keeps "\\\\ud800" (a backslash, then
+# text) apart from "\\ud800" (an escaped surrogate)
+_ESCAPE = re.compile(r"\\(?:u([0-9a-fA-F]{4})|.)", re.DOTALL)
+
+
+def _surrogate_line(text: str) -> int | None:
+    """1-based line of the first lone surrogate escape in JSON ``text`` (None if none)."""
+    pending: re.Match[str] | None = None  # a high surrogate waiting for its low half
+    for m in _ESCAPE.finditer(text):
+        cp = int(m.group(1), 16) if m.group(1) else None
+        low = cp is not None and 0xDC00 <= cp <= 0xDFFF
+        if pending is not None:
+            if low and m.start() == pending.end():
+                pending = None
+                continue
+            return text.count("\n", 0, pending.start()) + 1
+        if cp is not None and 0xD800 <= cp <= 0xDBFF:
+            pending = m
+        elif low:
+            return text.count("\n", 0, m.start()) + 1
+    return None if pending is None else text.count("\n", 0, pending.start()) + 1
+
+
+def _check_text(value: str, path: Path, line: int | None, what: str) -> str:
+    try:
+        value.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        if line is None:
+            line = _surrogate_line(_read(path))
+        raise DataError(
+            f"{what} holds a lone surrogate U+{ord(value[exc.start]):04X} (an escape such as "
+            "\"\\ud800\" that is not half of a pair), which is no character and cannot be scored",
+            path=path, line=line,
+            hint="write the character itself or a valid surrogate pair, or remove the escape") \
+            from None
+    return value
+
+
 def _strings(value: Any, path: Path, line: int | None, what: str) -> list[str]:
     if isinstance(value, str):
-        return [value]
+        return [_check_text(value, path, line, what)]
     if isinstance(value, list) and value and all(isinstance(v, str) for v in value):
-        return list(value)
+        return [_check_text(v, path, line, what) for v in value]
     raise DataError(f"{what} must be a string or a non-empty list of strings, got {value!r:.80}",
                     path=path, line=line)
 

@@ -140,8 +140,21 @@ def _check_cell(cell: object, refs: Refs, hyps: Hyps) -> tuple[list[str], dict[s
             else:
                 raise MetricInputError(f"hypothesis of id {k!r}{where} must be one string "
                                        f"(or a one-element list), got {h!r:.80}")
+        for text in (*r, h):
+            _check_encodable(text, k, where)
         one_hyp[k] = h
     return list(refs), one_hyp
+
+
+def _check_encodable(text: str, key: str, where: str) -> None:
+    """A lone surrogate ("\\ud800") is no character: Java cannot be handed it, so refuse it."""
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise MetricInputError(
+            f"text of id {key!r}{where} holds a lone surrogate U+{ord(text[exc.start]):04X} "
+            f"at character {exc.start}, which cannot be scored; remove it or use a valid pair"
+        ) from None
 
 
 def _show(ids: Sequence[object], limit: int = 10) -> str:

@@ -39,6 +39,7 @@ __all__ = ["EpisodeView", "StepView", "episode_views", "render_report_html"]
 
 _THUMB = (192, 144)
 _STEP_RE = re.compile(r"^\s*\[")
+_LINES = re.compile(r"\r\n|\r|\n")  # the program parser's line breaks (not str.splitlines)
 
 
 @dataclass(frozen=True, slots=True)
@@ -198,7 +199,7 @@ def episode_views(sources: Sequence[RunSource], labels: Mapping[str, str], *,
         label = labels.get(key, key)
         for rec in iter_records(source.records):
             total += 1
-            gold = [ln.strip() for ln in _str(rec.get("gold_program")).splitlines()
+            gold = [ln.strip() for ln in _LINES.split(_str(rec.get("gold_program")))
                     if ln.strip()]
             rate = _float(rec.get("exec_rate"))
             if rate is not None and gold:
