@@ -202,8 +202,8 @@ def test_score_with_raw_separators_equals_pycocoevalcap(tmp_path: Path, sep: str
 @pytest.mark.parametrize(("name", "text", "line"), [
     ("refs.json", '{"a": ["ok"],\n "b": ["bad \\ud800 text"]}', 2),
     ("refs.jsonl", '{"id": "a", "refs": ["ok"]}\n{"id": "b", "refs": ["\\udc00"]}\n', 2),
-    ("refs2.json", '{"a": ["pair \\ud83d\\ude00 ok"],\n"b": ["\\\\ud800 is text"],\n'
-                   '"c": ["x\\ud83d"]}', 3),
+    ("refs2.json", ('{"a": ["pair \\ud83d\\ude00 ok"],\n"b": ["\\\\ud800 is text"],\n'
+                    '"c": ["x\\ud83d"]}'), 3),
 ])
 def test_lone_surrogate_is_one_error_with_file_and_line(tmp_path: Path, name: str, text: str,
                                                         line: int) -> None:

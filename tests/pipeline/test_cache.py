@@ -60,11 +60,81 @@ def test_disabled_cache_stores_nothing(tmp_path: Path) -> None:
     assert not (tmp_path / "c.sqlite").exists()
 
 
-def test_corrupt_cache_file_is_a_config_error(tmp_path: Path) -> None:
+def _filled(db: Path, n: int = 400) -> dict[str, str]:
+    values = {f"k{i}": f"summary number {i} " * 8 for i in range(n)}
+    with OutputCache(db) as cache:
+        cache.put_many(values)
+    assert not Path(f"{db}-wal").exists() or Path(f"{db}-wal").stat().st_size == 0
+    return values
+
+
+def _assert_recovered(db: Path, cache: OutputCache, caplog: pytest.LogCaptureFixture) -> None:
+    assert len(cache.recovered) == 1 and cache.recovered[0].exists()  # moved aside, not deleted
+    assert "moved it to" in caplog.text and str(cache.recovered[0]) in caplog.text
+    cache.put_many({"new": "value"})  # the fresh cache works
+    assert cache.get_many(["new"]) == {"new": "value"}
+
+
+def test_file_that_is_not_sqlite_is_set_aside_and_rebuilt(tmp_path: Path,
+                                                          caplog: pytest.LogCaptureFixture) -> None:
     db = tmp_path / "c.sqlite"
     db.write_bytes(b"this is not sqlite" * 100)
+    with OutputCache(db) as cache:
+        assert cache.get_many(["k1"]) == {}
+        _assert_recovered(db, cache, caplog)
+    assert cache.recovered[0].read_bytes() == b"this is not sqlite" * 100
+
+
+def test_corrupt_inner_page_with_intact_header_is_set_aside(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    db = tmp_path / "c.sqlite"
+    _filled(db)
+    raw = bytearray(db.read_bytes())
+    assert raw[:16] == b"SQLite format 3\x00" and len(raw) > 5 * 4096
+    raw[2 * 4096: 4 * 4096] = b"\xa5" * (2 * 4096)  # pages 3-4 garbage, header intact
+    db.write_bytes(bytes(raw))
+    with OutputCache(db) as cache:
+        assert cache.get_many([f"k{i}" for i in range(400)]) == {}  # nothing from a bad file
+        _assert_recovered(db, cache, caplog)
+
+
+def test_tampered_value_is_never_returned(tmp_path: Path,
+                                          caplog: pytest.LogCaptureFixture) -> None:
+    """A byte changed inside a value leaves SQLite's structure valid: the row digest catches it."""
+    db = tmp_path / "c.sqlite"
+    _filled(db)
+    raw = db.read_bytes()
+    pos = raw.index(b"summary number 17 ")
+    db.write_bytes(raw[:pos] + b"summary number 71 " + raw[pos + 18:])
+    with OutputCache(db) as cache:
+        got = cache.get_many(["k17"])
+        assert got == {}
+        _assert_recovered(db, cache, caplog)
+
+
+@pytest.mark.parametrize("schema", [
+    "CREATE TABLE outputs (key TEXT PRIMARY KEY, adapter TEXT NOT NULL, value TEXT NOT NULL, "
+    "created REAL NOT NULL)",  # the first layout, without digests
+    "CREATE TABLE outputs (id INTEGER, blob BLOB)",
+    "CREATE TABLE something_else (x TEXT)",
+])
+def test_wrong_schema_is_set_aside(tmp_path: Path, schema: str,
+                                   caplog: pytest.LogCaptureFixture) -> None:
+    db = tmp_path / "c.sqlite"
+    conn = sqlite3.connect(db)
+    conn.execute(schema)
+    conn.commit()
+    conn.close()
+    with OutputCache(db) as cache:
+        assert "cache layout" in caplog.text
+        _assert_recovered(db, cache, caplog)
+
+
+def test_unwritable_cache_folder_is_a_config_error(tmp_path: Path) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
     with pytest.raises(ConfigError, match="--no-cache"):
-        OutputCache(db)
+        OutputCache(blocker / "sub" / "c.sqlite")
 
 
 def _writer(db: str, prefix: str, n: int) -> None:

@@ -4,6 +4,13 @@ One table, ``outputs(key, value, ...)``: ``key`` is the SHA-256 of the adapter's
 (``describe()``: registry name, arguments, checkpoint digest), its decoding settings, the input hash
 and :data:`CACHE_VERSION`; ``value`` is JSON (never a pickle). WAL mode and a busy timeout let two
 runs read and write at once. See docs/design/pipeline.md.
+
+A cache must never hand back a wrong output. Each row carries a digest of its key and value,
+checked on every read; the file's structure is checked when it is opened (``PRAGMA quick_check``,
+the table's exact columns, ``user_version``). A file that fails any check (a corrupt page, a
+foreign or older schema, a row whose digest does not match) is moved aside to
+``outputs.sqlite.unusable-<time>`` (never deleted), an empty cache is started in its place, and
+a warning on stderr says so: the outputs are recomputed.
 """
 
 from __future__ import annotations
@@ -11,11 +18,12 @@ from __future__ import annotations
 import hashlib
 import json
 import logging
+import os
 import sqlite3
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Self
+from typing import Any, Self, TypeVar
 
 from vheval.errors import ConfigError
 
@@ -25,14 +33,23 @@ __all__ = ["CACHE_VERSION", "OutputCache", "cache_key", "stable_hash"]
 CACHE_VERSION = 1
 
 _log = logging.getLogger(__name__)
+_T = TypeVar("_T")
+#: the file layout (``PRAGMA user_version``); another value is a foreign or older cache
+_SCHEMA_VERSION = 2
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS outputs (
     key TEXT PRIMARY KEY,
     adapter TEXT NOT NULL,
     value TEXT NOT NULL,
-    created REAL NOT NULL
+    created REAL NOT NULL,
+    digest TEXT NOT NULL
 )
 """
+#: ``PRAGMA table_info(outputs)`` as (name, type, notnull, pk)
+_COLUMNS = [("key", "TEXT", 0, 1), ("adapter", "TEXT", 1, 0), ("value", "TEXT", 1, 0),
+            ("created", "REAL", 1, 0), ("digest", "TEXT", 1, 0)]
+#: primary SQLite result codes that mean the file itself is damaged (CORRUPT, NOTADB)
+_DAMAGED = {11, 26}
 
 
 def stable_hash(obj: Any) -> str:
@@ -76,8 +93,11 @@ class OutputCache:
         path: the SQLite file (created with its folder); ignored when ``enabled`` is false.
         enabled: false for ``--no-cache``.
 
+    A damaged or foreign file is moved aside and replaced by an empty cache (see the module
+    docstring); :attr:`recovered` lists where each unusable file went.
+
     Raises:
-        ConfigError: the file exists but is not a usable SQLite database.
+        ConfigError: a fresh cache file cannot be created either (folder not writable...).
     """
 
     def __init__(self, path: Path | None, *, enabled: bool = True) -> None:
@@ -85,26 +105,19 @@ class OutputCache:
         self.enabled = enabled and path is not None
         self.hits = 0
         self.misses = 0
+        #: files moved aside because they were unusable (this session)
+        self.recovered: list[Path] = []
         self._conn: sqlite3.Connection | None = None
+        self._inode: int | None = None
         if self.enabled and path is not None:
-            self._conn = _connect(path)
+            self._open()
 
     def get_many(self, keys: Iterable[str | None]) -> dict[str, Any]:
         """Cached values for the keys present (``None`` keys always miss)."""
         wanted = [k for k in dict.fromkeys(keys) if k is not None]
         found: dict[str, Any] = {}
         if self._conn is not None and wanted:
-            for start in range(0, len(wanted), 500):
-                chunk = wanted[start : start + 500]
-                marks = ",".join("?" * len(chunk))
-                rows = self._conn.execute(
-                    f"SELECT key, value FROM outputs WHERE key IN ({marks})", chunk
-                ).fetchall()
-                for key, value in rows:
-                    try:
-                        found[key] = json.loads(value)
-                    except json.JSONDecodeError:
-                        _log.warning("ignoring a corrupt cache entry %s", key[:16])
+            found = self._guarded(lambda conn: _select(conn, wanted), {})
         self.hits += len(found)
         self.misses += len(wanted) - len(found)
         return found
@@ -114,23 +127,81 @@ class OutputCache:
         if self._conn is None:
             return
         now = time.time()
-        rows = [
-            (key, adapter, json.dumps(value, ensure_ascii=False), now)
-            for key, value in items.items()
-            if key is not None
-        ]
+        rows = []
+        for key, value in items.items():
+            if key is not None:
+                blob = json.dumps(value, ensure_ascii=False)
+                rows.append((key, adapter, blob, now, _digest(key, blob)))
         if not rows:
             return
-        with self._conn:
-            self._conn.executemany(
-                "INSERT OR REPLACE INTO outputs (key, adapter, value, created) VALUES (?, ?, ?, ?)",
-                rows,
-            )
+
+        def insert(conn: sqlite3.Connection) -> bool:
+            with conn:
+                conn.executemany(
+                    "INSERT OR REPLACE INTO outputs (key, adapter, value, created, digest) "
+                    "VALUES (?, ?, ?, ?, ?)", rows)
+            return True
+
+        if not self._guarded(insert, False):
+            self._guarded(insert, False)  # the file was set aside: store into the fresh one
 
     def __len__(self) -> int:
         if self._conn is None:
             return 0
-        return int(self._conn.execute("SELECT COUNT(*) FROM outputs").fetchone()[0])
+        return self._guarded(
+            lambda conn: int(conn.execute("SELECT COUNT(*) FROM outputs").fetchone()[0]), 0)
+
+    # -- recovery from a damaged file (kept apart from the key logic above)
+    def _open(self) -> None:
+        assert self.path is not None
+        try:
+            self._conn = _connect(self.path)
+        except _Unusable as exc:
+            self._set_aside(str(exc))
+            try:
+                self._conn = _connect(self.path)
+            except _Unusable as again:
+                raise ConfigError(f"cannot create the model-output cache {self.path}: {again}",
+                                  hint="run with --no-cache or set VHEVAL_CACHE to a folder "
+                                       "you can write") from None
+        self._inode = _inode(self.path)
+
+    def _guarded(self, op: Callable[[sqlite3.Connection], _T], default: _T) -> _T:
+        """Run ``op``; on a damaged file set it aside, reopen empty and return ``default``."""
+        assert self._conn is not None
+        try:
+            return op(self._conn)
+        except _Unusable as exc:
+            reason = str(exc)
+        except sqlite3.DatabaseError as exc:
+            if not _is_damage(exc):
+                raise
+            reason = f"SQLite reports: {exc}"
+        self._conn.close()
+        self._conn = None
+        if self.path is not None and _inode(self.path) == self._inode:
+            self._set_aside(reason)  # (another process may have replaced it already)
+        self._open()
+        return default
+
+    def _set_aside(self, reason: str) -> None:
+        assert self.path is not None
+        aside = self.path.with_name(f"{self.path.name}.unusable-{time.strftime('%Y%m%d-%H%M%S')}"
+                                    f"-{os.getpid()}")
+        for suffix in ("", "-wal", "-shm"):
+            src = Path(f"{self.path}{suffix}")
+            if src.exists():
+                try:
+                    os.replace(src, Path(f"{aside}{suffix}"))
+                except OSError as exc:
+                    raise ConfigError(f"the model-output cache {self.path} is unusable ({reason}) "
+                                      f"and cannot be moved aside: {exc.strerror}",
+                                      hint=f"delete {self.path} (it only holds cached outputs) "
+                                           "or run with --no-cache") from None
+        self.recovered.append(aside)
+        _log.warning("the model-output cache %s was unusable (%s); moved it to %s and started an "
+                     "empty cache: cached outputs are recomputed, none is reused", self.path,
+                     reason, aside)
 
     def close(self) -> None:
         if self._conn is not None:
@@ -144,19 +215,97 @@ class OutputCache:
         self.close()
 
 
+class _Unusable(Exception):
+    """Internal: the cache file is damaged or not ours (the message says how)."""
+
+
+def _digest(key: str, blob: str) -> str:
+    return hashlib.sha256(f"{key}\0{blob}".encode("utf-8", "surrogatepass")).hexdigest()[:32]
+
+
+def _inode(path: Path) -> int | None:
+    try:
+        return os.stat(path).st_ino
+    except OSError:
+        return None
+
+
+def _is_damage(exc: sqlite3.DatabaseError) -> bool:
+    code = getattr(exc, "sqlite_errorcode", None)
+    if isinstance(code, int):
+        return (code & 0xFF) in _DAMAGED
+    text = str(exc)
+    return "malformed" in text or "not a database" in text
+
+
+def _select(conn: sqlite3.Connection, wanted: Sequence[str]) -> dict[str, Any]:
+    found: dict[str, Any] = {}
+    for start in range(0, len(wanted), 500):
+        chunk = wanted[start : start + 500]
+        marks = ",".join("?" * len(chunk))
+        rows = conn.execute(
+            f"SELECT key, value, digest FROM outputs WHERE key IN ({marks})", chunk
+        ).fetchall()
+        for key, value, digest in rows:
+            if not isinstance(value, str) or digest != _digest(key, value):
+                raise _Unusable(f"the entry {str(key)[:16]} does not match its digest")
+            try:
+                found[key] = json.loads(value)
+            except json.JSONDecodeError:
+                raise _Unusable(f"the entry {key[:16]} is not JSON") from None
+    return found
+
+
+def _check_layout(conn: sqlite3.Connection) -> None:
+    """Create the table in an empty file; otherwise demand exactly our layout and no damage."""
+    conn.execute("BEGIN IMMEDIATE")  # two runs may create the file at once: decide in one lock
+    try:
+        tables = {r[0] for r in conn.execute("SELECT name FROM sqlite_master WHERE type='table'")}
+        version = int(conn.execute("PRAGMA user_version").fetchone()[0])
+        if not tables and version == 0:
+            conn.execute(_SCHEMA)
+            conn.execute(f"PRAGMA user_version = {_SCHEMA_VERSION}")
+            conn.commit()
+            return
+    finally:
+        if conn.in_transaction:
+            conn.rollback()
+    check = [str(r[0]) for r in conn.execute("PRAGMA quick_check").fetchall()]
+    if check != ["ok"]:
+        raise _Unusable(f"integrity check failed: {'; '.join(check[:3])}")
+    columns = [(str(r[1]), str(r[2]).upper(), int(r[3]), int(r[5]))
+               for r in conn.execute("PRAGMA table_info(outputs)")]
+    if version != _SCHEMA_VERSION or columns != _COLUMNS:
+        got = ", ".join(c[0] for c in columns) or "no outputs table"
+        raise _Unusable(f"not this vheval's cache layout (version {version}, columns: {got})")
+
+
 def _connect(path: Path) -> sqlite3.Connection:
-    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"cannot create the cache folder {path.parent}: {exc.strerror}",
+                          hint="run with --no-cache or set VHEVAL_CACHE to a folder you can "
+                               "write") from None
+    conn: sqlite3.Connection | None = None
     try:
         conn = sqlite3.connect(str(path), timeout=60.0, isolation_level="DEFERRED")
         conn.execute("PRAGMA busy_timeout = 60000")
         conn.execute("PRAGMA journal_mode = WAL")
         conn.execute("PRAGMA synchronous = NORMAL")
-        conn.execute(_SCHEMA)
-        conn.commit()
+        _check_layout(conn)
+    except _Unusable:
+        if conn is not None:
+            conn.close()
+        raise
     except sqlite3.DatabaseError as exc:
+        if conn is not None:
+            conn.close()
+        if _is_damage(exc):
+            raise _Unusable(f"SQLite reports: {exc}") from None
         raise ConfigError(
-            f"the model-output cache {path} is not a usable SQLite database: {exc}",
-            hint=f"delete {path} (it only holds cached outputs) or run with --no-cache",
+            f"the model-output cache {path} cannot be opened: {exc}",
+            hint=f"run with --no-cache, or delete {path} (it only holds cached outputs)",
         ) from None
     return conn
 
