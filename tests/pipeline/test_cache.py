@@ -113,8 +113,8 @@ def test_tampered_value_is_never_returned(tmp_path: Path,
 
 
 @pytest.mark.parametrize("schema", [
-    "CREATE TABLE outputs (key TEXT PRIMARY KEY, adapter TEXT NOT NULL, value TEXT NOT NULL, "
-    "created REAL NOT NULL)",  # the first layout, without digests
+    ("CREATE TABLE outputs (key TEXT PRIMARY KEY, adapter TEXT NOT NULL, value TEXT NOT NULL, "
+     "created REAL NOT NULL)"),  # the first layout, without digests
     "CREATE TABLE outputs (id INTEGER, blob BLOB)",
     "CREATE TABLE something_else (x TEXT)",
 ])
