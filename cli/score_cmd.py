@@ -58,11 +58,13 @@ def bench_metrics(
     pairs: Annotated[int, typer.Option("--pairs", min=1, help="Scored pairs in total.")] = 500,
     cells: Annotated[int, typer.Option("--cells", min=1, help="Cells of the grid (7 envs x 9 pairs = 63).")] = 63,
     as_json: JsonOpt = False,
+    verbose: Annotated[bool, typer.Option("--verbose", help="Show the Java tools' own stderr output (hidden by default).")] = False,
 ) -> None:
     """Naive per-cell pycocoevalcap loop vs vheval's grid scoring, same data, same run."""
     from vheval.bench.metrics import run_metrics_bench
 
-    result = run_metrics_bench(data, n_pairs=pairs, n_cells=cells, progress=not as_json)
+    result = run_metrics_bench(data, n_pairs=pairs, n_cells=cells, progress=not as_json,
+                               verbose=verbose)
     if as_json:
         typer.echo(json.dumps(result.to_json(), indent=2))
         return

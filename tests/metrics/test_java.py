@@ -119,3 +119,37 @@ def test_meteor_is_thread_safe(fake_meteor: J.MeteorProcess) -> None:
         t.join()
     assert results == {i: pytest.approx(20 * (i + 1) / 10) for i in range(8)}
     assert fake_meteor.starts == 1
+
+
+def _child_writes_stderr(text: str) -> None:
+    import subprocess
+    import sys
+
+    subprocess.run([sys.executable, "-c", f"import sys; sys.stderr.write({text!r})"], check=True)
+
+
+def test_child_stderr_is_hidden_unless_verbose(capfd: pytest.CaptureFixture[str]) -> None:
+    with J.java_chatter_hidden():
+        _child_writes_stderr("PTBTokenizer tokenized 12 tokens\n")
+    assert "PTBTokenizer" not in capfd.readouterr().err
+    with J.java_chatter_hidden(verbose=True):
+        _child_writes_stderr("PTBTokenizer tokenized 12 tokens\n")
+    assert "PTBTokenizer tokenized 12 tokens" in capfd.readouterr().err
+
+
+def test_hidden_chatter_is_shown_when_the_block_fails(capfd: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(RuntimeError), J.java_chatter_hidden():
+        _child_writes_stderr("Exception in thread main: bad jar\n")
+        raise RuntimeError("tokenizer failed")
+    assert "bad jar" in capfd.readouterr().err
+
+
+@pytest.mark.java
+def test_naive_pycocoevalcap_loop_prints_no_java_chatter(capfd: pytest.CaptureFixture[str]) -> None:
+    from vheval.bench.metrics import naive_scores
+
+    cells = {"c0": ({"a": ["walk to the kitchen"], "b": ["grab a cup"]},
+                    {"a": "walk kitchen", "b": "grab cup"})}
+    scores = naive_scores(cells)
+    assert scores["c0"]["Bleu_1"][0] > 0
+    assert "PTBTokenizer" not in capfd.readouterr().err

@@ -124,37 +124,50 @@ def bench_cells(pairs: Sequence[Pair], n_cells: int) -> Cells:
     return cells
 
 
-def naive_scores(cells: Cells, *, on_cell: Callable[[int], None] | None = None) -> Scores:
-    """Each cell with fresh pycocoevalcap objects, as a per-cell evaluation loop does."""
+def naive_scores(cells: Cells, *, on_cell: Callable[[int], None] | None = None,
+                 verbose: bool = False) -> Scores:
+    """Each cell with fresh pycocoevalcap objects, as a per-cell evaluation loop does.
+
+    pycocoevalcap's JVMs print to the inherited stderr; that chatter is hidden unless
+    ``verbose`` (see :func:`vheval.metrics.java.java_chatter_hidden`).
+    """
+    from vheval.metrics.java import java_chatter_hidden
+
+    out: Scores = {}
+    for n, (cell, (refs, hyps)) in enumerate(cells.items()):
+        with java_chatter_hidden(verbose=verbose):
+            out[cell] = _naive_cell(refs, hyps)
+        if on_cell is not None:
+            on_cell(n + 1)
+    return out
+
+
+def _naive_cell(refs: dict[str, list[str]], hyps: dict[str, str]
+                ) -> dict[str, tuple[float, list[float]]]:
     from pycocoevalcap.bleu.bleu import Bleu
     from pycocoevalcap.cider.cider import Cider
     from pycocoevalcap.meteor.meteor import Meteor
     from pycocoevalcap.rouge.rouge import Rouge
     from pycocoevalcap.tokenizer.ptbtokenizer import PTBTokenizer
 
-    out: Scores = {}
-    for n, (cell, (refs, hyps)) in enumerate(cells.items()):
-        gts = PTBTokenizer().tokenize({k: [{"caption": r} for r in v] for k, v in refs.items()})
-        res = PTBTokenizer().tokenize({k: [{"caption": hyps[k]}] for k in refs})
-        scores: dict[str, tuple[float, list[float]]] = {}
-        with contextlib.redirect_stdout(io.StringIO()):  # Bleu prints its counts
-            bleu, bleus = Bleu(4).compute_score(gts, res)
-        for j in range(4):
-            scores[f"Bleu_{j + 1}"] = (float(bleu[j]), [float(x) for x in bleus[j]])
-        meteor = Meteor()
-        try:
-            m, ms = meteor.compute_score(gts, res)
-        finally:
-            meteor.__del__()  # stop its JVM now rather than at garbage collection
-        scores["METEOR"] = (float(m), [float(x) for x in ms])
-        r, rs = Rouge().compute_score(gts, res)
-        scores["ROUGE_L"] = (float(r), [float(x) for x in rs])
-        c, cs = Cider().compute_score(gts, res)
-        scores["CIDEr"] = (float(c), [float(x) for x in cs])
-        out[cell] = scores
-        if on_cell is not None:
-            on_cell(n + 1)
-    return out
+    gts = PTBTokenizer().tokenize({k: [{"caption": r} for r in v] for k, v in refs.items()})
+    res = PTBTokenizer().tokenize({k: [{"caption": hyps[k]}] for k in refs})
+    scores: dict[str, tuple[float, list[float]]] = {}
+    with contextlib.redirect_stdout(io.StringIO()):  # Bleu prints its counts
+        bleu, bleus = Bleu(4).compute_score(gts, res)
+    for j in range(4):
+        scores[f"Bleu_{j + 1}"] = (float(bleu[j]), [float(x) for x in bleus[j]])
+    meteor = Meteor()
+    try:
+        m, ms = meteor.compute_score(gts, res)
+    finally:
+        meteor.__del__()  # stop its JVM now rather than at garbage collection
+    scores["METEOR"] = (float(m), [float(x) for x in ms])
+    r, rs = Rouge().compute_score(gts, res)
+    scores["ROUGE_L"] = (float(r), [float(x) for x in rs])
+    c, cs = Cider().compute_score(gts, res)
+    scores["CIDEr"] = (float(c), [float(x) for x in cs])
+    return scores
 
 
 def grid_scores(cells: Cells) -> Scores:
@@ -232,8 +245,11 @@ def _max_diff(a: Scores, b: Scores) -> float:
 
 
 def run_metrics_bench(data: Path | None = None, *, n_pairs: int = 500, n_cells: int = 63,
-                      progress: bool = False) -> MetricsBenchResult:
-    """Build the grid from real programs, time both ways, compare every number."""
+                      progress: bool = False, verbose: bool = False) -> MetricsBenchResult:
+    """Build the grid from real programs, time both ways, compare every number.
+
+    ``verbose`` lets pycocoevalcap's Java chatter through to stderr (hidden otherwise).
+    """
     if n_cells > n_pairs:
         raise DataError(f"--cells {n_cells} exceeds --pairs {n_pairs}: every cell needs a pair")
     cells = bench_cells(bench_pairs(load_program_texts(data), n_pairs), n_cells)
@@ -246,7 +262,7 @@ def run_metrics_bench(data: Path | None = None, *, n_pairs: int = 500, n_cells: 
             print(f"\rnaive loop: cell {n}/{len(cells)}", end="", file=sys.stderr, flush=True)
 
     start = time.perf_counter()
-    naive = naive_scores(cells, on_cell=tick)
+    naive = naive_scores(cells, on_cell=tick, verbose=verbose)
     naive_s = time.perf_counter() - start
     if progress:
         print(file=sys.stderr)

@@ -15,12 +15,14 @@ from __future__ import annotations
 
 import atexit
 import collections
+import contextlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import threading
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,6 +34,7 @@ __all__ = [
     "PUNCTUATIONS",
     "MeteorProcess",
     "close_meteor_session",
+    "java_chatter_hidden",
     "java_executable",
     "java_tmp_dir",
     "meteor_command",
@@ -84,6 +87,38 @@ def java_tmp_dir() -> Path:
     path = cache_dir() / "java-tmp"
     path.mkdir(parents=True, exist_ok=True)
     return path
+
+
+@contextlib.contextmanager
+def java_chatter_hidden(*, verbose: bool = False) -> Iterator[None]:
+    """Keep what child JVMs print on the inherited stderr out of the terminal.
+
+    pycocoevalcap's own ``PTBTokenizer`` and ``Meteor`` start Java with stderr inherited, so
+    every call prints "PTBTokenizer tokenized N tokens at ..." (vheval's own wrappers capture
+    it). Inside this block file descriptor 2 points at a temporary file; if the block fails, the
+    last 2,000 bytes are written to the real stderr, so a diagnosis is never lost. With
+    ``verbose`` nothing is redirected.
+    """
+    if verbose:
+        yield
+        return
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(dir=java_tmp_dir(), prefix="stderr-") as sink:
+        os.dup2(sink.fileno(), 2)
+        failed = True
+        try:
+            yield
+            failed = False
+        finally:
+            sys.stderr.flush()
+            os.dup2(saved, 2)
+            os.close(saved)
+            if failed:
+                sink.seek(max(0, sink.seek(0, os.SEEK_END) - 2000))
+                tail = sink.read().decode("utf-8", "replace")
+                if tail.strip():
+                    sys.stderr.write(f"java stderr (last lines):\n{tail}\n")
 
 
 # --------------------------------------------------------------------------- PTB tokenizer
