@@ -73,7 +73,8 @@ def compare(
     if markdown is not None:
         with markdown.open("a", encoding="utf-8") as handle:
             handle.write(render_comparison_markdown(result))
-    console.print(_rich(result))
+    for part in comparison_tables(result, width=console.width):
+        console.print(part)
     if not result.ok:
         listed = ", ".join(f"{r.target}.{r.metric}@{r.env}" for r in result.regressions)
         err_console.print(f"[bold red]regression:[/] {listed}", highlight=False)
@@ -81,20 +82,51 @@ def compare(
     console.print("no significant regression", highlight=False)
 
 
-def _rich(result: Any) -> RichTable:
+#: below this many columns the comparison is one small table per metric (nothing may be cut)
+NARROW = 110
+
+
+def comparison_tables(result: Any, *, width: int) -> list[RichTable]:
+    """The comparison as rich tables: one wide table, or one per metric on a narrow terminal.
+
+    Numbers and intervals never wrap or shorten; on a narrow terminal the target and metric
+    move into each table's title, which leaves the numeric columns room at 80 columns.
+    """
     def pct(v: float | None, signed: bool = False) -> str:
         return "n/a" if v is None else (f"{v * 100:+.2f}" if signed else f"{v * 100:.2f}")
 
-    table = RichTable(title=f"{result.current} vs {result.baseline} (×100)", caption=result.note)
-    for col in ("target", "metric", "env", "baseline", "current", "delta", "interval", "verdict"):
-        table.add_column(col, justify="right" if col in ("baseline", "current", "delta") else
-                         "left")
+    def interval(r: Any) -> str:
+        return "—" if r.low is None else f"[{pct(r.low, True)}, {pct(r.high, True)}]"
+
+    title = f"{result.current} vs {result.baseline} (×100)"
+    numeric = ("baseline", "current", "delta", "interval", "verdict")
+    if width >= NARROW:
+        table = RichTable(title=title, caption=result.note)
+        for col in ("target", "metric", "env", *numeric):
+            table.add_column(col, justify="right" if col in ("baseline", "current", "delta")
+                             else "left", overflow="fold", no_wrap=col in numeric)
+        for r in result.rows:
+            table.add_row(r.target, r.metric, r.env, pct(r.baseline), pct(r.current),
+                          pct(r.delta, True), interval(r), r.verdict,
+                          style="bold red" if r.verdict == "regression" else None)
+        return [table]
+    groups: dict[tuple[str, str], list[Any]] = {}
     for r in result.rows:
-        interval = "—" if r.low is None else f"[{pct(r.low, True)}, {pct(r.high, True)}]"
-        style = "bold red" if r.verdict == "regression" else None
-        table.add_row(r.target, r.metric, r.env, pct(r.baseline), pct(r.current),
-                      pct(r.delta, True), interval, r.verdict, style=style)
-    return table
+        groups.setdefault((r.target, r.metric), []).append(r)
+    tables = []
+    for i, ((target, metric), rows) in enumerate(groups.items()):
+        table = RichTable(title=(title + "\n" if i == 0 else "") + f"{target} · {metric}",
+                          caption=result.note if i == len(groups) - 1 else None)
+        table.add_column("env", overflow="fold")
+        for col in numeric:
+            table.add_column(col, justify="right" if col in ("baseline", "current", "delta")
+                             else "left", no_wrap=True)
+        for r in rows:
+            table.add_row(r.env, pct(r.baseline), pct(r.current), pct(r.delta, True),
+                          interval(r), r.verdict,
+                          style="bold red" if r.verdict == "regression" else None)
+        tables.append(table)
+    return tables
 
 
 def register(app: typer.Typer, *, data: typer.Typer, bench: typer.Typer, setup: typer.Typer,
