@@ -131,3 +131,33 @@ def test_clicking_a_header_sorts(make_run, tmp_path: Path) -> None:
             failed_env1 += rec["env_id"] == "env1" and not rec["executable"]
     shown = re.search(r'data-shown="(\d+)"', proc.stdout)
     assert shown and int(shown.group(1)) == failed_env1 > 0
+
+
+_CONTROL_PROBE = """(function () {
+  var rlo = document.querySelector('span.ctl[title="U+202E RLO"]');
+  document.body.setAttribute("data-after-rlo", rlo ? rlo.nextSibling.textContent.slice(0, 4) : "");
+  var raw = /[\\u0000-\\u0008\\u000b-\\u001f\\u007f-\\u009f\\u202a-\\u202e\\u2066-\\u2069]/;
+  document.body.setAttribute("data-raw", raw.test(document.body.textContent) ? "1" : "0");
+  var long = document.querySelector("details.long");
+  long.open = true;
+  document.body.setAttribute("data-long", String(long.lastElementChild.textContent.length));
+  document.body.setAttribute("data-isolated",
+    getComputedStyle(document.querySelector(".texts bdi")).unicodeBidi);
+})();"""
+
+
+def test_controls_visible_and_long_fields_expand_in_the_browser(make_run, tmp_path: Path) -> None:
+    from .test_html_controls import LONG, _run
+
+    write_report([_run(make_run)], tmp_path / "out", formats=["html"])
+    html = (tmp_path / "out" / "report.html").read_text()
+    digest = base64.b64encode(hashlib.sha256(_CONTROL_PROBE.encode()).digest()).decode()
+    html = html.replace("script-src ", f"script-src 'sha256-{digest}' ", 1)
+    html = html.replace("</body>", f"<script>{_CONTROL_PROBE}</script></body>")
+    probe = tmp_path / "probe.html"
+    probe.write_text(html)
+    proc = _chromium(tmp_path, "--virtual-time-budget=3000", "--dump-dom", probe.as_uri())
+    assert 'data-after-rlo="evil"' in proc.stdout, proc.stderr[-2000:]
+    assert 'data-raw="0"' in proc.stdout
+    assert f'data-long="{len(LONG)}"' in proc.stdout
+    assert 'data-isolated="isolate"' in proc.stdout

@@ -140,7 +140,7 @@ def test_failing_step_highlighted_with_category(make_run, tmp_path: Path) -> Non
     html, page = _page(make_run, tmp_path)
     fails = [a for t, a in page.tags if t == "li" and a.get("class") == "fail"]
     assert fails
-    assert "&lt;svg onload=alert(3)&gt;</span>" in html  # the category badge, escaped
+    assert "&lt;svg onload=alert(3)&gt;</bdi></span>" in html  # the category badge, escaped
 
 
 def test_plots_and_sortable_tables(make_run, tmp_path: Path) -> None:

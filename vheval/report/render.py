@@ -19,6 +19,7 @@ from markupsafe import Markup, escape
 
 from vheval.report.frame import COLUMNS
 from vheval.report.table import Cell, Table
+from vheval.report.visible import html_text, visible
 
 __all__ = [
     "TEMPLATES",
@@ -43,8 +44,13 @@ _TEX_RE = re.compile("|".join(re.escape(k) for k in _TEX))
 
 
 def tex_escape(text: object) -> str:
-    """Escape LaTeX's special characters (and map × ± to math) in a plain-text name."""
-    return _TEX_RE.sub(lambda m: _TEX[m.group(0)], str(text))
+    """Escape LaTeX's special characters (and map × ± to math) in a plain-text name.
+
+    Control characters, bidi controls and lone surrogates become ASCII marks (``[U+001B]``,
+    ``[RLO]``) first: pdflatex cannot typeset them, and they must not act on the text.
+    """
+    flat = re.sub("\r\n|[\r\u2028\u2029]", " ", str(text))
+    return _TEX_RE.sub(lambda m: _TEX[m.group(0)], visible(flat, ascii_only=True))
 
 
 _MD_RE = re.compile(r"([\\`*_\[\]|#<>&])")
@@ -52,8 +58,12 @@ _MD_HTML = {"<": "&lt;", ">": "&gt;", "&": "&amp;"}
 
 
 def md_escape(text: object) -> str:
-    """Escape Markdown table syntax and HTML so a name renders as the literal text."""
-    flat = " ".join(str(text).split())
+    """Escape Markdown table syntax and HTML so a name renders as the literal text.
+
+    Whitespace runs (any line separator included) become one space; other control characters,
+    bidi controls and lone surrogates become visible marks (see :mod:`vheval.report.visible`).
+    """
+    flat = visible(" ".join(str(text).split()))
     return _MD_RE.sub(lambda m: _MD_HTML.get(m.group(1), "\\" + m.group(1)), flat)
 
 
@@ -99,6 +109,24 @@ def _html_cell(cell: Cell) -> Markup:
     return escape(text)
 
 
+#: untrusted texts longer than this (characters) collapse in the HTML report
+LONG_TEXT = 600
+_SHORT = 120
+
+
+def _visible_plain(value: object) -> object:
+    return value if isinstance(value, Markup) or not isinstance(value, str) else visible(value)
+
+
+def _short(text: object) -> Markup:
+    """One-line untrusted text (a summary line): cut at 120 characters, the whole on hover."""
+    raw = "" if text is None else str(text)
+    if len(raw) <= _SHORT:
+        return html_text(raw)
+    return Markup('<span title="{}">{}… <span class="muted">(+{} characters)</span></span>').format(
+        visible(raw), html_text(raw[:_SHORT]), f"{len(raw) - _SHORT:,}")
+
+
 @cache
 def _env(kind: str) -> jinja2.Environment:
     common: dict[str, object] = {
@@ -123,8 +151,14 @@ def _env(kind: str) -> jinja2.Environment:
         env.filters["md_cell"] = _md_cell
         env.filters["pct"] = _pct
     else:
-        env = jinja2.Environment(autoescape=True, **common)  # type: ignore[arg-type]
+        # finalize: every plain string printed by any template (attributes too) has its control
+        # characters made visible before it is escaped; ``ut``/``ut_long`` add <bdi> isolation
+        env = jinja2.Environment(autoescape=True, finalize=_visible_plain,
+                                 **common)  # type: ignore[arg-type]
         env.filters["html_cell"] = _html_cell
+        env.filters["ut"] = html_text
+        env.filters["ut_long"] = lambda text: html_text(text, collapse_over=LONG_TEXT)
+        env.filters["ut_short"] = _short
     return env
 
 

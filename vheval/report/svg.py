@@ -1,6 +1,7 @@
 """Tiny inline-SVG charts for the HTML report (no matplotlib, no network).
 
-Each function returns escaped ``Markup``: every label passes ``markupsafe.escape``. Numbers are
+Each function returns escaped ``Markup``: every label passes ``markupsafe.escape`` after its
+control characters are made visible (:func:`vheval.report.visible.visible`). Numbers are
 on a 0..``y_max`` scale (the report passes ×100 values).
 """
 
@@ -10,9 +11,17 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from markupsafe import Markup, escape
+from markupsafe import Markup
+from markupsafe import escape as _escape
+
+from vheval.report.visible import visible
 
 __all__ = ["PALETTE", "LineSeries", "Series", "bar_chart", "line_chart"]
+
+
+def escape(text: object) -> Markup:
+    """Escape a label for SVG, with control and bidi characters shown visibly."""
+    return _escape(visible(text))
 
 #: colour-blind-safe palette (Okabe–Ito)
 PALETTE = ("#0072B2", "#E69F00", "#009E73", "#CC79A7", "#56B4E9", "#D55E00", "#F0E442",
