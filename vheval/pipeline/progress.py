@@ -1,8 +1,14 @@
-"""The run's progress bar (episodes/s, ETA) and its end-of-run summary table (rich)."""
+"""The run's progress bar (episodes/s, ETA), phase and cell status lines, and the summary table.
+
+Everything here writes to stderr and only on a terminal: piped or redirected output (CI logs,
+``2> file``) stays free of spinners and status lines.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import contextlib
+import time
+from collections.abc import Iterator, Mapping
 from typing import Any, Self
 
 from rich.console import Console
@@ -19,7 +25,41 @@ from rich.progress import (
 from rich.table import Table
 from rich.text import Text
 
-__all__ = ["RunProgress", "summary_table"]
+__all__ = ["RunProgress", "announce", "phase", "summary_table"]
+
+_STDERR: Console | None = None
+
+
+def _stderr() -> Console:
+    global _STDERR
+    if _STDERR is None:
+        _STDERR = Console(stderr=True)
+    return _STDERR
+
+
+@contextlib.contextmanager
+def phase(message: str, *, enabled: bool = True, console: Console | None = None
+          ) -> Iterator[None]:
+    """A spinner with ``message`` while a phase without its own progress runs (scoring...).
+
+    When it ends, one line says how long it took. Silent when disabled or not on a terminal.
+    """
+    con = console or _stderr()
+    if not enabled or not con.is_terminal:
+        yield
+        return
+    start = time.perf_counter()
+    with con.status(message, spinner="dots"):
+        yield
+    con.print(f"{message.rstrip('.… ')}: done in {time.perf_counter() - start:.1f} s",
+              highlight=False, markup=False)
+
+
+def announce(message: str, *, enabled: bool = True, console: Console | None = None) -> None:
+    """One status line on stderr (e.g. which grid cell runs); nothing when not a terminal."""
+    con = console or _stderr()
+    if enabled and con.is_terminal:
+        con.print(message, highlight=False, markup=False)
 
 
 class _RateColumn(ProgressColumn):

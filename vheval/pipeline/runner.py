@@ -34,7 +34,7 @@ from vheval.pipeline.observe import (
     PrerenderedObservations,
     RenderedObservations,
 )
-from vheval.pipeline.progress import RunProgress
+from vheval.pipeline.progress import RunProgress, phase
 from vheval.pipeline.rollout import (
     EpisodeInput,
     Models,
@@ -252,7 +252,9 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
             if scores is None:
                 labels = run_labels(config.objective, config.regime, plan.models.predictor,
                                     plan.models.summarizer)
-                scores = score_records(records, config, name=name, labels=labels)
+                with phase(f"scoring {len(records)} records (text metrics, execution)...",
+                           enabled=show):
+                    scores = score_records(records, config, name=name, labels=labels)
         except BaseException as exc:  # Ctrl-C or a crash: finished records stay; say so
             session.update(ended_at=now_iso(), new_records=len(new),
                            status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",

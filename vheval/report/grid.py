@@ -218,7 +218,10 @@ def run_grid(
     configs = expand_grid(spec, runs_dir)
     do_run = runner or _pipeline_run
     cells = []
-    for cfg in configs:
+    from vheval.pipeline.progress import announce  # stderr status, terminal only
+
+    for i, cfg in enumerate(configs, 1):
+        announce(f"grid cell {i} of {len(configs)}: {cfg.name or cfg.run_dir().name}")
         outcome = do_run(cfg)
         cells.append(GridCell(cfg, outcome.run_dir, outcome.n_new == 0))
     report = write_report([c.run_dir for c in cells], out, formats=formats, title=spec.title)
