@@ -88,10 +88,14 @@ class Plan:
 
 
 def cache_path() -> Path:
-    """The shared model-output cache file (``vheval.paths.cache_dir()/outputs.sqlite``)."""
+    """The shared model-output cache file (``vheval.paths.cache_dir()/outputs-v2.sqlite``).
+
+    v2: rows carry digests (see :mod:`vheval.pipeline.cache`); a new name, so an older vheval
+    sharing the cache folder keeps its own file instead of fighting over one layout.
+    """
     from vheval.paths import cache_dir
 
-    return cache_dir() / "outputs.sqlite"
+    return cache_dir() / "outputs-v2.sqlite"
 
 
 def _fit(predictor: Any, train: Sequence[Episode], evaluated: Sequence[Episode]) -> None:

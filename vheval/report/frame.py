@@ -85,9 +85,11 @@ def resolve_source(path: str | Path) -> RunSource:
 
 def _load_json(path: Path) -> Any:
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # -sig: a leading BOM is not content
     except OSError as exc:
         raise DataError(f"cannot read: {exc.strerror}", path=path) from None
+    except UnicodeDecodeError as exc:
+        raise DataError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", path=path) from None
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:
