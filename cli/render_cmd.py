@@ -29,7 +29,10 @@ def render_cmd(
 ) -> None:
     """Render a graph as a schematic image (a stand-in for the Unity renderer)."""
     from vheval.env.render import render_file
+    from vheval.fileio import check_output_path
 
+    check_output_path(out, inputs=[graph] + ([geometry] if geometry is not None else []),
+                      option="--out")
     path = render_file(graph, out, view=view, geometry=geometry, size=_size(size))
     console.print(f"wrote {path} ({view}, schematic)")
 

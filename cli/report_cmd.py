@@ -46,8 +46,10 @@ def tables(
                       ] = "latex,html,md,csv",
 ) -> None:
     """Run (or reuse) every run a grid needs, then write all tables, the HTML and the manifest."""
+    from vheval.fileio import check_output_dir
     from vheval.report.grid import run_grid
 
+    check_output_dir(out, inputs=[grid])  # before any cell runs
     result = run_grid(grid, out, formats=format.split(","))
     console.print(f"{len(result.cells)} cell(s), {result.n_reused} reused; wrote "
                   f"{len(result.report.files)} file(s) under {result.report.out}", highlight=False)
@@ -68,11 +70,12 @@ def compare(
     """Compare CURRENT with BASELINE; exit 1 when a metric is significantly worse."""
     from vheval.report import compare_runs, render_comparison_markdown
 
+    if markdown is not None:
+        _check_markdown(markdown, (baseline, current))
     result = compare_runs(baseline, current, metrics=metric, tolerance=tolerance, alpha=alpha,
                           seed=seed)
     if markdown is not None:
-        with markdown.open("a", encoding="utf-8") as handle:
-            handle.write(render_comparison_markdown(result))
+        _append_atomic(markdown, render_comparison_markdown(result))
     for part in comparison_tables(result, width=console.width):
         console.print(part)
     if not result.ok:
@@ -80,6 +83,31 @@ def compare(
         err_console.print(f"[bold red]regression:[/] {listed}", highlight=False)
         raise typer.Exit(1)
     console.print("no significant regression", highlight=False)
+
+
+def _check_markdown(markdown: Path, runs: tuple[Path, ...]) -> None:
+    """``--markdown`` may not be a file the comparison reads (scores, records, manifest)."""
+    from vheval.fileio import check_output_path
+
+    inputs: list[Path] = []
+    for run in runs:
+        inputs.append(run)
+        if run.is_dir():
+            inputs += [run / "scores.json", run / "records.jsonl", run / "manifest.json"]
+    check_output_path(markdown, inputs=inputs, option="--markdown")
+
+
+def _append_atomic(path: Path, text: str) -> None:
+    """Append (as $GITHUB_STEP_SUMMARY expects) by rewriting the whole file atomically."""
+    from vheval.errors import DataError
+    from vheval.fileio import write_text_atomic
+
+    try:
+        old = path.read_text(encoding="utf-8") if path.exists() else ""
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataError(f"--markdown {path} exists but cannot be read to append to it: {exc}",
+                        path=path) from None
+    write_text_atomic(path, old + text)
 
 
 #: below this many columns the comparison is one small table per metric (nothing may be cut)

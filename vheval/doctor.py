@@ -95,6 +95,10 @@ def _data(explicit: str | Path | None) -> list[Check]:
                     "" if demo.is_dir() else "reinstall vheval from a source checkout")]
     if root.exists():
         checks.append(Check("data root", "ok", str(root)))
+    elif explicit is not None:  # the user named it: a wrong path is a failed check, not optional
+        checks.append(Check("data root", "missing", f"--data {root} does not exist",
+                            "check the path, or fetch the data there: vheval data fetch "
+                            f"--data {root}"))
     else:
         checks.append(Check("data root", "optional", f"{root} does not exist (only the demo runs)",
                             f"vheval data fetch --data {root}  (or --data PATH / $VHEVAL_DATA)"))

@@ -16,7 +16,8 @@ from typing import IO, Any
 
 from vheval.errors import ConfigError
 
-__all__ = ["atomic_output", "check_output_path", "write_bytes_atomic", "write_text_atomic"]
+__all__ = ["atomic_output", "check_output_dir", "check_output_path", "write_bytes_atomic",
+           "write_text_atomic"]
 
 
 def _same_file(a: Path, b: Path) -> bool:
@@ -51,6 +52,35 @@ def check_output_path(output: str | Path, *, inputs: Iterable[str | Path] = (),
                           hint=f"create it first (mkdir -p {parent}) or choose another path")
     if not os.access(parent, os.W_OK | os.X_OK):
         raise ConfigError(f"{option} {out}: folder {parent} is not writable",
+                          hint="choose a folder you can write to")
+    return out
+
+
+def check_output_dir(output: str | Path, *, inputs: Iterable[str | Path] = (),
+                     option: str = "--out") -> Path:
+    """Validate an output *folder* before any work (it may not exist yet: it is created).
+
+    Raises:
+        ConfigError: the folder is an input (a run directory, a file read), is an existing
+            file, or it (or, when absent, its nearest existing parent) cannot be written.
+    """
+    out = Path(output).expanduser()
+    for given in inputs:
+        src = Path(given).expanduser()
+        if out.resolve() == src.resolve() or _same_file(out, src):
+            raise ConfigError(f"{option} {out} is also an input; writing there would mix outputs "
+                              "into it", hint=f"choose another {option} folder")
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{option} {out} is a file, not a folder",
+                          hint=f"choose a folder (it is created if missing), not {out}")
+    probe = out
+    while not probe.exists():
+        if probe.parent == probe:
+            break
+        probe = probe.parent
+    if probe.exists() and (not probe.is_dir() or not os.access(probe, os.W_OK | os.X_OK)):
+        what = "is a file" if not probe.is_dir() else "is not writable"
+        raise ConfigError(f"{option} {out}: {probe} {what}",
                           hint="choose a folder you can write to")
     return out
 

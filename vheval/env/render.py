@@ -36,6 +36,7 @@ from typing import Any, Literal
 from PIL import Image, ImageDraw, ImageFont
 
 from vheval.errors import ConfigError, DataError, GraphError
+from vheval.fileio import atomic_output
 
 #: bump when the drawing changes (observation cache keys include it)
 RENDER_VERSION = 2
@@ -476,5 +477,7 @@ def render_file(
     geo = _read_graph(Path(geometry)) if geometry is not None else None
     target = Path(out)
     target.parent.mkdir(parents=True, exist_ok=True)
-    render_to_file(g, target, view=view, geometry=geo, size=size)
+    image = render(g, view=view, geometry=geo, size=size)  # fails before anything is written
+    with atomic_output(target, "wb", encoding=None) as fh:  # complete PNG or none
+        image.save(fh, format="PNG", optimize=False)
     return target

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vheval.errors import ConfigError
+from vheval.fileio import check_output_dir, write_text_atomic
 from vheval.report.frame import load_frame, resolve_source
 from vheval.report.layouts import build_tables
 from vheval.report.render import (
@@ -52,9 +53,7 @@ def parse_formats(spec: str | Sequence[str]) -> tuple[str, ...]:
 
 def _write(path: Path, text: str, files: list[Path]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(path)
+    write_text_atomic(path, text)  # complete or absent, never a torn file
     files.append(path)
 
 
@@ -80,7 +79,7 @@ def write_report(
         ConfigError: no runs or an unknown format. DataError: a malformed run file.
     """
     formats = parse_formats(formats)
-    out = Path(out)
+    out = check_output_dir(out, inputs=[*paths, *image_roots])
     frame = load_frame(paths)
     tableset = build_tables(frame, decimals=decimals)
     files: list[Path] = []
