@@ -18,6 +18,7 @@ def info_cmd(data: DataOpt = None, as_json: JsonOpt = False) -> None:
     inv = inventory(data_root(data))
     if as_json:
         typer.echo(json.dumps(inv.to_json(), indent=1))
+        _fail_if_unreadable(inv)
         return
     table = Table("scene", "env", "nodes", "edges", "rooms", "geometry nodes",
                   title=f"data root {inv.root}")
@@ -35,6 +36,19 @@ def info_cmd(data: DataOpt = None, as_json: JsonOpt = False) -> None:
         console.print(f"[red]problem:[/] {p.path}{'' if p.line is None else f':{p.line}'}: "
                       f"{p.reason}", highlight=False)
     console.print(f"{len(inv.problems)} problem(s); {inv.seconds:.1f} s", highlight=False)
+    _fail_if_unreadable(inv)
+
+
+def _fail_if_unreadable(inv: Any) -> None:
+    """Nothing readable at all (a corrupt archive, a stray file) is an input error, not a report."""
+    from vheval.errors import DataError
+
+    found = (inv.scenes or inv.programs or inv.graph_files or inv.goal_specs or inv.resources)
+    if inv.problems and not found:
+        first = inv.problems[0]
+        raise DataError(f"nothing readable in this data root ({len(inv.problems)} problem(s); "
+                        f"first: {first.reason})", path=inv.root,
+                        hint="point --data at a VirtualHome data folder or archive")
 
 
 def fetch_cmd(

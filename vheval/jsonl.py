@@ -55,6 +55,9 @@ def iter_jsonl(path: str | Path, *, what: str) -> Iterator[tuple[int, dict[str, 
                 obj = json.loads(line)
             except json.JSONDecodeError as exc:
                 raise DataError(f"not JSON: {exc.msg}", path=path, line=lineno) from None
+            except RecursionError:
+                raise DataError("JSON nested too deeply to read", path=path,
+                                line=lineno) from None
             if not isinstance(obj, dict):
                 raise DataError(f"expected a JSON object per line in the {what}", path=path,
                                 line=lineno)

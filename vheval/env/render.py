@@ -452,6 +452,8 @@ def _read_graph(path: Path) -> dict[str, Any]:
         raise DataError(f"cannot read graph: {exc}", path=path) from exc
     except json.JSONDecodeError as exc:
         raise DataError(f"not JSON: {exc.msg}", path=path, line=exc.lineno) from exc
+    except RecursionError:
+        raise DataError("JSON nested too deeply to read", path=path) from None
     if isinstance(doc, dict) and "nodes" not in doc and isinstance(doc.get("init_graph"), dict):
         doc = doc["init_graph"]  # an init_and_final_graphs file
     if not isinstance(doc, dict):
@@ -475,6 +477,12 @@ def render_file(
     """
     g = _read_graph(Path(graph))
     geo = _read_graph(Path(geometry)) if geometry is not None else None
+    from vheval.env.graph import EnvGraph
+
+    try:  # the loader's checks (duplicate ids, several characters...), named with the file
+        EnvGraph.from_dict(g, require_character=False)
+    except GraphError as exc:
+        raise GraphError(exc.message, path=graph, hint=exc.hint) from None
     target = Path(out)
     target.parent.mkdir(parents=True, exist_ok=True)
     image = render(g, view=view, geometry=geo, size=size)  # fails before anything is written

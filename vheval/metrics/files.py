@@ -41,9 +41,12 @@ def _read(path: Path) -> str:
 def _parses(line: str) -> bool:
     try:
         json.loads(line)
-    except json.JSONDecodeError:
+    except (json.JSONDecodeError, RecursionError):
         return False
     return True
+
+
+_TOO_DEEP = "JSON nested too deeply to read (beyond Python's recursion limit)"
 
 
 def _records(path: Path) -> tuple[Any, list[tuple[int, Any]] | None]:
@@ -53,6 +56,8 @@ def _records(path: Path) -> tuple[Any, list[tuple[int, Any]] | None]:
         raise DataError("file is empty", path=path)
     try:
         return json.loads(text), None
+    except RecursionError:
+        raise DataError(_TOO_DEEP, path=path) from None
     except json.JSONDecodeError as whole:
         # "\n" only: str.splitlines() also splits on U+2028/U+2029/U+0085, which JSON strings
         # may hold raw, and would break valid lines apart
@@ -67,6 +72,8 @@ def _records(path: Path) -> tuple[Any, list[tuple[int, Any]] | None]:
         except json.JSONDecodeError as exc:
             raise DataError(f"invalid JSON line: {exc.msg} (column {exc.colno})", path=path,
                             line=i) from None
+        except RecursionError:
+            raise DataError(_TOO_DEEP, path=path, line=i) from None
     return None, out
 
 

@@ -92,6 +92,8 @@ def _load_json(path: Path) -> Any:
         raise DataError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", path=path) from None
     try:
         return json.loads(text)
+    except RecursionError:
+        raise DataError("JSON nested too deeply to read", path=path) from None
     except json.JSONDecodeError as exc:
         raise DataError(f"invalid JSON ({exc.msg}, column {exc.colno})", path=path,
                         line=exc.lineno) from None
