@@ -196,9 +196,14 @@ def html_env() -> jinja2.Environment:
 
 
 def frame_to_csv(frame: pd.DataFrame) -> str:
-    """The tidy frame as CSV, columns in :data:`COLUMNS` order, unavailable values empty."""
+    """The tidy frame as CSV, columns in :data:`COLUMNS` order, unavailable values empty.
+
+    Text is kept as it is (CSV is data), except a lone surrogate, which UTF-8 cannot hold: it is
+    written as its escape (``\\ud800``).
+    """
     cols = [c for c in COLUMNS if c in frame.columns]
     ordered = frame[cols].sort_values(
         ["sum", "apm", "objective", "regime", "env", "split", "seed", "target", "metric"],
         kind="stable")
-    return str(ordered.to_csv(index=False, lineterminator="\n"))
+    text = str(ordered.to_csv(index=False, lineterminator="\n"))
+    return text.encode("utf-8", "backslashreplace").decode("utf-8")
