@@ -157,3 +157,41 @@ def test_train_init_and_precomputed_summaries(tmp_path: Path, kind: str) -> None
     run = tmp_path / "run"
     invoke(["run", "--sum", f"precomputed={bad}", "--apm", "retrieval", "--output", run,
             "--limit", "1", "--no-cache", "--no-progress"], code=2, inputs=[bad], outputs=[run])
+
+
+BAD_TOML: dict[str, str | bytes | None] = {
+    "missing": None,
+    "directory": "DIR",
+    "non_utf8": b'name = "caf\xe9"\n',
+    "malformed": "name = \n[[[",
+    "bom": "\ufefflimit = 1\n",
+    "wrong_type": 'seeds = "zero"\n',
+    "nan": "batch_size = nan\n",
+    "inf": "limit = inf\n",
+    "negative": "limit = -5\n",
+    "fraction": "limit = 2.5\n",
+    "unknown_key": "bogus = 1\n",
+    "huge_seed": "seeds = [100000000000000000000000]\n",
+    "nul": 'name = "a\x00b"\n',
+}
+_SEEDS = pytest.mark.xfail(strict=True, reason="fixed on branch edges: seeds bounded "
+                                               "(0 <= seed < 2**32, a stated maximum count)")
+
+
+@pytest.mark.parametrize("kind", [pytest.param(k, marks=_SEEDS) if k == "huge_seed" else k
+                                  for k in sorted(BAD_TOML)])
+def test_run_config(tmp_path: Path, kind: str) -> None:
+    config = make_input(tmp_path, "run.toml", BAD_TOML[kind])
+    out = tmp_path / "run"
+    invoke(["run", "--config", config, "--output", out, "--no-cache", "--no-progress",
+            "--limit", "1", "--metrics", "Bleu_1"], code=2, inputs=[config], outputs=[out])
+
+
+@pytest.mark.parametrize("kind", [k for k in sorted(BAD_TOML) if k != "huge_seed"])
+def test_tables_grid(tmp_path: Path, kind: str) -> None:
+    content = BAD_TOML[kind]
+    if isinstance(content, str) and kind not in ("malformed", "directory", "bom"):
+        content = '[grid]\nsum = ["oracle"]\napm = ["retrieval"]\n[run]\n' + content
+    grid = make_input(tmp_path, "grid.toml", content)
+    out = tmp_path / "reports"
+    invoke(["tables", "--grid", grid, "--out", out], code=2, inputs=[grid], outputs=[out])
