@@ -85,11 +85,15 @@ def resolve_source(path: str | Path) -> RunSource:
 
 def _load_json(path: Path) -> Any:
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # -sig: a leading BOM is not content
     except OSError as exc:
         raise DataError(f"cannot read: {exc.strerror}", path=path) from None
+    except UnicodeDecodeError as exc:
+        raise DataError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", path=path) from None
     try:
         return json.loads(text)
+    except RecursionError:
+        raise DataError("JSON nested too deeply to read", path=path) from None
     except json.JSONDecodeError as exc:
         raise DataError(f"invalid JSON ({exc.msg}, column {exc.colno})", path=path,
                         line=exc.lineno) from None
