@@ -131,7 +131,7 @@ def test_bench_metrics_cli(monkeypatch: pytest.MonkeyPatch) -> None:
     result = runner.invoke(app, ["bench", "metrics", "--pairs", "10", "--cells", "2", "--json"])
     assert result.exit_code == 0, result.output
     assert json.loads(result.stdout)["speedup"] == 40.0
-    assert calls == [{"n_pairs": 10, "n_cells": 2, "progress": False}]
+    assert calls == [{"n_pairs": 10, "n_cells": 2, "progress": False, "verbose": False}]
 
 
 @pytest.mark.java
