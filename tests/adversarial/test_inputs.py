@@ -66,10 +66,7 @@ BAD_RECORDS: dict[str, bytes] = {
 }
 
 
-@pytest.mark.parametrize("kind", [
-    pytest.param(k, marks=pytest.mark.xfail(
-        strict=True, reason="fixed on branch edges: seeds bounded (0 <= seed < 2**32)"))
-    if k == "huge_seed" else k for k in sorted(BAD_RECORDS)])
+@pytest.mark.parametrize("kind", sorted(BAD_RECORDS))
 def test_report_records_file(tmp_path: Path, kind: str) -> None:
     run = copy_run("oracle-retrieval", tmp_path)
     (run / "records.jsonl").write_bytes(BAD_RECORDS[kind])
@@ -131,12 +128,9 @@ def test_data_info_and_build(tmp_path: Path, kind: str) -> None:
     invoke(["data", "build", "--benchmark", "vh7", "--data", data], code=2, inputs=[data])
 
 
-@pytest.mark.xfail(strict=True, reason="fixed on branch edges: item 2 (a --data that does not "
-                                       "exist is a configuration error, one data-root rule)")
-def test_bench_with_a_missing_data_root(tmp_path: Path) -> None:
-    # (bench metrics: it fails fast; bench interpreter today runs on ../shared instead)
-    invoke(["bench", "metrics", "--pairs", "2", "--cells", "1", "--data", tmp_path / "no"],
-           code=2, message="data root not found")
+@pytest.mark.parametrize("bench", [["metrics", "--pairs", "2", "--cells", "1"], ["interpreter"]])
+def test_bench_with_a_missing_data_root(tmp_path: Path, bench: list[str]) -> None:
+    invoke(["bench", *bench, "--data", tmp_path / "no"], code=2, message="data root not found")
 
 
 def test_doctor_with_a_missing_data_root(tmp_path: Path) -> None:
@@ -174,12 +168,7 @@ BAD_TOML: dict[str, str | bytes | None] = {
     "huge_seed": "seeds = [100000000000000000000000]\n",
     "nul": 'name = "a\x00b"\n',
 }
-_SEEDS = pytest.mark.xfail(strict=True, reason="fixed on branch edges: seeds bounded "
-                                               "(0 <= seed < 2**32, a stated maximum count)")
-
-
-@pytest.mark.parametrize("kind", [pytest.param(k, marks=_SEEDS) if k == "huge_seed" else k
-                                  for k in sorted(BAD_TOML)])
+@pytest.mark.parametrize("kind", sorted(BAD_TOML))
 def test_run_config(tmp_path: Path, kind: str) -> None:
     config = make_input(tmp_path, "run.toml", BAD_TOML[kind])
     out = tmp_path / "run"

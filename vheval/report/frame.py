@@ -19,6 +19,7 @@ import pandas as pd
 
 from vheval.errors import ConfigError, DataError
 from vheval.jsonl import iter_jsonl
+from vheval.seeds import SEED_LIMIT
 
 __all__ = [
     "COLUMNS",
@@ -175,6 +176,9 @@ def _check_row(row: Any, i: int, path: Path) -> None:
     for key in ("seed", "n"):
         if not isinstance(row[key], int) or isinstance(row[key], bool):
             raise DataError(f"{where}.{key}: expected an integer, got {row[key]!r}", path=path)
+        if not 0 <= row[key] < SEED_LIMIT:
+            raise DataError(f"{where}.{key}: expected 0 <= {key} < 2**32, got {row[key]!r}",
+                            path=path)
     value = row["value"]
     if value is not None and (isinstance(value, bool) or not isinstance(value, int | float)
                               or not math.isfinite(value)):
@@ -226,9 +230,10 @@ def iter_records(path: str | Path) -> Iterator[dict[str, Any]]:
         for key in ("episode_id", "env_id", "seed"):
             if key not in obj:
                 raise DataError(f"record is missing {key!r}", path=path, line=lineno)
-        if not isinstance(obj["seed"], int) or isinstance(obj["seed"], bool):
-            raise DataError(f"record seed must be an integer, got {obj['seed']!r}",
-                            path=path, line=lineno)
+        if (not isinstance(obj["seed"], int) or isinstance(obj["seed"], bool)
+                or not 0 <= obj["seed"] < SEED_LIMIT):
+            raise DataError(f"record seed must be an integer with 0 <= seed < 2**32, got "
+                            f"{obj['seed']!r}", path=path, line=lineno)
         if not isinstance(obj["env_id"], str) or not isinstance(obj["episode_id"], str | int):
             raise DataError("record env_id must be a string and episode_id a string or "
                             "integer", path=path, line=lineno)
