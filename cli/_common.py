@@ -23,7 +23,7 @@ from vheval.errors import EXIT_RUNTIME, VhevalError
 if TYPE_CHECKING:  # typer >= 0.29 vendors click; its Context is the supertype's
     from typer._click.core import Context
 
-__all__ = ["DataOpt", "JsonOpt", "VhevalGroup", "console", "err_console", "fail",
+__all__ = ["AddressOpt", "BackendOpt", "DataOpt", "JsonOpt", "ShardsOpt", "VhevalGroup", "console", "err_console", "fail",
            "fail_unexpected"]
 
 console = Console()
@@ -37,6 +37,12 @@ DataOpt = Annotated[
     ),
 ]
 JsonOpt = Annotated[bool, typer.Option("--json", help="Print machine-readable JSON.")]
+BackendOpt = Annotated[str, typer.Option(
+    "--backend", help="Where runs execute: local (this process) or ray (needs the ray extra).")]
+AddressOpt = Annotated[str | None, typer.Option(
+    "--address", help="Ray cluster to join (auto or HOST:PORT; default: start a local Ray).")]
+ShardsOpt = Annotated[int | None, typer.Option(
+    "--shards", help="Ray: cut each run into at most N shards of episodes (default 1).")]
 
 
 def fail(exc: VhevalError) -> None:

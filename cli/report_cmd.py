@@ -11,7 +11,7 @@ from typing import Annotated, Any
 
 import typer
 from rich.table import Table as RichTable
-from vheval_cli._common import console, err_console
+from vheval_cli._common import AddressOpt, BackendOpt, ShardsOpt, console, err_console
 
 __all__ = ["register"]
 
@@ -44,11 +44,17 @@ def tables(
     out: OutOpt,
     format: Annotated[str, typer.Option("--format", help="Comma list of latex,html,md,csv.")
                       ] = "latex,html,md,csv",
+    backend: BackendOpt = "local",
+    address: AddressOpt = None,
+    shards: ShardsOpt = None,
 ) -> None:
     """Run (or reuse) every run a grid needs, then write all tables, the HTML and the manifest."""
+    from vheval.pipeline.backends import make_backend
     from vheval.report.grid import run_grid
 
-    result = run_grid(grid, out, formats=format.split(","))
+    where = make_backend(backend, address=address, shards=shards)
+    result = run_grid(grid, out, formats=format.split(","),
+                      backend=None if where.name == "local" else where)
     console.print(f"{len(result.cells)} cell(s), {result.n_reused} reused; wrote "
                   f"{len(result.report.files)} file(s) under {result.report.out}", highlight=False)
 

@@ -7,7 +7,15 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from vheval_cli._common import DataOpt, JsonOpt, console, err_console
+from vheval_cli._common import (
+    AddressOpt,
+    BackendOpt,
+    DataOpt,
+    JsonOpt,
+    ShardsOpt,
+    console,
+    err_console,
+)
 
 BenchmarkOpt = Annotated[str | None, typer.Option(help="Benchmark name (demo, vh7).")]
 EnvsOpt = Annotated[str | None, typer.Option(help="Environments: 1,2,.. or env1,.. (default all).")]
@@ -90,10 +98,13 @@ def run(
     allow_pickle: AllowPickleOpt = False,
     trust_remote_code: TrustRemoteCodeOpt = False,
     no_progress: NoProgressOpt = False,
+    backend: BackendOpt = "local",
+    address: AddressOpt = None,
+    shards: ShardsOpt = None,
 ) -> None:
     """Run SUM -> APM -> interpreter on a benchmark; write manifest, records and scores."""
     from vheval.pipeline import RunConfig, summary_table
-    from vheval.pipeline import run as run_pipeline
+    from vheval.pipeline.backends import make_backend, run_one
 
     flags: dict[str, Any] = {
         "data": data, "benchmark": benchmark, "envs": envs, "split": split, "eval_set": eval_set,
@@ -106,7 +117,8 @@ def run(
         "progress": False if no_progress else None,
     }
     cfg = RunConfig.from_toml(config, **flags) if config else RunConfig.from_mapping(flags)
-    result = run_pipeline(cfg)
+    where = make_backend(backend, address=address, shards=shards, progress=cfg.progress)
+    result = run_one(cfg, where)
     console.print(summary_table(result.scores, title=f"vheval run: {cfg.sum} -> {cfg.apm} "
                                 f"({cfg.mode} loop)"))
     seen = "not evaluated (--eval-set all adds them)" if cfg.eval_set == "held-out" else "included"

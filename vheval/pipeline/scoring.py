@@ -10,12 +10,13 @@ per environment in the per-env rows and over all references in the ``all`` rows
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 from vheval.pipeline.config import RunConfig
 from vheval.pipeline.rundir import SCHEMA_VERSION
 
-__all__ = ["EXECUTION_ROW_METRICS", "cell_groups", "score_records"]
+__all__ = ["EXECUTION_ROW_METRICS", "ScoreJob", "cell_groups", "score_many", "score_records"]
 
 EXECUTION_ROW_METRICS = ("exec_rate", "executable", "success", "gcr")
 _SPLITS = ("in-distribution", "novel")
@@ -83,20 +84,64 @@ def score_records(records: Sequence[Mapping[str, Any]], config: RunConfig, *,
     ``executable``, ``success``, ``gcr`` and ``error:<category>`` fractions. ``items`` holds the
     sentence-level text scores of the ``all``/``all`` cell per seed, for paired tests.
     """
-    from vheval.errors import JavaError
-    from vheval.metrics import execution_summary, score_grid_detailed
+    return score_many([ScoreJob(records, config, name, labels)])[0]
 
-    groups = cell_groups(records)
-    cells: dict[CellKey, tuple[dict[str, list[str]], dict[str, str]]] = {}
-    for (env, seed, split), members in groups.items():
-        for target in ("program", "caption"):
-            cells[(env, seed, split, target)] = _text_pairs(members, target)
-    unavailable: dict[str, str] = {}
-    try:
-        scored = score_grid_detailed(cells, metrics=list(config.metrics)) if cells else {}
-    except JavaError as exc:  # no Java: text metrics are unavailable, execution still counts
-        scored = {}
-        unavailable = {metric: exc.message for metric in config.metrics}
+
+@dataclass(frozen=True, slots=True)
+class ScoreJob:
+    """One run to score: its records, settings, name and table labels."""
+
+    records: Sequence[Mapping[str, Any]]
+    """One record per selected (episode, seed), in the run's order."""
+    config: RunConfig
+    """The run's settings (metrics, labels, config block of scores.json)."""
+    name: str
+    """The run's name in scores.json."""
+    labels: tuple[str, str] | None = None
+    """``(objective, regime)``; None = the config's values."""
+
+
+def score_many(jobs: Sequence[ScoreJob]) -> list[dict[str, Any]]:
+    """``scores.json`` documents for many runs, with one ``score_grid_detailed`` call per set of
+    metrics (one tokenizer pass, one METEOR session for a whole grid; used by the distributed
+    backend). Every cell scores only its own references, so each document equals
+    :func:`score_records` of that run alone."""
+    from vheval.errors import JavaError
+    from vheval.metrics import score_grid_detailed
+
+    grouped = [cell_groups(job.records) for job in jobs]
+    by_metrics: dict[tuple[str, ...], list[int]] = {}
+    for i, job in enumerate(jobs):
+        by_metrics.setdefault(tuple(job.config.metrics), []).append(i)
+    scored: list[dict[CellKey, Any]] = [{} for _ in jobs]
+    unavailable: list[dict[str, str]] = [{} for _ in jobs]
+    n_cells = [0 for _ in jobs]
+    for metrics, members in by_metrics.items():
+        cells: dict[tuple[int, str, int, str, str], tuple[dict[str, list[str]], dict[str, str]]]
+        cells = {}
+        for i in members:
+            for (env, seed, split), group in grouped[i].items():
+                for target in ("program", "caption"):
+                    cells[(i, env, seed, split, target)] = _text_pairs(group, target)
+                    n_cells[i] += 1
+        try:
+            result = score_grid_detailed(cells, metrics=list(metrics)) if cells else {}
+        except JavaError as exc:  # no Java: text metrics are unavailable, execution still counts
+            result = {}
+            for i in members:
+                unavailable[i] = {metric: exc.message for metric in metrics}
+        for (i, env, seed, split, target), value in result.items():
+            scored[i][(env, seed, split, target)] = value
+    return [_document(job, grouped[i], scored[i], unavailable[i], n_cells[i] > 0)
+            for i, job in enumerate(jobs)]
+
+
+def _document(job: ScoreJob, groups: Mapping[tuple[str, int, str], list[Mapping[str, Any]]],
+              scored: Mapping[CellKey, Any], unavailable: dict[str, str],
+              any_cells: bool) -> dict[str, Any]:
+    from vheval.metrics import execution_summary
+
+    records, config, name, labels = job.records, job.config, job.name, job.labels
     rows: list[dict[str, Any]] = []
     items: list[dict[str, Any]] = []
     for (env, seed, split), members in groups.items():
@@ -143,7 +188,7 @@ def score_records(records: Sequence[Mapping[str, Any]], config: RunConfig, *,
                                       for r in records}),
         "n_records": len(records),
         "unavailable": unavailable,
-        "text_scored": bool(scored) or not cells,
+        "text_scored": bool(scored) or not any_cells,
         "rows": rows,
         "items": items,
     }

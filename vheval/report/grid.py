@@ -28,6 +28,7 @@ from vheval.report.build import FORMATS, ReportFiles, parse_formats, write_repor
 
 if TYPE_CHECKING:
     from vheval.pipeline import RunConfig
+    from vheval.pipeline.backends import Backend
 
 __all__ = ["GridCell", "GridResult", "GridSpec", "RunOutcome", "expand_grid", "load_grid",
            "run_grid"]
@@ -201,12 +202,15 @@ def run_grid(
     *,
     formats: Sequence[str] = FORMATS,
     runner: Callable[[RunConfig], RunOutcome] | None = None,
+    backend: Backend | None = None,
 ) -> GridResult:
     """Run or reuse every cell of ``grid``, then write the tables, HTML and manifest to ``out``.
 
     Args:
         runner: runs (or reuses) one config (default ``vheval.pipeline.run``); injected by
             tests.
+        backend: runs every config at once (``vheval.pipeline.backends``, e.g. on Ray); the
+            loop below then only collects its outcomes.
 
     Raises:
         ConfigError: a bad grid or setting (before anything runs). Pipeline errors propagate.
@@ -217,6 +221,8 @@ def run_grid(
     runs_dir = spec.runs_dir or out / "runs"
     configs = expand_grid(spec, runs_dir)
     do_run = runner or _pipeline_run
+    if backend is not None:
+        do_run = _outcomes_of(backend, configs)
     cells = []
     for cfg in configs:
         outcome = do_run(cfg)
@@ -240,6 +246,14 @@ def run_grid(
     }
     manifest.write_text(json.dumps(doc, indent=2, default=str) + "\n", encoding="utf-8")
     return GridResult(tuple(cells), report, manifest)
+
+
+def _outcomes_of(backend: Backend, configs: Sequence[RunConfig]
+                 ) -> Callable[[RunConfig], RunOutcome]:
+    """Run every config on ``backend`` now; hand the outcomes out one config at a time."""
+    outcomes = dict(zip((c.config_hash() for c in configs), backend.run_many(configs),
+                        strict=True))
+    return lambda cfg: outcomes[cfg.config_hash()]
 
 
 def _rel(path: Path, base: Path) -> str:
