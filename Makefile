@@ -16,9 +16,10 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml setup.py
 	$(BIN)/pip install -q -e ".[models]"
 	touch $@
 
-# Test install adds the model back-ends (CPU torch, pinned) and the test tools.
+# Test install adds the model back-ends (CPU torch, pinned), Ray (the `--backend ray` tests) and
+# the test tools.
 $(VENV)/.installed-test: $(VENV)/.installed
-	$(BIN)/pip install -q -e '.[models,test,dev]'
+	$(BIN)/pip install -q -e '.[models,ray,test,dev]'
 	touch $@
 
 install: $(VENV)/.installed

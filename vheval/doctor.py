@@ -88,6 +88,14 @@ def _extra(module: str, dist: str) -> Check:
                  "pip install 'vheval[models]'  (pins torch==2.13.0, the CPU build)")
 
 
+def _ray() -> Check:
+    """The optional distributed backend (``--backend ray``); found without importing Ray."""
+    if importlib.util.find_spec("ray") is not None:
+        return Check("ray", "ok", f"{_pkg_version('ray') or 'present'} (--backend ray)")
+    return Check("ray", "optional", "not installed (needed only for --backend ray)",
+                 "pip install 'vheval[ray]'")
+
+
 def _data(explicit: str | Path | None) -> list[Check]:
     root = data_root(explicit)
     demo = demo_root()
@@ -106,6 +114,7 @@ def diagnose(data: str | Path | None = None) -> list[Check]:
     checks = [_java(), *_coco_jars(), _corenlp()]
     checks += [_extra("torch", "torch"), _extra("transformers", "transformers"),
                _extra("safetensors", "safetensors"), _extra("tokenizers", "tokenizers")]
+    checks.append(_ray())
     checks += _data(data)
     checks.append(Check("cache dir", "ok", str(cache_dir())))
     return checks

@@ -194,7 +194,7 @@ class RayBackend:
                 self._plan(cell)
             clock.lap("plan")
             if todo:
-                with connect(self.address):
+                with self._session():
                     clock.lap("connect")
                     self._dispatch(todo)
                     clock.lap("dispatch")
@@ -208,6 +208,10 @@ class RayBackend:
         if failed:
             raise failed[0].error  # type: ignore[misc]
         return [c.done for c in cells if c.done is not None]
+
+    def _session(self) -> contextlib.AbstractContextManager[None]:
+        """The Ray connection the dispatch runs in."""
+        return connect(self.address)
 
     # -- planning ---------------------------------------------------------------------------
 

@@ -140,7 +140,7 @@ class PairWorker:
                               hint="every node must see the same benchmark data (--data)")
         fault = _fault()
         n_new, t_roll = 0, 0.0
-        with RunDir(run_dir / SHARDS_DIR / task.shard, config.config_hash()) as rd:
+        with _open_shard(run_dir / SHARDS_DIR / task.shard, config.config_hash()) as rd:
             if rd.read_manifest() is None:
                 rd.write_manifest({"schema_version": SCHEMA_VERSION, "kind": "shard",
                                    "config_hash": config.config_hash(), "shard": task.shard,
@@ -164,6 +164,19 @@ class PairWorker:
                 if on_batch is not None:
                     on_batch(len(batch), took)
         return n_new, t_roll
+
+
+def _open_shard(path: Path, config_hash: str, wait_s: float = 60.0) -> RunDir:
+    """The shard's locked folder; waits while a previous attempt's process still holds it (a
+    worker of a killed driver is being torn down)."""
+    deadline = time.monotonic() + wait_s
+    while True:
+        try:
+            return RunDir(path, config_hash)
+        except ConfigError as exc:
+            if "another vheval run" not in exc.message or time.monotonic() > deadline:
+                raise
+            time.sleep(0.5)
 
 
 def _enter(cwd: str) -> None:
