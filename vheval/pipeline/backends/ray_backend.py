@@ -30,7 +30,7 @@ from typing import Any
 import ray
 from ray.exceptions import RayError, RayTaskError
 
-from vheval.errors import VhevalError
+from vheval.errors import ConfigError, VhevalError
 from vheval.pipeline.backends.progress import GridProgress, WorkerStats
 from vheval.pipeline.backends.shards import (
     assemble_records,
@@ -87,11 +87,14 @@ class _PairActor:
 
     def run_shard(self, task: ShardTask, sink: Any) -> ShardReport:
         cell = task.config.config_hash()
+        sent: list[Any] = []
 
         def on_batch(n: int, seconds: float) -> None:
-            sink.add.remote(cell, self.worker.label, n, seconds)
+            sent.append(sink.add.remote(cell, self.worker.label, n, seconds))
 
-        return self.worker.run_shard(task, on_batch)
+        report = self.worker.run_shard(task, on_batch)
+        ray.get(sent)  # counted before the driver sees the report: its totals are exact
+        return report
 
     def ping(self) -> str:
         return self.worker.label
@@ -241,35 +244,42 @@ class RayBackend:
         for cell in cells:
             for task in cell.tasks:
                 by_pair.setdefault(_pair_key(cell.config), []).append((cell, task))
-        pending: dict[Any, tuple[_Cell, ShardTask, tuple[Any, ...]]] = {}
-        actors: dict[tuple[Any, ...], list[Any]] = {}
-        left: dict[tuple[Any, ...], int] = {}
-        for key, items in by_pair.items():
+        for items in by_pair.values():
+            kind = "GPU" if resources_for(items[0][0].config)["num_gpus"] else "CPU"
+            if capacity.get(kind, 0) < 1:
+                raise ConfigError(
+                    f"run {items[0][0].name} asks for a {kind} per worker and the Ray cluster "
+                    f"has none ({capacity})", hint="add such a node, or use --device cpu")
+        pending: dict[Any, tuple[_Cell, ShardTask, Any]] = {}
+        left: dict[Any, int] = {}  # actor -> its tasks not back yet
+        for items in by_pair.values():
             res = resources_for(items[0][0].config)
-            n = max(1, min(len(items), capacity.get("GPU" if res["num_gpus"] else "CPU", 1)))
+            n = min(len(items), capacity["GPU" if res["num_gpus"] else "CPU"])
             pool = [_PairActor.options(  # type: ignore[attr-defined]
                 max_restarts=MAX_RETRIES, max_task_retries=MAX_RETRIES, **res).remote()
                 for _ in range(n)]
-            actors[key], left[key] = pool, len(items)
             for i, (cell, task) in enumerate(items):
-                pending[pool[i % n].run_shard.remote(task, sink)] = (cell, task, key)
-        self.stats.tasks, self.stats.actors = len(pending), sum(len(a) for a in actors.values())
+                actor = pool[i % n]
+                pending[actor.run_shard.remote(task, sink)] = (cell, task, actor)
+                left[actor] = left.get(actor, 0) + 1
+        self.stats.tasks, self.stats.actors = len(pending), len(left)
         totals = {c.config.config_hash(): c.n_todo for c in cells}
         remaining = {id(c): len(c.tasks) for c in cells}
         with GridProgress(len(cells), sum(totals.values()), enabled=self.progress) as bar:
             while pending:
                 ready, _ = ray.wait(list(pending), num_returns=1, timeout=0.5)
                 for ref in ready:
-                    cell, task, key = pending.pop(ref)
+                    cell, task, actor = pending.pop(ref)
                     self._collect(cell, task, ref, bar)
                     remaining[id(cell)] -= 1
                     if remaining[id(cell)] == 0 and cell.error is None:
                         self._assemble(cell)
                         bar.cell_done()
-                    left[key] -= 1
-                    if left[key] == 0:  # free the pair's resources for the next pair
-                        for actor in actors.pop(key):
-                            ray.kill(actor)
+                    left[actor] -= 1
+                    if left[actor] == 0:
+                        # an idle actor would hold its CPU/GPU while another pair's actor
+                        # waits for one (with more actors than slots: a deadlock)
+                        ray.kill(actor)
                 with contextlib.suppress(RayError):
                     done, workers = ray.get(sink.snapshot.remote(), timeout=5)
                     bar.update(sum(min(n, totals.get(c, 0)) for c, n in done.items()),
@@ -328,6 +338,9 @@ class RayBackend:
             else:
                 jobs.append((cell, ScoreJob(cell.records, cell.config, cell.name,
                                             cell.reports[0].labels)))
+        if jobs and self.progress:
+            _log.info("scoring %d run(s) in one pass", len(jobs))
+            _stderr(f"scoring {len(jobs)} run(s) in one pass (one tokenizer run, one METEOR JVM)")
         for (cell, _), doc in zip(jobs, score_many([j for _, j in jobs]), strict=True):
             scores[id(cell)] = doc
         for cell in cells:
@@ -407,6 +420,12 @@ def _plan_view(config: RunConfig, selection: Selection, report: ShardReport) -> 
                              apm_id={"decoding": report.decoding["apm"]})
     return SimpleNamespace(config=config, episodes=selection.episodes, train=selection.train,
                            models=models)
+
+
+def _stderr(message: str) -> None:
+    from rich.console import Console
+
+    Console(stderr=True).print(message, highlight=False, markup=False)
 
 
 def _capacity() -> dict[str, int]:
