@@ -235,3 +235,36 @@ def test_resume_with_other_checkpoints_is_refused(tmp_path: Path) -> None:
     manifest.write_text(json.dumps(doc))
     with pytest.raises(ConfigError, match="other model checkpoints"):
         _InProcess(progress=False).run_many([cfg])
+
+
+# -- reporting ---------------------------------------------------------------------------------
+
+
+def test_progress_shows_runs_episodes_workers_and_failures(
+        capsys: pytest.CaptureFixture[str]) -> None:
+    from vheval.pipeline.backends.progress import GridProgress, WorkerStats
+
+    with GridProgress(2, 40, enabled=True) as bar:
+        bar.update(25, {"n1/host:11": WorkerStats(20, 2.0), "n2/host:12": WorkerStats(5, 0.0)})
+        bar.cell_done()
+        bar.failure("failed: run demo-x shard 000-of-001-ab: [bold]no such checkpoint")
+    err = capsys.readouterr().err
+    assert "n1/host:11" in err and "10.0" in err  # 20 episodes in 2 s of rollouts
+    assert "failed: run demo-x shard 000-of-001-ab: [bold]no such checkpoint" in err  # literal
+    assert "25/40" in err and "1/2" in err
+    assert bar.table().row_count == 2
+
+
+def test_doctor_reports_ray_and_help_does_not_import_it() -> None:
+    import subprocess
+    import sys
+
+    from vheval.doctor import diagnose
+
+    [check] = [c for c in diagnose() if c.name == "ray"]
+    assert check.status == ("ok" if importlib.util.find_spec("ray") else "optional")
+    code = ("import sys; from typer.testing import CliRunner; from vheval_cli.app import app; "
+            "CliRunner().invoke(app, ['tables', '--help']); print('ray' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "False"
