@@ -268,3 +268,15 @@ def test_doctor_reports_ray_and_help_does_not_import_it() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "False"
+
+
+@needs_ray
+def test_resource_requests_follow_the_model_specs(tmp_path: Path) -> None:
+    from vheval.pipeline.backends.ray_backend import resources_for
+
+    gpu = {"num_cpus": 1, "num_gpus": 1}
+    cpu = {"num_cpus": 1, "num_gpus": 0}
+    assert resources_for(_cfg(tmp_path, device="cuda", sum="blip=ckpt/s", apm="retrieval")) == gpu
+    assert resources_for(_cfg(tmp_path, device="cuda", sum="oracle", apm="bart=ckpt/a")) == gpu
+    assert resources_for(_cfg(tmp_path, device="cuda")) == cpu  # baselines need no GPU
+    assert resources_for(_cfg(tmp_path, sum="blip=ckpt/s", apm="bart=ckpt/a")) == cpu

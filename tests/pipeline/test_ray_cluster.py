@@ -206,3 +206,44 @@ def test_driver_killed_mid_grid_then_rerun(cluster: str, local: dict[str, Path],
         assert session["new_records"] == 0, name
     assert _outputs(root) == _outputs(local["fast"])
     _no_duplicates(root)
+
+
+def test_cli_run_with_shards_equals_a_local_run(cluster: str, tmp_path: Path,
+                                                monkeypatch: pytest.MonkeyPatch) -> None:
+    from typer.testing import CliRunner
+    from vheval_cli.app import app
+
+    monkeypatch.setenv("VHEVAL_CACHE", str(tmp_path / "cache"))
+    args = ["run", "--sum", "oracle", "--apm", "retrieval", "--envs", "1,2,3", "--seeds", "0,1",
+            "--batch-size", "2", "--metrics", ",".join(FAST), "--no-progress"]
+    local = CliRunner().invoke(app, [*args, "--output", str(tmp_path / "local" / "run")])
+    assert local.exit_code == 0, local.output
+    sharded = CliRunner().invoke(app, [*args, "--output", str(tmp_path / "ray" / "run"),
+                                       "--backend", "ray", "--address", cluster,
+                                       "--shards", "3"])
+    assert sharded.exit_code == 0, sharded.output
+    for name in ("records.jsonl", "scores.json"):
+        assert (tmp_path / "ray" / "run" / name).read_bytes() == \
+            (tmp_path / "local" / "run" / name).read_bytes()
+    manifest = json.loads((tmp_path / "ray" / "run" / "manifest.json").read_text())
+    assert len(manifest["sessions"][-1]["backend"]["shards"]) == 3
+
+
+def test_a_failing_run_is_reported_and_the_others_finish(cluster: str, tmp_path: Path,
+                                                         monkeypatch: pytest.MonkeyPatch) -> None:
+    from vheval.errors import VhevalError
+    from vheval.pipeline.backends.ray_backend import RayBackend
+    from vheval.pipeline.config import RunConfig
+
+    monkeypatch.setenv("VHEVAL_CACHE", str(tmp_path / "cache"))
+    base = {"sum": "oracle", "envs": ("env1",), "metrics": tuple(FAST), "progress": False}
+    good = RunConfig(**base, apm="retrieval", output=tmp_path / "good")
+    bad = RunConfig(**base, apm=f"bart={tmp_path / 'no-such-checkpoint'}", output=tmp_path / "bad")
+    backend = RayBackend(address=cluster, progress=False)
+    with pytest.raises(VhevalError) as info:
+        backend.run_many([bad, good])
+    assert info.value.exit_code == 2  # a user error keeps its exit code across the cluster
+    assert (tmp_path / "good" / "scores.json").is_file()
+    assert not (tmp_path / "bad" / "scores.json").exists()
+    [failure] = backend.stats.failures
+    assert str(tmp_path / "bad") in failure and "no-such-checkpoint" in failure

@@ -207,9 +207,9 @@ class RayBackend:
             for cell in cells:
                 if cell.rd is not None:
                     cell.rd.close()
-        failed = [c for c in cells if c.error is not None]
-        if failed:
-            raise failed[0].error  # type: ignore[misc]
+        for cell in cells:
+            if cell.error is not None:  # the first failure; every other run is written
+                raise cell.error
         return [c.done for c in cells if c.done is not None]
 
     def _session(self) -> contextlib.AbstractContextManager[None]:
