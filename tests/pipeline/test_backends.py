@@ -280,3 +280,22 @@ def test_resource_requests_follow_the_model_specs(tmp_path: Path) -> None:
     assert resources_for(_cfg(tmp_path, device="cuda", sum="oracle", apm="bart=ckpt/a")) == gpu
     assert resources_for(_cfg(tmp_path, device="cuda")) == cpu  # baselines need no GPU
     assert resources_for(_cfg(tmp_path, sum="blip=ckpt/s", apm="bart=ckpt/a")) == cpu
+
+
+@pytest.mark.slow  # the METEOR JVM's start: about 30 s on the loaded shared machine
+@pytest.mark.java
+def test_one_scoring_pass_over_many_runs_equals_each_run_alone(tmp_path: Path) -> None:
+    """What the Ray backend does once per grid (one tokenizer pass, one METEOR JVM) gives each
+    run the document scoring it alone gives, METEOR and SPICE's n/a included."""
+    from vheval.pipeline.scoring import ScoreJob, score_many, score_records
+
+    jobs = []
+    for apm in ("retrieval", "gold"):
+        cfg = _cfg(tmp_path / apm, apm=apm, envs=("env1",), seeds=(0,))
+        records = read_records(run(cfg).run_dir / "records.jsonl")
+        jobs.append(ScoreJob(records, replace(cfg, metrics=RunConfig().metrics), apm,
+                             ("none", "n/a")))
+    together = score_many(jobs)
+    alone = [score_records(j.records, j.config, name=j.name, labels=j.labels) for j in jobs]
+    assert json.dumps(together) == json.dumps(alone)
+    assert any(r["metric"] == "METEOR" and r["value"] is not None for r in together[0]["rows"])

@@ -105,15 +105,15 @@ def _no_duplicates(root: Path) -> None:
 
 @pytest.fixture(scope="module")
 def local(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """The cheap grid run by the local backend, with all metrics and with FAST ones."""
+    """The cheap grid run by the local backend (FAST metrics: the METEOR JVM would double the
+    module's time; test_backends checks that one scoring pass over many runs, METEOR
+    included, equals scoring each run alone)."""
     base = tmp_path_factory.mktemp("local")
     old = os.environ.get("VHEVAL_CACHE")
     os.environ["VHEVAL_CACHE"] = str(base / "cache")
     try:
-        roots = {"all": base / "all", "fast": base / "fast"}
-        for key, root in roots.items():
-            grid = _grid(root, metrics=FAST if key == "fast" else None)
-            run_grid(grid, root / "out")
+        roots = {"fast": base / "fast"}
+        run_grid(_grid(roots["fast"], metrics=FAST), roots["fast"] / "out")
     finally:
         if old is None:
             os.environ.pop("VHEVAL_CACHE", None)
@@ -133,10 +133,10 @@ def _ray_grid(root: Path, address: str, **options: Any) -> Any:
 def test_ray_grid_equals_the_local_grid(cluster: str, local: dict[str, Path], tmp_path: Path,
                                         monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("VHEVAL_CACHE", str(tmp_path / "cache"))
-    root = tmp_path / "all"
-    _grid(root)
+    root = tmp_path / "fast"
+    _grid(root, metrics=FAST)
     stats = _ray_grid(root, cluster, shards=2)
-    expected = _outputs(local["all"])
+    expected = _outputs(local["fast"])
     got = _outputs(root)
     assert sorted(got) == sorted(expected)
     for name in expected:
