@@ -299,3 +299,30 @@ def test_one_scoring_pass_over_many_runs_equals_each_run_alone(tmp_path: Path) -
     alone = [score_records(j.records, j.config, name=j.name, labels=j.labels) for j in jobs]
     assert json.dumps(together) == json.dumps(alone)
     assert any(r["metric"] == "METEOR" and r["value"] is not None for r in together[0]["rows"])
+
+
+@needs_ray
+@pytest.mark.java
+@pytest.mark.parametrize("step", ["assemble_records", "remove_shards"])
+def test_driver_dies_during_assembly_then_rerun(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                step: str) -> None:
+    """Killed before records.jsonl is written, or after it but before the shard folders are
+    removed: the rerun rolls out nothing, finds every record once and ends as an uninterrupted
+    local run."""
+    from vheval.pipeline.backends import ray_backend
+
+    def killed(*_: Any) -> None:
+        raise KeyboardInterrupt
+
+    cfg = _cfg(tmp_path / "ray")
+    real = getattr(ray_backend, step)
+    monkeypatch.setattr(ray_backend, step, killed)
+    with pytest.raises(KeyboardInterrupt):
+        _InProcess(shards=2, progress=False).run_many([cfg])
+    assert (cfg.run_dir() / "manifest.json").is_file()
+    assert (cfg.run_dir() / "records.jsonl").is_file() == (step == "remove_shards")
+    monkeypatch.setattr(ray_backend, step, real)
+    [result] = _InProcess(shards=2, progress=False).run_many([cfg])
+    assert result.n_new == 0
+    local = run(_cfg(tmp_path / "local"))
+    assert _files(local.run_dir) == _files(result.run_dir)

@@ -310,8 +310,20 @@ class RayBackend:
     # -- assembly and scoring ---------------------------------------------------------------
 
     def _assemble(self, cell: _Cell) -> None:
+        """The run's records.jsonl in local order, from its own records and its shards'.
+
+        Order matters for a driver killed in between: the manifest first (a run directory
+        with records but no manifest is refused on resume), then records.jsonl (atomic), then
+        the shard folders go (until then a rerun still finds every record in them).
+        """
         cfg, rd = cell.config, cell.dir
         episodes = cell.selection.episodes
+        first = cell.reports[0]
+        cell.manifest = _manifest(_plan_view(cfg, cell.selection, first), cell.name, cell.old)
+        cell.manifest["sessions"][-1]["backend"] = {
+            "name": "ray", "shards": [r.shard for r in cell.reports],
+            "workers": sorted({f"{r.node}/{r.worker}" for r in cell.reports})}
+        rd.write_manifest(cell.manifest)
         order = wanted_pairs(cfg, [ep.id for ep in episodes])
         found = gather(rd.path, cfg.config_hash())
         ordered = assemble_records(rd.records_path, cell.existing, found, order)
@@ -319,12 +331,6 @@ class RayBackend:
         rank = {ep.id: i for i, ep in enumerate(episodes)}
         cell.records = sorted(ordered, key=lambda r: (int(r["seed"]),
                                                       rank.get(str(r["episode_id"]), 0)))
-        first = cell.reports[0]
-        cell.manifest = _manifest(_plan_view(cfg, cell.selection, first), cell.name, cell.old)
-        cell.manifest["sessions"][-1]["backend"] = {
-            "name": "ray", "shards": [r.shard for r in cell.reports],
-            "workers": sorted({f"{r.node}/{r.worker}" for r in cell.reports})}
-        rd.write_manifest(cell.manifest)
 
     def _finish(self, cells: list[_Cell], started: float) -> None:
         jobs: list[tuple[_Cell, ScoreJob]] = []
