@@ -93,7 +93,8 @@ class _PairActor:
             sent.append(sink.add.remote(cell, self.worker.label, n, seconds))
 
         report = self.worker.run_shard(task, on_batch)
-        ray.get(sent)  # counted before the driver sees the report: its totals are exact
+        with contextlib.suppress(RayError):  # progress only: never fails a shard
+            ray.get(sent)  # counted before the driver sees the report: its totals are exact
         return report
 
     def ping(self) -> str:
