@@ -6,6 +6,7 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import json
+import os
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -326,3 +327,31 @@ def test_driver_dies_during_assembly_then_rerun(tmp_path: Path, monkeypatch: pyt
     assert result.n_new == 0
     local = run(_cfg(tmp_path / "local"))
     assert _files(local.run_dir) == _files(result.run_dir)
+
+
+def test_two_shards_saving_one_observation_at_once(tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    """Seeds of one episode in two shards save the same thumbnail concurrently: the loser of the
+    race finds the winner's link and keeps it (it once raised SameFileError)."""
+    from vheval.pipeline import observe
+    from vheval.pipeline.runner import _saver, prepare
+    from vheval.pipeline.selection import episode_inputs
+
+    plan = prepare(_cfg(tmp_path / "a", envs=("env1",)))
+    [inp, *_] = list(episode_inputs(plan.episodes[:1], 0))
+    first = _saver(plan, tmp_path / "a")
+    assert first is not None
+    rel = first(inp.episode.id, inp.episode.env_id, 0, inp.graph, inp.state_hash)
+    assert rel is not None
+    real_link = os.link
+
+    def racing(src: Any, dst: Any) -> None:
+        real_link(src, dst)  # the other shard wins
+        real_link(src, dst)  # FileExistsError for this one
+
+    monkeypatch.setattr(observe.os, "link", racing)
+    second = _saver(plan, tmp_path / "b")
+    assert second is not None
+    assert second(inp.episode.id, inp.episode.env_id, 0, inp.graph, inp.state_hash) == rel
+    assert (tmp_path / "b" / rel).read_bytes() == (tmp_path / "a" / rel).read_bytes()
+    plan.models.cache.close()

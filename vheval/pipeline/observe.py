@@ -218,6 +218,10 @@ class ObservationSaver:
         if stored is not None:
             try:
                 os.link(stored, target)
+            except FileExistsError:
+                pass  # another shard of this run saved it meanwhile (the same content)
             except OSError:  # another filesystem, or links not allowed
-                shutil.copyfile(stored, target)
+                tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+                shutil.copyfile(stored, tmp)
+                os.replace(tmp, target)
         return str(target.relative_to(self.run_dir))
