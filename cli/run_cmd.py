@@ -8,7 +8,15 @@ from typing import Annotated, Any
 
 import typer
 from rich.markup import escape
-from vheval_cli._common import DataOpt, JsonOpt, console, err_console
+from vheval_cli._common import (
+    AddressOpt,
+    BackendOpt,
+    DataOpt,
+    JsonOpt,
+    ShardsOpt,
+    console,
+    err_console,
+)
 
 # Every option defaults to None so that a --config TOML value is only overridden by a flag the
 # user gave; ``show_default`` states the RunConfig default (tests/pipeline/test_cli.py checks that
@@ -114,10 +122,13 @@ def run(
     trust_remote_code: TrustRemoteCodeOpt = False,
     no_progress: NoProgressOpt = False,
     id_mode: IdModeOpt = None,
+    backend: BackendOpt = "local",
+    address: AddressOpt = None,
+    shards: ShardsOpt = None,
 ) -> None:
     """Run SUM -> APM -> interpreter on a benchmark; write manifest, records and scores."""
     from vheval.pipeline import RunConfig, summary_table
-    from vheval.pipeline import run as run_pipeline
+    from vheval.pipeline.backends import make_backend, run_one
 
     flags: dict[str, Any] = {
         "data": data, "benchmark": benchmark, "benchmarks": benchmarks, "envs": envs,
@@ -131,7 +142,8 @@ def run(
         "progress": False if no_progress else None, "id_mode": id_mode,
     }
     cfg = RunConfig.from_toml(config, **flags) if config else RunConfig.from_mapping(flags)
-    result = run_pipeline(cfg)
+    where = make_backend(backend, address=address, shards=shards, progress=cfg.progress)
+    result = run_one(cfg, where)
     console.print(summary_table(result.scores, title=f"vheval run: {cfg.sum} -> {cfg.apm} "
                                 f"({cfg.mode} loop)"))
     seen = "not evaluated (--eval-set all adds them)" if cfg.eval_set == "held-out" else "included"
