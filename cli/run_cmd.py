@@ -56,6 +56,9 @@ AllowPickleOpt = Annotated[
 TrustRemoteCodeOpt = Annotated[
     bool, typer.Option("--trust-remote-code", help="Allow code shipped in checkpoints.")
 ]
+CouplingOpt = Annotated[
+    str | None, typer.Option(help="How the APM reads the SUM: text (caption) | latent (hidden states).")
+]
 NoProgressOpt = Annotated[bool, typer.Option("--no-progress", help="No progress bar.")]
 BenchLimitOpt = Annotated[
     int | None, typer.Option(help="Episodes per measurement (default: the demo's held-out set).")
@@ -90,6 +93,7 @@ def run(
     allow_pickle: AllowPickleOpt = False,
     trust_remote_code: TrustRemoteCodeOpt = False,
     no_progress: NoProgressOpt = False,
+    coupling: CouplingOpt = None,
 ) -> None:
     """Run SUM -> APM -> interpreter on a benchmark; write manifest, records and scores."""
     from vheval.pipeline import RunConfig, summary_table
@@ -103,7 +107,7 @@ def run(
         "max_steps": max_steps, "threads": threads, "objective": objective, "regime": regime,
         "name": name, "cache": False if no_cache else None,
         "allow_pickle": allow_pickle or None, "trust_remote_code": trust_remote_code or None,
-        "progress": False if no_progress else None,
+        "progress": False if no_progress else None, "coupling": coupling,
     }
     cfg = RunConfig.from_toml(config, **flags) if config else RunConfig.from_mapping(flags)
     result = run_pipeline(cfg)

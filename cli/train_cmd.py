@@ -18,6 +18,9 @@ _Bench = Annotated[str, typer.Option(help="Benchmark name (demo, vh7).")]
 _Summ = Annotated[str, typer.Option(help="Summaries: oracle | reference.")]
 _Threads = Annotated[int, typer.Option(help="Torch CPU threads (1 measured fastest).")]
 _Quiet = Annotated[bool, typer.Option("--no-progress", help="No progress bar.")]
+_ThroughApm = Annotated[str | None, typer.Option(
+    "--apm", help="Train the SUM through this frozen APM (NAME=CKPT, e.g. bert=DIR).")]
+_Coupling = Annotated[str, typer.Option(help="How the APM reads the SUM: text | latent.")]
 
 
 def _report(card: dict[str, Any], out: Path, as_json: bool) -> None:
@@ -53,8 +56,28 @@ def train_sum(
     threads: _Threads = 1,
     no_progress: _Quiet = False,
     as_json: JsonOpt = False,
+    objective: Annotated[str, typer.Option(
+        help="ce (captioning cross-entropy) | il | reinforce (both through a frozen --apm).")] = "ce",
+    apm: _ThroughApm = None,
+    coupling: _Coupling = "latent",
+    projection: Annotated[str, typer.Option(
+        help="Latent projection: auto (identity at equal widths) | linear | identity.")] = "auto",
+    samples: Annotated[int, typer.Option(help="REINFORCE: captions per observation (k).")] = 4,
+    baseline: Annotated[str, typer.Option(help="REINFORCE baseline: greedy | beam-mean.")] = "beam-mean",
+    reward: Annotated[str, typer.Option(help="REINFORCE reward: exec | success | gcr.")] = "exec",
 ) -> None:
-    """Fine-tune a captioner (SUM) with cross-entropy on rendered observation -> summary."""
+    """Fine-tune a captioner (SUM): captioning cross-entropy, or through a frozen APM."""
+    if apm is not None or objective != "ce":
+        from vheval.models.train.through_apm import through_settings, train_sum_through_apm
+
+        through = through_settings(
+            out, objective=objective, apm=apm, init=init, arch=arch, coupling=coupling,
+            projection=projection, benchmark=benchmark, data=data, view=view, steps=steps,
+            lr=lr, batch_size=batch_size, samples=samples, baseline=baseline, reward=reward,
+            seed=seed, threads=threads)
+        report = train_sum_through_apm(through, progress=not no_progress)
+        _report(report.card, report.out, as_json)
+        return
     from vheval.models.train.sum import sum_settings
     from vheval.models.train.sum import train_sum as run
 

@@ -102,6 +102,33 @@ class HFSeq2Seq:
         out = _hf.generate(run, len(texts), self.decoding, [t.encode() for t in texts])
         return [t.strip() for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
 
+    def predict_embeds(self, requests: Sequence[ActionRequest], latents: Sequence[Any]
+                       ) -> list[str]:
+        """Like :meth:`predict`, with each request's summary replaced by ``latents[i]``
+        (``[n_i, d_model]`` vectors in the encoder's embedding space; ``--coupling latent``,
+        :mod:`vheval.models.latent`)."""
+        if not requests:
+            return []
+        from .latent import apm_embeds
+
+        limit = min(MAX_INPUT_TOKENS, int(getattr(self.tokenizer, "model_max_length", 512)))
+        embeds, mask = apm_embeds(self.model, self.tokenizer, requests, latents, max_length=limit)
+        masks = self._object_masks(requests)
+        encoder = self.model.get_encoder()
+
+        def run(rows: slice, kwargs: dict[str, Any]) -> Any:
+            if masks is not None:
+                from vheval.models.train.grammar import GrammarLogitsProcessor
+
+                kwargs = {**kwargs, "logits_processor": [
+                    GrammarLogitsProcessor(self.grammar, masks[rows])]}
+            enc = encoder(inputs_embeds=embeds[rows], attention_mask=mask[rows], return_dict=True)
+            return self.model.generate(encoder_outputs=enc, attention_mask=mask[rows], **kwargs)
+
+        keys = [apm_input(r).encode() + b"\0latent" for r in requests]
+        out = _hf.generate(run, len(requests), self.decoding, keys)
+        return [t.strip() for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
+
     def _object_masks(self, requests: Sequence[ActionRequest]) -> list[Any] | None:
         """One object mask per request (its scene's classes; None = every object), or None
         when decoding is unconstrained."""

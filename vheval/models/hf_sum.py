@@ -57,6 +57,12 @@ class HFCaptioner:
     def summarize(self, observations: Sequence[Observation]) -> list[str]:
         if not observations:
             return []
+        out, _pixels = self.generate_ids(observations)
+        return [t.strip() for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
+
+    def generate_ids(self, observations: Sequence[Observation]) -> tuple[list[Any], Any]:
+        """``(token-id rows, pixel_values)``: the generated captions before decoding, and the
+        images as the model saw them (the latent coupling, ``vheval.models.latent``, reads both)."""
         images = [_image_of(obs, self.name) for obs in observations]
         pixels = self.processor(images=images, return_tensors="pt")["pixel_values"].to(self.device)
         keys = [hashlib.sha256(im.tobytes()).digest() for im in images]
@@ -64,8 +70,7 @@ class HFCaptioner:
         def run(rows: slice, kwargs: dict[str, Any]) -> Any:
             return self.model.generate(pixel_values=pixels[rows], **kwargs)
 
-        out = _hf.generate(run, len(images), self.decoding, keys)
-        return [t.strip() for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
+        return _hf.generate(run, len(images), self.decoding, keys), pixels
 
 
 def _image_of(obs: Observation, name: str) -> Any:

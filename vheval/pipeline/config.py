@@ -111,6 +111,9 @@ class RunConfig:
     threads: int | None = None
     """Torch CPU threads for neural adapters (None: ``$VHEVAL_THREADS`` or the measured default 1;
     0: torch's own choice)."""
+    coupling: str = "text"
+    """How the APM reads the SUM: ``text`` (the caption) or ``latent`` (the SUM's projected
+    decoder hidden states as the APM's input embeddings; :mod:`vheval.models.latent`)."""
 
     def __post_init__(self) -> None:
         # direct construction may pass str paths or lists: normalise to the declared types
@@ -127,6 +130,7 @@ class RunConfig:
         _check_choice("device", self.device, DEVICES)
         _check_choice("eval_set", self.eval_set, EVAL_SETS)
         _check_choice("view", self.view, VIEWS)
+        _check_choice("coupling", self.coupling, ("text", "latent"))
         for key in ("batch_size", "num_beams", "max_steps", "max_output_chars"):
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -224,6 +228,8 @@ class RunConfig:
         for key, value in asdict(self).items():
             if key in _NON_IDENTITY:
                 continue
+            if key == "coupling" and value == "text":
+                continue  # the default: text-coupled run hashes stay what they were
             out[key] = _jsonable(value)
         return out
 

@@ -33,13 +33,25 @@ def _regime(model: Any) -> str | None:
 
 
 def run_labels(objective: str | None, regime: str | None, predictor: Any,
-               summarizer: Any = None) -> tuple[str, str]:
-    """``(objective, regime)`` for scores.json: explicit values, else derived as above."""
+               summarizer: Any = None, coupling: str = "text") -> tuple[str, str]:
+    """``(objective, regime)`` for scores.json: explicit values, else derived as above.
+
+    A SUM trained through a frozen APM (its card names ``trained_through_apm``) gives the
+    objective (its own: ``il`` or ``reinforce``) and the regime says which APM trained it, so
+    the paper's "SUMs fine-tuned by IL / REINFORCE, where BERT serves as APM" tables come out
+    labelled; ``--coupling latent`` is appended to the regime.
+    """
     card = _card(predictor) or {}
-    obj = objective or str(card.get("objective") or ("il" if card else "none"))
+    through = (_card(summarizer) or {}).get("trained_through_apm")
+    sum_obj = (_card(summarizer) or {}).get("objective")
+    obj = objective or str((sum_obj if through else None) or card.get("objective")
+                           or ("il" if card else "none"))
     if regime:
         return obj, regime
+    suffix = ", latent coupling" if coupling == "latent" else ""
+    if through:
+        return obj, f"SUM trained through {through}{suffix}"
     sum_reg, apm_reg = _regime(summarizer), _regime(predictor)
     if sum_reg is None or apm_reg is None or sum_reg == apm_reg:
-        return obj, apm_reg or sum_reg or "n/a"
-    return obj, f"{sum_reg} SUM, {apm_reg} APM"
+        return obj, (apm_reg or sum_reg or "n/a") + suffix
+    return obj, f"{sum_reg} SUM, {apm_reg} APM{suffix}"

@@ -56,6 +56,9 @@ class Models:
     """Most characters kept from a model output."""
     sum_id: dict[str, Any] = field(default_factory=dict)
     apm_id: dict[str, Any] = field(default_factory=dict)
+    latent: Any = None
+    """``--coupling latent``: the :class:`vheval.models.latent.LatentCoupling` the APM calls go
+    through (None: text coupling, the APM reads the summary)."""
 
     def __post_init__(self) -> None:
         self.sum_id = _identity(self.summarizer)
@@ -163,6 +166,8 @@ class _Ask:
     mode: str
     graph: GraphFn
     state_hash: str
+    step: int = 0
+    """Observation step (the latent coupling re-observes it on a cache miss)."""
 
     def request(self) -> ActionRequest:
         ep = self.inp.episode
@@ -172,6 +177,8 @@ class _Ask:
 
 def _actions(models: Models, asks: Sequence[_Ask]) -> list[Outcome]:
     """APM outputs for each query (the request and its graph are built on cache misses only)."""
+    if models.latent is not None:
+        return _latent_actions(models, asks)
     keys = []
     for ask in asks:
         ep = ask.inp.episode
@@ -184,6 +191,37 @@ def _actions(models: Models, asks: Sequence[_Ask]) -> list[Outcome]:
                               decoding=models.apm_id["decoding"], input_hash=stable_hash(payload)))
     out = cached_batch(models.predictor.predict, keys, lambda i: asks[i].request(), models.cache,
                        cap=models.cap, adapter=models.predictor.name)
+    return [o if o.text is not None
+            else Outcome(None, o.error, o.truncated, "adapter_error:action") for o in out]
+
+
+def _latent_actions(models: Models, asks: Sequence[_Ask]) -> list[Outcome]:
+    """``--coupling latent``: the APM reads the SUM's projected hidden states, so the output
+    depends on the SUM (digest, decoding), the projection and the observation, not only on
+    the caption text: the key holds all three (``kind="apm-latent"``)."""
+    keys = []
+    identity = {"apm": models.apm_id, "sum": models.sum_id, "latent": models.latent.describe()}
+    for ask in asks:
+        ep = ask.inp.episode
+        obs_key = models.source.key(ep.id, ask.step, models.view, ask.state_hash, ep.env_id)
+        payload = {
+            "episode_id": ep.id, "env_id": ep.env_id, "task_title": ep.task_title,
+            "description": ep.description, "summary": ask.summary, "history": list(ask.history),
+            "mode": ask.mode, "state": ask.state_hash, "observation": obs_key,
+        }
+        keys.append(cache_key(kind="apm-latent", adapter=identity,
+                              decoding=models.apm_id["decoding"], input_hash=stable_hash(payload)))
+
+    def make(i: int) -> tuple[ActionRequest, Observation]:
+        ask = asks[i]
+        request = ask.request()
+        image, path = models.source.image(ask.inp.episode.id, ask.step, models.view,
+                                          request.graph or ask.graph(), ask.inp.episode.env_id)
+        return request, Observation(ask.inp.episode.id, ask.step, models.view, image, path,
+                                    request.graph)
+
+    out = cached_batch(models.latent.predict, keys, make, models.cache, cap=models.cap,
+                       adapter=models.predictor.name)
     return [o if o.text is not None
             else Outcome(None, o.error, o.truncated, "adapter_error:action") for o in out]
 
@@ -404,7 +442,7 @@ def rollout_closed(
                 lv.record["summary"] = outcome.text
             lv.record["output_truncated"] |= outcome.truncated
             asking.append((lv, outcome.text, graph, shash))
-        asks = [_Ask(lv.inp, summary, tuple(lv.history), "next_step", graph, shash)
+        asks = [_Ask(lv.inp, summary, tuple(lv.history), "next_step", graph, shash, t)
                 for lv, summary, graph, shash in asking]
         acts = _actions(models, asks)
         for (lv, summary, _graph, _), outcome in zip(asking, acts, strict=True):

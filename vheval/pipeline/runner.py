@@ -148,6 +148,10 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None,
     if cache is None:
         cache = OutputCache(cache_path(), enabled=config.cache)
     models = Models(summarizer, predictor, cache, source, config.view, config.max_output_chars)
+    if config.coupling == "latent":
+        from vheval.models.latent import build_coupling
+
+        models.latent = build_coupling(summarizer, predictor)
     return Plan(config, benchmark, episodes, train, models, geometry, _equivalence(benchmark))
 
 
@@ -251,7 +255,7 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
             scores = _previous_scores(rd, old, digest) if not new else None
             if scores is None:
                 labels = run_labels(config.objective, config.regime, plan.models.predictor,
-                                    plan.models.summarizer)
+                                    plan.models.summarizer, config.coupling)
                 scores = score_records(records, config, name=name, labels=labels)
         except BaseException as exc:  # Ctrl-C or a crash: finished records stay; say so
             session.update(ended_at=now_iso(), new_records=len(new),
@@ -368,6 +372,8 @@ def _manifest(plan: Plan, name: str, old: dict[str, Any]) -> dict[str, Any]:
                       "data_hash": data_hash(plan.episodes),
                       "train_hash": data_hash(plan.train)},
         "models": describe_models(plan.models.summarizer, plan.models.predictor),
+        "coupling": (plan.models.latent.describe() if plan.models.latent is not None
+                     else {"coupling": "text"}),
         "decoding": {"sum": plan.models.sum_id["decoding"], "apm": plan.models.apm_id["decoding"]},
         "versions": package_versions(),
         "spec_fingerprints": spec_fingerprints(cfg),

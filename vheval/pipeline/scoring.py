@@ -137,6 +137,8 @@ def score_records(records: Sequence[Mapping[str, Any]], config: RunConfig, *,
             "mode": config.mode,
             "view": config.view,
             "seeds": list(config.seeds),
+            **({"coupling": config.coupling}
+               if getattr(config, "coupling", "text") != "text" else {}),
         },
         "cider_scope": "per-env",
         "caption_references": sorted({str(r.get("reference_source") or "authored")
