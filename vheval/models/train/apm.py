@@ -306,6 +306,8 @@ def train_apm(
     episodes: Sequence[Episode] | None = None,
     graph_of: Callable[[Episode], Mapping[str, Any]] | None = None,
     progress: bool = True,
+    summary_of: Callable[[Episode], str] | None = None,
+    card_extra: Mapping[str, Any] | None = None,
 ) -> TrainReport:
     """Train an APM and write checkpoint + card to ``settings.out``; resumes when interrupted.
 
@@ -314,6 +316,10 @@ def train_apm(
         episodes: the benchmark's episodes (default: :func:`vheval.data.load_benchmark`).
         graph_of: episode -> initial graph (default: :func:`vheval.data.load_graph`).
         progress: show the progress bar.
+        summary_of: episode -> the summary in its APM input, instead of ``settings.summaries``
+            (``vheval train apm --sum``: a frozen SUM's captions, :mod:`.apm_on_sum`).
+        card_extra: more card fields (what ``summary_of`` is), also part of the resume
+            fingerprint.
 
     Raises:
         ConfigError: bad settings, no training pairs, or ``out`` holding another run's state.
@@ -334,15 +340,17 @@ def train_apm(
     splits = split_episodes(all_eps, val_fraction=settings.val_fraction, seed=settings.split_seed)
     if not splits.train:
         raise ConfigError("the benchmark has no in-distribution episodes to train on")
-    train = _pairs(settings, splits.train, graph_of)
-    val = _pairs(settings, splits.val, graph_of)
+    train = _pairs(settings, splits.train, graph_of, summary_of)
+    val = _pairs(settings, splits.val, graph_of, summary_of)
     val_programs = (val if settings.mode == "program" else
-                    apm_examples(splits.val, summaries=settings.summaries, graph_of=graph_of))
+                    apm_examples(splits.val, summaries=settings.summaries, graph_of=graph_of,
+                                 summary_of=summary_of))
     decode_mode: TargetMode = "next_step" if settings.mode == "next_step" else "program"
     # arities and navigation verbs from the targets decoded (programs, or the next steps)
     grammar_targets = [e.target for e in (
         train if settings.mode != "both"
-        else apm_examples(splits.train, summaries=settings.summaries, graph_of=graph_of))]
+        else apm_examples(splits.train, summaries=settings.summaries, graph_of=graph_of,
+                          summary_of=summary_of))]
     model, tokenizer, init_info = _init_model(settings, train, [graph_of(e) for e in all_eps])
     if settings.untie_embeddings:
         untie_output_embeddings(model)
@@ -362,7 +370,8 @@ def train_apm(
 
     step_fn = _step_fn(settings, model, tokenizer, train, splits, graph_of, grammar)
     fingerprint = {"settings": {k: v for k, v in settings.to_dict().items() if k != "out"},
-                   "data": data_hash(train), "init": init_info}
+                   "data": data_hash(train), "init": init_info,
+                   **({"extra": dict(card_extra)} if card_extra else {})}
     result = run_loop(model, step_fn, settings.loop, out=settings.out, fingerprint=fingerprint,
                       evaluate=evaluate if (val or val_programs) else None, progress=progress,
                       description=f"train apm {settings.arch} {settings.objective}")
@@ -395,19 +404,21 @@ def train_apm(
         "resumed_from_step": result.resumed_from,
         "elapsed_s": round(time.perf_counter() - t0, 2),
         "versions": versions(),
+        **dict(card_extra or {}),
     }
     write_card(settings.out, card)
     return TrainReport(settings.out, card, final, result)
 
 
 def _pairs(settings: ApmTrainSettings, episodes: Sequence[Episode],
-           graph_of: Callable[[Episode], Mapping[str, Any]]) -> list[ApmExample]:
+           graph_of: Callable[[Episode], Mapping[str, Any]],
+           summary_of: Callable[[Episode], str] | None = None) -> list[ApmExample]:
     """The training (or validation) pairs of ``settings.mode`` for ``episodes``."""
     modes: tuple[TargetMode, ...] = (("program", "next_step") if settings.mode == "both"
                                      else (settings.mode,))
     return [ex for m in modes
             for ex in apm_examples(episodes, summaries=settings.summaries, mode=m,
-                                   graph_of=graph_of)]
+                                   graph_of=graph_of, summary_of=summary_of)]
 
 
 def _init_model(settings: ApmTrainSettings, train: Sequence[ApmExample],

@@ -217,6 +217,7 @@ def apm_examples(
     summaries: SummarySource = "oracle",
     mode: TargetMode = "program",
     graph_of: Callable[[Episode], Mapping[str, Any]] | None = None,
+    summary_of: Callable[[Episode], str] | None = None,
 ) -> list[ApmExample]:
     """APM pairs for ``episodes`` (program mode: one per episode; next_step: one per step + END).
 
@@ -228,6 +229,8 @@ def apm_examples(
         summaries: ``oracle`` (from the graph) or ``reference`` (from ``episode.meta``).
         mode: ``program`` or ``next_step``.
         graph_of: episode -> initial graph (default: :func:`vheval.data.load_graph`).
+        summary_of: episode -> summary, overriding ``summaries`` (``vheval train apm --sum``:
+            a frozen SUM's caption of the episode's observation).
 
     Raises:
         DataError: an episode without steps or (``reference``) without a summary.
@@ -247,7 +250,8 @@ def apm_examples(
         lines = program_lines(ep.program_text)
         if not lines:
             raise DataError(f"episode {ep.id} has no readable program steps", path=ep.source)
-        summary = episode_summary(ep, graph, summaries)
+        summary = summary_of(ep) if summary_of is not None else episode_summary(ep, graph,
+                                                                              summaries)
         objects = scene_classes(graph)
         if mode == "program":
             req = ActionRequest(ep.id, ep.env_id, ep.task_title, ep.description, summary,
