@@ -111,6 +111,11 @@ def train_apm(
     threads: _Threads = 1,
     no_progress: _Quiet = False,
     as_json: JsonOpt = False,
+    sum_: Annotated[str | None, typer.Option(
+        "--sum", help="Train on this frozen SUM's outputs (NAME=CKPT) instead of --summaries.")] = None,
+    coupling: _Coupling = "text",
+    projection: Annotated[str, typer.Option(
+        help="--sum with latent coupling: auto | linear | identity (when the SUM has none).")] = "auto",
 ) -> None:
     """Fine-tune an APM by imitation or by REINFORCE with interpreter rewards."""
     from vheval.models.train.apm import apm_settings
@@ -122,7 +127,18 @@ def train_apm(
         sampling=sampling, steps=steps, lr=lr, batch_size=batch_size, seed=seed,
         label_smoothing=label_smoothing, il_weight=il_weight, grammar=not no_grammar,
         threads=threads)
-    report = run(settings, progress=not no_progress)
+    if sum_ is not None:
+        from vheval.models.train.apm_on_sum import train_apm_on_sum
+
+        report = train_apm_on_sum(settings, sum_spec=sum_, coupling=coupling,
+                                  projection=projection, progress=not no_progress)
+    elif coupling != "text":
+        from vheval.errors import ConfigError
+
+        raise ConfigError("--coupling latent trains the APM on a SUM's hidden states",
+                          hint="name the frozen SUM with --sum NAME=CKPT")
+    else:
+        report = run(settings, progress=not no_progress)
     _report(report.card, report.out, as_json)
 
 

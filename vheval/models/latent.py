@@ -194,7 +194,7 @@ def find_projection(sum_dir: Path | None, apm_dir: Path | None) -> tuple[Path | 
 
 
 def _sum_specials(model: Any, tokenizer: Any) -> set[int]:
-    ids = set(int(i) for i in getattr(tokenizer, "all_special_ids", []) or [])
+    ids = {int(i) for i in getattr(tokenizer, "all_special_ids", []) or []}
     for source in (getattr(model, "config", None), getattr(model, "generation_config", None),
                    getattr(getattr(model, "config", None), "decoder", None),
                    getattr(getattr(model, "config", None), "text_config", None)):

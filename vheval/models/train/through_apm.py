@@ -290,8 +290,8 @@ def _load_pair(settings: ThroughApmSettings) -> tuple[_Pair, dict[str, Any]]:
         sum_width,
     )
 
-    captioner = build_summarizer(f"{settings.arch}={settings.init}")
-    apm = build_predictor(settings.apm)
+    captioner: Any = build_summarizer(f"{settings.arch}={settings.init}")
+    apm: Any = build_predictor(settings.apm)
     if not hasattr(apm, "predict_embeds") or not hasattr(apm, "model"):
         raise ConfigError(f"--apm {settings.apm!r} is not a neural seq2seq APM",
                           hint="use bart/t5/bert/roberta=CHECKPOINT")
