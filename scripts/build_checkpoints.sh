@@ -34,3 +34,15 @@ PY="${PY:-.venv/bin/python}"
 # resume state is not needed for inference
 rm -rf "$OUT"/*/checkpoint-last
 du -sh "$OUT"
+
+# --- latent pair (issue 14): the seed method's coupling, SUM trained through a frozen APM ---
+# APM: tiny bert2bert by imitation on oracle summaries (the paper's BERT APM); SUM: the bundled
+# captioning-CE BLIP fine-tuned through that frozen APM by the APM's cross-entropy on gold
+# programs, reading the SUM's decoder hidden states through a learned linear projection
+# (saved in the SUM folder). docs/design/training.md, "Latent coupling".
+rm -rf "$OUT/apm-bert-il" "$OUT/sum-blip-latent-il"
+"$VHEVAL" train apm --arch bert --objective il --seed 0 --no-progress --out "$OUT/apm-bert-il"
+"$VHEVAL" train sum --arch blip --objective il --apm "bert=$OUT/apm-bert-il" --coupling latent \
+  --projection linear --init "$OUT/sum-blip" --seed 0 --no-progress --out "$OUT/sum-blip-latent-il"
+rm -rf "$OUT/apm-bert-il/checkpoint-last" "$OUT/sum-blip-latent-il/checkpoint-last"
+du -sh "$OUT/apm-bert-il" "$OUT/sum-blip-latent-il"

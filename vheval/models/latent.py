@@ -12,7 +12,7 @@ the summary in the APM input::
 The text around the summary is :func:`vheval.models.prompt.apm_input`'s template, split at the
 summary, so the APM still reads the task and history. ``P`` is a learned ``Linear(d_sum, d_apm)``
 or the identity (allowed only when the widths match), saved as ``latent_projection.json`` (+
-``latent_projection.safetensors`` for a linear map) in a checkpoint folder. Nothing here knows
+``latent_projection/projection.safetensors`` for a linear map) in a checkpoint folder. Nothing here knows
 about words: captions are token-id sequences from the SUM's own tokenizer, the template is
 tokenized by the APM's tokenizer, whatever its kind. See docs/design/training.md ("Latent
 coupling").
@@ -60,7 +60,9 @@ Coupling = Literal["text", "latent"]
 COUPLINGS: tuple[str, ...] = ("text", "latent")
 ProjectionKind = Literal["auto", "linear", "identity"]
 PROJECTION_CARD = "latent_projection.json"
-PROJECTION_WEIGHTS = "latent_projection.safetensors"
+#: in a subfolder, so the SUM/APM ``checkpoint_digest`` (top-level ``*.safetensors``) covers the
+#: model alone and the projection has its own digest in the latent cache key
+PROJECTION_WEIGHTS = "latent_projection/projection.safetensors"
 _MARK = "\x00SUMMARY\x00"
 
 
@@ -120,13 +122,15 @@ def _kind(proj: Any) -> str:
 
 
 def save_projection(proj: Any, folder: Path, *, extra: dict[str, Any] | None = None) -> Path:
-    """Write ``latent_projection.json`` (+ ``.safetensors`` for a linear map) into ``folder``."""
+    """Write ``latent_projection.json`` (+ :data:`PROJECTION_WEIGHTS` for a linear map) into
+    ``folder``."""
     from safetensors.torch import save_file
 
     folder.mkdir(parents=True, exist_ok=True)
     kind = _kind(proj)
     if kind == "linear":
         state = {k: v.detach().cpu().contiguous() for k, v in proj.state_dict().items()}
+        (folder / PROJECTION_WEIGHTS).parent.mkdir(parents=True, exist_ok=True)
         save_file(state, str(folder / PROJECTION_WEIGHTS))
     else:
         (folder / PROJECTION_WEIGHTS).unlink(missing_ok=True)

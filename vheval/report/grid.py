@@ -32,7 +32,9 @@ if TYPE_CHECKING:
 __all__ = ["GridCell", "GridResult", "GridSpec", "RunOutcome", "expand_grid", "load_grid",
            "run_grid"]
 
-_AXES = ("sum", "apm", "objective", "regime")
+#: ``coupling`` (text | latent, issue 14) defaults to "auto" = the run default (text), so grids
+#: that do not set it expand to the same configurations as before
+_AXES = ("sum", "apm", "objective", "regime", "coupling")
 #: an objective / regime the pipeline infers (the default when a grid does not set them)
 AUTO = "auto"
 _SHARED = ("envs", "seeds", "split")
@@ -127,7 +129,7 @@ def load_grid(path: str | Path) -> GridSpec:
         raise ConfigError(f"{path}: [grid] needs at least 'sum' and 'apm' lists (or [[cells]])")
     defaults = {"sum": grid.get("sum"), "apm": grid.get("apm"),
                 "objective": grid.get("objective", [AUTO]),
-                "regime": grid.get("regime", [AUTO])}
+                "regime": grid.get("regime", [AUTO]), "coupling": grid.get("coupling", [AUTO])}
     axes: list[dict[str, tuple[str, ...]]] = []
     if "sum" in grid or "apm" in grid:
         axes.append({k: _strings(defaults[k], k, path) for k in _AXES})
