@@ -59,6 +59,12 @@ def train_apm_on_sum(settings: ApmTrainSettings, *, sum_spec: str, coupling: str
 
     if coupling not in ("text", "latent"):
         raise ConfigError(f"coupling must be text or latent, got {coupling!r}")
+    if coupling == "latent" and (settings.objective != "il" or settings.mode != "program"):
+        raise ConfigError(
+            "--sum with --coupling latent trains the APM by imitation on whole programs only "
+            f"(got --objective {settings.objective} --mode {settings.mode}); REINFORCE and "
+            "next-step targets over latent inputs are not implemented",
+            hint="use --objective il --mode program, or --coupling text")
     bench = load_benchmark(settings.benchmark, data=settings.data)
     episodes = list(bench.episodes)
     splits = split_episodes(episodes, val_fraction=settings.val_fraction,
@@ -78,12 +84,6 @@ def train_apm_on_sum(settings: ApmTrainSettings, *, sum_spec: str, coupling: str
     if coupling == "text":
         return train_apm(settings, episodes=episodes, graph_of=lambda e: graphs[e.id],
                          progress=progress, summary_of=lambda e: sums[e.id], card_extra=extra)
-    if settings.objective != "il" or settings.mode != "program":
-        raise ConfigError(
-            "--sum with --coupling latent trains the APM by imitation on whole programs only "
-            f"(got --objective {settings.objective} --mode {settings.mode}); REINFORCE and "
-            "next-step targets over latent inputs are not implemented",
-            hint="use --objective il --mode program, or --coupling text")
     return _train_latent(settings, captioner, caps, sums, splits, graphs, extra, projection,
                          progress)
 
