@@ -123,6 +123,9 @@ class RunConfig:
     threads: int | None = None
     """Torch CPU threads for neural adapters (None: ``$VHEVAL_THREADS`` or the measured default 1;
     0: torch's own choice)."""
+    coupling: str = "text"
+    """How the APM reads the SUM: ``text`` (the caption) or ``latent`` (the SUM's projected
+    decoder hidden states as the APM's input embeddings; :mod:`vheval.models.latent`)."""
 
     def __post_init__(self) -> None:
         # direct construction may pass str paths or lists: normalise to the declared types
@@ -140,6 +143,7 @@ class RunConfig:
         _check_choice("eval_set", self.eval_set, EVAL_SETS)
         _check_choice("view", self.view, VIEWS)
         _check_choice("id_mode", self.id_mode, ("class", "node"))
+        _check_choice("coupling", self.coupling, ("text", "latent"))
         for key in ("batch_size", "num_beams", "max_steps", "max_output_chars"):
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
@@ -239,6 +243,8 @@ class RunConfig:
                 continue
             if key == "id_mode" and value == "class":
                 continue  # added later: the default keeps every earlier run's hash
+            if key == "coupling" and value == "text":
+                continue  # the default: text-coupled run hashes stay what they were
             out[key] = _jsonable(value)
         return out
 

@@ -41,6 +41,9 @@ class Models:
     """What the SUM's output depends on (:func:`~vheval.models.types.output_dependencies`)."""
     apm_deps: frozenset[str] = frozenset()
     """What the APM's output depends on."""
+    latent: Any = None
+    """``--coupling latent``: the :class:`vheval.models.latent.LatentCoupling` the APM calls go
+    through (None: text coupling, the APM reads the summary)."""
 
     def __post_init__(self) -> None:
         self.sum_id = _identity(self.summarizer)

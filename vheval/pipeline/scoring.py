@@ -182,6 +182,8 @@ def _document(job: ScoreJob, groups: Mapping[tuple[str, int, str], list[Mapping[
             "mode": config.mode,
             "view": config.view,
             "seeds": list(config.seeds),
+            **({"coupling": config.coupling}
+               if getattr(config, "coupling", "text") != "text" else {}),
         },
         "cider_scope": "per-env",
         "caption_references": sorted({str(r.get("reference_source") or "authored")
