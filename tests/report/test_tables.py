@@ -1,6 +1,7 @@
 """The table model and its LaTeX / Markdown / CSV renderings.
 
-Expected numbers are worked out by hand in the comments (mean and sample std, ddof=1, ×100).
+Expected numbers are worked out by hand in the comments (mean and sample std across trials,
+ddof=1, ×100). The hand runs are two trials (``bart=ck/apm/seed-0``, ``seed-1``) of each SUM.
 """
 
 from __future__ import annotations
@@ -30,33 +31,33 @@ from vheval.report.table import Block, Column, Row, Table, highlight, make_cell
 GOLDEN = Path(__file__).parent / "golden"
 NASTY = "blip_v2 & co #1 {x} 50% $~^\\"
 
-# (sum, env, seed) -> value of Bleu_1 / exec_rate
-BLEU = {("oracle", "env1"): (0.5, 0.7), ("oracle", "env2"): (0.3, 0.3),
+# (sum, env) -> value of Bleu_1 / exec_rate in trial 0, trial 1
+BLEU = {("blip", "env1"): (0.5, 0.7), ("blip", "env2"): (0.3, 0.3),
         (NASTY, "env1"): (0.2, 0.4), (NASTY, "env2"): (0.8, 0.6)}
-EXEC = {("oracle", "env1"): (1.0, 1.0), ("oracle", "env2"): (0.5, 0.0),
+EXEC = {("blip", "env1"): (1.0, 1.0), ("blip", "env2"): (0.5, 0.0),
         (NASTY, "env1"): (0.5, 0.5), (NASTY, "env2"): (0.5, 0.5)}
 
 
 def _hand_runs(root: Path) -> list[Path]:
     runs = []
-    for i, sum_ in enumerate(("oracle", NASTY)):
-        rows = []
-        for env in ("env1", "env2"):
-            for seed in (0, 1):
-                base = {"env": env, "seed": seed, "split": "all", "n": 3}
+    for i, sum_ in enumerate(("blip", NASTY)):
+        for trial in (0, 1):
+            rows = []
+            for env in ("env1", "env2"):
+                base = {"env": env, "seed": 0, "split": "all", "n": 3}
                 rows.append({**base, "target": "program", "metric": "Bleu_1",
-                             "value": BLEU[(sum_, env)][seed]})
+                             "value": BLEU[(sum_, env)][trial]})
                 rows.append({**base, "target": "program", "metric": "SPICE", "value": None})
                 rows.append({**base, "target": "execution", "metric": "exec_rate",
-                             "value": EXEC[(sum_, env)][seed]})
-        run = root / f"run{i}"
-        run.mkdir()
-        (run / "scores.json").write_text(json.dumps({
-            "schema_version": 1, "cider_scope": "per-env",
-            "config": {"name": f"run{i}", "sum": sum_, "apm": "retrieval", "objective": "il",
-                       "regime": "fine-tuned"},
-            "rows": rows}))
-        runs.append(run)
+                             "value": EXEC[(sum_, env)][trial]})
+            run = root / f"run{i}-{trial}"
+            run.mkdir()
+            (run / "scores.json").write_text(json.dumps({
+                "schema_version": 1, "cider_scope": "per-env",
+                "config": {"name": run.name, "sum": sum_, "apm": f"bart=ck/apm/seed-{trial}",
+                           "objective": "il", "regime": "fine-tuned"},
+                "rows": rows}))
+            runs.append(run)
     return runs
 
 
@@ -73,22 +74,28 @@ def _cell(table: Table, block: str, row: str, column: str):
     return next(r for r in b.rows if r.label == row).cells[j]
 
 
-def test_mean_std_over_seeds_ddof1_times_100(hand_table: Table) -> None:
-    c = _cell(hand_table, "oracle", "Environment 1", "Bleu_1")
-    assert (c.mean_text, c.std_text, c.n_seeds) == ("60.00", "14.14", 2)  # [50, 70]
-    c = _cell(hand_table, "oracle", "Environment 2", "exec_rate")
+def test_mean_std_across_trials_ddof1_times_100(hand_table: Table) -> None:
+    c = _cell(hand_table, "blip", "Environment 1", "Bleu_1")
+    assert (c.mean_text, c.std_text, c.n_trials) == ("60.00", "14.14", 2)  # [50, 70]
+    c = _cell(hand_table, "blip", "Environment 2", "exec_rate")
     assert (c.mean_text, c.std_text) == ("25.00", "35.36")  # [50, 0]
-    # Average: per seed mean over envs (seed0 .4, seed1 .5), then mean ± std
-    c = _cell(hand_table, "oracle", "Average", "Bleu_1")
+    # Average: per trial mean over envs (trial0 .4, trial1 .5), then mean ± std
+    c = _cell(hand_table, "blip", "Average", "Bleu_1")
     assert (c.mean_text, c.std_text) == ("45.00", "7.07")
-    c = _cell(hand_table, "oracle", "Average", "exec_rate")
+    c = _cell(hand_table, "blip", "Average", "exec_rate")
     assert (c.mean_text, c.std_text) == ("62.50", "17.68")  # [75, 50]
+    # both trials 50 % exactly: one value, no ±0.00, and the caption says why
+    c = _cell(hand_table, NASTY, "Environment 1", "exec_rate")
+    assert (c.mean_text, c.std_text, c.identical) == ("50.00", None, True)
+    assert "n = 2 trials per configuration" in hand_table.caption
+    assert "identical" in hand_table.caption and "ddof=1" in hand_table.caption
+    assert "Episodes per environment: 3." in hand_table.caption
 
 
 def test_unavailable_and_absent_are_na_never_zero(hand_table: Table) -> None:
-    assert _cell(hand_table, "oracle", "Environment 1", "SPICE").status == "unavailable"
-    assert _cell(hand_table, "oracle", "Average", "SPICE").status == "unavailable"
-    assert _cell(hand_table, "oracle", "Environment 1", "CIDEr").status == "absent"
+    assert _cell(hand_table, "blip", "Environment 1", "SPICE").status == "unavailable"
+    assert _cell(hand_table, "blip", "Average", "SPICE").status == "unavailable"
+    assert _cell(hand_table, "blip", "Environment 1", "CIDEr").status == "absent"
     tex = render_latex(hand_table)
     assert r"n/a\textsuperscript{a}" in tex and r"n/a\textsuperscript{b}" in tex
     assert "SPICE without CoreNLP" in tex and "no run covers this cell" in tex
@@ -96,18 +103,20 @@ def test_unavailable_and_absent_are_na_never_zero(hand_table: Table) -> None:
 
 
 def test_bold_within_block_and_top_across_blocks(hand_table: Table) -> None:
-    assert _cell(hand_table, "oracle", "Environment 1", "Bleu_1").best
-    assert not _cell(hand_table, "oracle", "Environment 2", "Bleu_1").best
+    assert _cell(hand_table, "blip", "Environment 1", "Bleu_1").best
+    assert not _cell(hand_table, "blip", "Environment 2", "Bleu_1").best
     assert _cell(hand_table, NASTY, "Environment 2", "Bleu_1").best
     # all rows tie (50.00 both): nothing to single out
     assert not _cell(hand_table, NASTY, "Environment 1", "exec_rate").best
     assert not _cell(hand_table, NASTY, "Environment 2", "exec_rate").best
-    # Average rows compete across blocks: 50.00 (nasty) > 45.00 (oracle) for BLEU-1
+    # Average rows compete across blocks: 50.00 (nasty) > 45.00 (blip) for BLEU-1
     assert _cell(hand_table, NASTY, "Average", "Bleu_1").top
-    assert not _cell(hand_table, "oracle", "Average", "Bleu_1").top
-    assert _cell(hand_table, "oracle", "Average", "exec_rate").top  # 62.50 > 50.00
+    assert not _cell(hand_table, "blip", "Average", "Bleu_1").top
+    assert _cell(hand_table, "blip", "Average", "exec_rate").top  # 62.50 > 50.00
     tex = render_latex(hand_table)
-    assert r"\textcolor{orange}{\textbf{50.00$\pm$0.00}}" in tex
+    # nasty's Average BLEU-1 is 50 in both trials: orange, printed once without ±
+    assert r"\textcolor{orange}{\textbf{50.00}}" in tex
+    assert r"$\pm$0.00" not in tex
     assert r"\textbf{60.00$\pm$14.14}" in tex
 
 
@@ -151,25 +160,31 @@ def test_grouped_columns_latex(make_run, tmp_path: Path) -> None:
 
 
 def test_success_by_split_matches_records(make_run) -> None:
-    run = make_run("a", seeds=(0, 1, 2))
-    table = build_tables(load_frame([run]))
+    """Three trials, two decoding seeds each: a trial's value is its seed mean, ± across trials."""
+    runs = [make_run(f"a{t}", apm=f"bart=ck/seed-{t}", seeds=(0, 1), seed=t) for t in range(3)]
+    table = build_tables(load_frame(runs))
     t4 = next(t for t in table.tables if t.id == "table4_success_methods")
-    recs = [json.loads(x) for x in (run / "records.jsonl").read_text().splitlines()]
     for j, split in enumerate(c.key for c in t4.columns):
-        per_seed = []
-        for seed in (0, 1, 2):
-            envs = sorted({r["env_id"] for r in recs})
-            per_env = []
-            for env in envs:
-                rs = [r for r in recs if r["seed"] == seed and r["env_id"] == env
-                      and r["split"] == split]
-                per_env.append(sum(bool(r["success"]) for r in rs) / len(rs))
-            per_seed.append(100 * sum(per_env) / len(per_env))
-        mean = sum(per_seed) / 3
-        std = (sum((x - mean) ** 2 for x in per_seed) / 2) ** 0.5
+        per_trial = []
+        for run in runs:
+            recs = [json.loads(x) for x in (run / "records.jsonl").read_text().splitlines()]
+            per_seed = []
+            for seed in (0, 1):
+                envs = sorted({r["env_id"] for r in recs})
+                per_env = []
+                for env in envs:
+                    rs = [r for r in recs if r["seed"] == seed and r["env_id"] == env
+                          and r["split"] == split]
+                    per_env.append(sum(bool(r["success"]) for r in rs) / len(rs))
+                per_seed.append(100 * sum(per_env) / len(per_env))
+            per_trial.append(sum(per_seed) / 2)
+        mean = sum(per_trial) / 3
+        std = (sum((x - mean) ** 2 for x in per_trial) / 2) ** 0.5
         cell = t4.blocks[0].rows[0].cells[j]
+        assert cell.n_trials == 3
         assert cell.mean == pytest.approx(mean, abs=1e-9)
         assert cell.std == pytest.approx(std, abs=1e-9)
+    assert "mean over decoding seeds [0, 1]" in t4.caption
 
 
 def test_layouts_skip_with_reason(make_run) -> None:
@@ -186,13 +201,37 @@ def test_table2_blocks_are_apms(make_run) -> None:
     t2 = table2(load_frame(runs))
     assert isinstance(t2, Table)
     assert [b.label for b in t2.blocks] == ["bart", "retrieval"]
-    assert [r.label for r in t2.blocks[1].rows] == ["blip", "oracle"]
+    assert [r.label for r in t2.blocks[1].rows] == ["blip [baseline]", "oracle [reference]"]
+    assert [r.label for r in t2.blocks[0].rows] == ["oracle [reference]"]
+
+
+def test_reference_and_baseline_rows_never_best(make_run) -> None:
+    """gold / oracle / retrieval rows are context: a learned model's row takes the bold even
+    when a reference scores higher."""
+    runs = [make_run("gold", sum="blip", apm="gold", quality=0.99, seed=1),
+            make_run("retr", sum="blip", apm="retrieval", quality=0.9, seed=2),
+            make_run("il", sum="blip", apm="bart=ck/il", quality=0.5, seed=3),
+            make_run("rl", sum="blip", apm="bart=ck/rl", quality=0.2, seed=4)]
+    t4 = build_tables(load_frame(runs)).tables
+    methods = next(t for t in t4 if t.id == "table4_success_methods")
+    rows = {r.label: r for r in methods.blocks[0].rows}
+    assert rows["gold [reference]"].role == "reference"
+    assert rows["retrieval [baseline]"].role == "baseline"
+    for label, row in rows.items():
+        if row.role:
+            assert not any(c.best or c.top for c in row.cells), label
+    learned = [rows["bart (il)"], rows["bart (rl)"]]
+    for j in range(len(methods.columns)):
+        values = [r.cells[j].mean for r in learned]
+        if values[0] != values[1]:
+            assert learned[values.index(max(values))].cells[j].best
+    assert "[reference]" in methods.caption and "never highlighted" in methods.caption
 
 
 def test_markdown_escapes_and_marks(hand_table: Table) -> None:
     md = render_markdown([hand_table])
     assert "| **60.00±14.14** |" in md
-    assert "***50.00±0.00***" in md
+    assert "***50.00***" in md and "±0.00" not in md
     assert md_escape("a|b<script>") == "a\\|b&lt;script&gt;"
     assert "<script" not in render_markdown([hand_table], title="<script>x</script>")
     header = next(line for line in md.splitlines() if line.startswith("| SUM"))
@@ -205,7 +244,8 @@ def test_csv_roundtrip(tmp_path: Path) -> None:
     back = pd.read_csv(io.StringIO(frame_to_csv(frame)))
     assert len(back) == len(frame)
     assert back["value"].isna().sum() == frame["value"].isna().sum()
-    assert set(back["sum"]) == {"oracle", NASTY}
+    assert set(back["sum"]) == {"blip", NASTY}
+    assert set(back["trial"]) == {"apm seed-0", "apm seed-1"}
 
 
 def _pdflatex_ready() -> str | None:

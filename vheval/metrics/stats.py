@@ -29,6 +29,7 @@ __all__ = [
     "bootstrap_ci",
     "mean_std",
     "paired_bootstrap",
+    "trial_bootstrap",
 ]
 
 Seed = int | np.random.Generator
@@ -183,6 +184,64 @@ def paired_bootstrap(a: Values, b: Values, *, seed: Seed, n_resamples: int = 10_
     extreme = int(np.count_nonzero(np.abs(boots - delta) >= abs(delta)))
     p = (1 + extreme) / (1 + n_resamples)
     return PairedBootstrapResult(delta, float(low), float(high), min(1.0, p), int(xa.size),
+                                 n_resamples, alpha)
+
+
+def _matrix(values: Values | Sequence[Sequence[float]], what: str) -> NDArray[np.float64]:
+    arr = np.asarray(values, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise MetricInputError(f"{what} must be a non-empty trials x items matrix, got shape "
+                               f"{arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise MetricInputError(f"{what} contains NaN or infinite values")
+    return arr
+
+
+def trial_bootstrap(a: Values | Sequence[Sequence[float]], b: Values | Sequence[Sequence[float]],
+                    *, seed: Seed, n_resamples: int = 10_000,
+                    alpha: float = 0.05) -> PairedBootstrapResult:
+    """Bootstrap of ``mean(a) - mean(b)`` over items *and* trials.
+
+    ``a`` and ``b`` are (trials x items) matrices over the same items (episodes) in the same
+    column order; the trials of each side are independent training runs (their counts may
+    differ). Each resample draws one set of item indices for both sides (items stay paired)
+    and, independently per side, trial indices with replacement; the statistic is the mean
+    over the drawn trials and items. With one trial per side this is :func:`paired_bootstrap`
+    (same resampled item indices for a given seed). The p-value uses the shift method as there.
+
+    Example:
+        >>> r = trial_bootstrap([[1.0, 0.0, 1.0]], [[0.0, 0.0, 1.0]], seed=0, n_resamples=200)
+        >>> round(r.delta, 4), r.n
+        (0.3333, 3)
+    """
+    _check(n_resamples, alpha)
+    xa, xb = _matrix(a, "a"), _matrix(b, "b")
+    if xa.shape[1] != xb.shape[1]:
+        raise MetricInputError(f"paired samples differ in items: {xa.shape[1]} vs {xb.shape[1]}")
+    ta, n = xa.shape
+    tb = xb.shape[0]
+    delta = float(xa.mean() - xb.mean())
+    rng = _rng(seed)
+    if ta == 1 and tb == 1:
+        boots = _resampled_means(xa[0] - xb[0], rng, n_resamples)
+    else:
+        boots = np.empty(n_resamples, dtype=np.float64)
+        step = max(1, _CHUNK // (n * max(ta, tb)))
+        for start in range(0, n_resamples, step):
+            stop = min(n_resamples, start + step)
+            r = stop - start
+            idx = rng.integers(0, n, size=(r, n))
+            counts = np.zeros((r, n))
+            np.add.at(counts, (np.repeat(np.arange(r), n), idx.ravel()), 1.0)
+            wa = rng.multinomial(ta, np.full(ta, 1.0 / ta), size=r) / ta
+            wb = rng.multinomial(tb, np.full(tb, 1.0 / tb), size=r) / tb
+            ma = ((wa @ xa) * counts).sum(axis=1) / n
+            mb = ((wb @ xb) * counts).sum(axis=1) / n
+            boots[start:stop] = ma - mb
+    low, high = np.quantile(boots, [alpha / 2, 1 - alpha / 2])
+    extreme = int(np.count_nonzero(np.abs(boots - delta) >= abs(delta)))
+    p = (1 + extreme) / (1 + n_resamples)
+    return PairedBootstrapResult(delta, float(low), float(high), min(1.0, p), int(n),
                                  n_resamples, alpha)
 
 

@@ -8,8 +8,10 @@ no row at all, so "unavailable" and "absent" stay distinguishable. See docs/desi
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
+import re
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,12 +26,16 @@ __all__ = [
     "COLUMNS",
     "CONFIG_FIELDS",
     "SCHEMA_VERSION",
+    "RunInfo",
     "RunSource",
+    "group_runs",
     "iter_records",
     "load_frame",
     "read_items",
+    "read_run_info",
     "read_scores",
     "resolve_source",
+    "split_trial",
 ]
 
 #: the run-directory schema this module reads (docs/design/interfaces.md, "Run directory")
@@ -38,14 +44,64 @@ SCHEMA_VERSION = 1
 #: the fields of a run's config that identify a table configuration
 CONFIG_FIELDS = ("sum", "apm", "objective", "regime")
 
-#: tidy-frame columns, in order; ``run`` names the file a row came from
+#: tidy-frame columns, in order; ``run`` names the file a row came from. ``trial`` names the
+#: training run of a configuration (``apm seed-1``; empty for a single, unnamed trial) and
+#: ``seed`` is the *decoding* seed of the run.
 COLUMNS = (
-    "env", "sum", "apm", "objective", "regime", "split", "seed",
+    "env", "sum", "apm", "objective", "regime", "trial", "split", "seed",
     "target", "metric", "value", "n", "run",
 )
 
 _ROW_KEYS = ("env", "seed", "split", "target", "metric", "value", "n")
-_KEY_COLUMNS = ("sum", "apm", "objective", "regime", "env", "split", "seed", "target", "metric")
+_KEY_COLUMNS = ("sum", "apm", "objective", "regime", "trial", "env", "split", "seed", "target",
+                "metric")
+_TRIAL = re.compile(r"^(?P<head>[^=]+=.*?)[/\\]seed-(?P<n>\d+)[/\\]?$")
+
+
+def split_trial(spec: str) -> tuple[str, str | None]:
+    """A model spec -> (its configuration, its trial): ``bart=ck/il/seed-2`` ->
+    ``("bart=ck/il/seed-*", "seed-2")``; a spec not ending in ``seed-N`` is its own single trial.
+
+    ``vheval train ... --seeds 0,1,2 --out DIR`` writes the trials ``DIR/seed-N``, so runs of
+    the same configuration with different training seeds pool into one table row.
+
+    Example:
+        >>> split_trial("bart=ckpt/apm-il/seed-2")
+        ('bart=ckpt/apm-il/seed-*', 'seed-2')
+        >>> split_trial("retrieval")
+        ('retrieval', None)
+    """
+    m = _TRIAL.match(spec)
+    if not m:
+        return spec, None
+    return f"{m.group('head')}/seed-*", f"seed-{int(m.group('n'))}"
+
+
+def trial_name(sum_spec: str, apm_spec: str) -> tuple[str, str, str]:
+    """(sum configuration, apm configuration, trial id) of a run's two model specs."""
+    s_cfg, s_trial = split_trial(sum_spec)
+    a_cfg, a_trial = split_trial(apm_spec)
+    parts = [f"sum {s_trial}" if s_trial else "", f"apm {a_trial}" if a_trial else ""]
+    return s_cfg, a_cfg, ", ".join(p for p in parts if p)
+
+
+@dataclass(frozen=True, slots=True)
+class RunInfo:
+    """What a report must not mix silently: one run's benchmark, semantics and episode set."""
+
+    path: str
+    benchmark: str
+    semantics: str
+    episodes: str
+    """Digest of the evaluated (episode id) set, from records.jsonl, else the scores' items,
+    else the per-(env, split) episode counts of scores.json."""
+    eval_set: str
+    """``test`` / ``held-out`` / ``all`` (what the tables report on), ``unknown`` if unrecorded."""
+
+    @property
+    def key(self) -> tuple[str, str, str]:
+        """Runs with the same key may share a table."""
+        return (self.benchmark, self.semantics, self.episodes)
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,11 +183,13 @@ def read_scores(path: str | Path) -> pd.DataFrame:
     config = obj.get("config")
     if not isinstance(config, dict):
         raise DataError("expected a 'config' object", path=path)
+    sum_cfg, apm_cfg, trial = trial_name(_text(config, "sum", path), _text(config, "apm", path))
     ident = {
-        "sum": _text(config, "sum", path),
-        "apm": _text(config, "apm", path),
+        "sum": sum_cfg,
+        "apm": apm_cfg,
         "objective": _text(config, "objective", path, "none"),
         "regime": _text(config, "regime", path, "none"),
+        "trial": trial,
     }
     rows = obj.get("rows")
     if not isinstance(rows, list):
@@ -231,15 +289,78 @@ def iter_records(path: str | Path) -> Iterator[dict[str, Any]]:
         yield obj
 
 
+def read_run_info(path: str | Path) -> RunInfo:
+    """Benchmark, semantics profile, episode set and eval set of one run dir / scores.json.
+
+    The manifest (a run dir's ``manifest.json``) is preferred for the settings; a bare
+    scores.json gives what its ``config`` records (``unknown`` where it is silent).
+
+    Raises:
+        ConfigError, DataError: as :func:`resolve_source` / a malformed file.
+    """
+    source = resolve_source(path)
+    obj = _load_json(source.scores)
+    _check_version(obj, source.scores)
+    config = obj.get("config") if isinstance(obj.get("config"), dict) else {}
+    settings: dict[str, Any] = dict(config)
+    if source.run_dir is not None and (source.run_dir / "manifest.json").is_file():
+        manifest = _load_json(source.run_dir / "manifest.json")
+        if isinstance(manifest, dict) and isinstance(manifest.get("config"), dict):
+            settings = {**manifest["config"], **config}
+    ids: list[str] = []
+    if source.records is not None:
+        ids = sorted({str(r["episode_id"]) for r in iter_records(source.records)})
+    if not ids:
+        items = obj.get("items") if isinstance(obj.get("items"), list) else []
+        ids = sorted({str(i.get("episode_id")) for i in items if isinstance(i, dict)})
+    if not ids:
+        rows = obj.get("rows") if isinstance(obj.get("rows"), list) else []
+        ids = sorted({f"{r.get('env')}|{r.get('split')}|n={r.get('n')}" for r in rows
+                      if isinstance(r, dict)})
+    digest = hashlib.sha256("\n".join(ids).encode("utf-8")).hexdigest()[:12]
+    return RunInfo(str(source.run_dir or source.scores), str(settings.get("benchmark", "unknown")),
+                   str(settings.get("semantics", "unknown")), f"{len(ids)} episodes #{digest}",
+                   str(settings.get("eval_set", "unknown")))
+
+
+def group_runs(paths: Sequence[str | Path]) -> list[tuple[RunInfo, list[str | Path]]]:
+    """Runs grouped by (benchmark, semantics, episode set), in first-seen order."""
+    groups: dict[tuple[str, str, str], tuple[RunInfo, list[str | Path]]] = {}
+    for p in paths:
+        info = read_run_info(p)
+        groups.setdefault(info.key, (info, []))[1].append(p)
+    return list(groups.values())
+
+
+def _check_one_group(paths: Sequence[str | Path]) -> list[RunInfo]:
+    infos = [read_run_info(p) for p in paths]
+    keys = {i.key for i in infos}
+    if len(keys) > 1:
+        what = [name for name, k in (("benchmarks", 0), ("semantics profiles", 1),
+                                     ("episode sets", 2)) if len({i.key[k] for i in infos}) > 1]
+        listing = "; ".join(f"{i.path}: {i.benchmark}, {i.semantics}, {i.episodes}"
+                            for i in infos)
+        raise ConfigError(
+            f"these runs are on different {' and '.join(what)} and would be pooled into the "
+            f"same table rows: {listing}"[:2000],
+            hint="report each benchmark separately, or pass --separate to give each "
+                 "(benchmark, semantics, episode set) its own tables")
+    return infos
+
+
 def load_frame(paths: Sequence[str | Path]) -> pd.DataFrame:
     """Read many run dirs / ``scores.json`` files into one tidy frame.
 
+    ``frame.attrs``: ``cider_scope``, ``eval_sets`` (what the runs evaluated) and ``benchmark``.
+
     Raises:
-        ConfigError: no paths, or a path is neither a run dir nor a scores file.
+        ConfigError: no paths, a path is neither a run dir nor a scores file, or the runs are
+            on different benchmarks / semantics profiles / episode sets (names the runs).
         DataError: a file is malformed, or two files hold the same cell (names both).
     """
     if not paths:
         raise ConfigError("expected at least one run directory or scores.json")
+    infos = _check_one_group(paths)
     sources = [resolve_source(p) for p in paths]
     frames = [read_scores(s.scores) for s in sources]
     for frame, source in zip(frames, sources, strict=True):
@@ -255,9 +376,12 @@ def load_frame(paths: Sequence[str | Path]) -> pd.DataFrame:
         raise DataError(
             f"the same cell ({cell}) appears more than once in: {', '.join(files)}",
             path=files[0],
-            hint="pass each configuration and seed once (different run names for repeats)",
+            hint="pass each configuration, trial and decoding seed once (trials of one "
+                 "configuration are checkpoints DIR/seed-N, as `vheval train --seeds` writes)",
         )
     frame = _typed(frame)
     scopes = sorted({f.attrs["cider_scope"] for f in frames if f.attrs.get("cider_scope")})
     frame.attrs["cider_scope"] = ", ".join(scopes) if scopes else None
+    frame.attrs["eval_sets"] = sorted({i.eval_set for i in infos})
+    frame.attrs["benchmark"] = infos[0].benchmark
     return frame

@@ -1,9 +1,11 @@
 """The paper's five table layouts, built from the tidy frame (see docs/design/report.md).
 
-Every builder is a pure function ``frame -> Table | None`` (``None`` with a reason when the
-frame lacks the runs the layout needs). Aggregation: per seed, an "Average" (or "averaged over
-environments") value is the unweighted mean over environments; cells show mean ± std over seeds
-(ddof=1), ×100.
+Every builder is a pure function ``frame -> Table | str`` (a reason when the frame lacks the
+runs the layout needs). Aggregation: a trial's value is its mean over decoding seeds; an
+"Average" (or "averaged over environments") value is, per trial and decoding seed, the
+unweighted mean over environments; cells show mean ± std *across trials* (independent training
+runs of one configuration; ddof=1), ×100. Reference rows (gold program, oracle summary) and
+baselines (retrieval) are marked and never highlighted.
 """
 
 from __future__ import annotations
@@ -11,6 +13,7 @@ from __future__ import annotations
 import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import pandas as pd
 
@@ -43,7 +46,16 @@ METRIC_LABELS = {
 _REINFORCE = {"reinforce", "rl"}
 _IMITATION = {"il", "imitation"}
 _SPLITS = ("in-distribution", "novel")
-_GROUP_KEYS = (*CONFIG_FIELDS, "split", "seed", "target", "metric")
+_GROUP_KEYS = (*CONFIG_FIELDS, "trial", "split", "seed", "target", "metric")
+#: spec names (before ``=``) that make a row context: references bound the task from above,
+#: baselines are what a learned model should beat; neither competes for best / top
+_REFERENCE_SUMS = {"oracle"}
+_REFERENCE_APMS = {"gold"}
+_BASELINE_APMS = {"retrieval"}
+#: regimes in column order; "untrained (random init)" is a model that never saw an optimiser
+#: step, "zero-shot" a pretrained checkpoint used without fine-tuning
+UNTRAINED = "untrained (random init)"
+_REGIME_ORDER = {UNTRAINED: 0, "zero-shot": 1, "fine-tuned": 2}
 
 
 @dataclass(frozen=True, slots=True)
@@ -100,14 +112,27 @@ def env_mean(frame: pd.DataFrame) -> pd.DataFrame:
 
 def _seed_cells(frame: pd.DataFrame, keys: Sequence[str],
                 decimals: int) -> dict[tuple[str, ...], Cell]:
-    """Group by ``keys`` and aggregate each group's per-seed values into a cell."""
+    """Group by ``keys``; per trial the mean over decoding seeds (NaN if any seed is NaN),
+    then one cell of mean ± std across the trials."""
     if frame.empty:
         return {}
     out: dict[tuple[str, ...], Cell] = {}
-    for key, group in frame.sort_values("seed").groupby(list(keys), sort=False):
+    for key, group in frame.sort_values(["trial", "seed"]).groupby(list(keys), sort=False):
         k = key if isinstance(key, tuple) else (key,)
-        out[tuple(str(x) for x in k)] = make_cell(group["value"].tolist(), decimals=decimals)
+        per_trial = [float("nan") if g["value"].isna().any() else float(g["value"].mean())
+                     for _, g in group.groupby("trial", sort=True)]
+        out[tuple(str(x) for x in k)] = make_cell(per_trial, decimals=decimals)
     return out
+
+
+def row_role(values: dict[str, str]) -> str | None:
+    """``reference`` (gold APM or oracle SUM), ``baseline`` (retrieval APM) or None."""
+    names = {f: values[f].partition("=")[0].lower() for f in ("sum", "apm") if f in values}
+    if names.get("apm") in _REFERENCE_APMS or names.get("sum") in _REFERENCE_SUMS:
+        return "reference"
+    if names.get("apm") in _BASELINE_APMS:
+        return "baseline"
+    return None
 
 
 def _varying(frame: pd.DataFrame, fields: Sequence[str]) -> list[str]:
@@ -115,11 +140,15 @@ def _varying(frame: pd.DataFrame, fields: Sequence[str]) -> list[str]:
 
 
 def model_label(spec: str) -> str:
-    """``bart=checkpoints/apm-bart-il`` -> ``bart (apm-bart-il)``; a bare name unchanged."""
+    """``bart=checkpoints/apm-bart-il`` -> ``bart (apm-bart-il)``; a bare name unchanged; the
+    trials ``bart=ckpt/apm-il/seed-*`` -> ``bart (apm-il)``."""
     name, sep, path = spec.partition("=")
     if not sep:
         return spec
-    tail = path.rstrip("/\\").replace("\\", "/").rsplit("/", 1)[-1] or path
+    parts = [p for p in path.replace("\\", "/").split("/") if p]
+    if len(parts) > 1 and parts[-1] == "seed-*":
+        parts.pop()
+    tail = parts[-1] if parts else path
     return f"{name} ({tail})"
 
 
@@ -130,6 +159,25 @@ def _label(values: dict[str, str], fields: Sequence[str]) -> str:
         parts.append(objective_label(v) if f == "objective" else
                      model_label(v) if f in ("sum", "apm") else v)
     return " / ".join(parts)
+
+
+def _row(values: dict[str, str], fields: Sequence[str], cells: Sequence[Cell], *,
+         kind: Literal["item", "average"] = "item", label: str | None = None) -> Row:
+    """A row labelled by ``fields`` of ``values`` (or ``label``); its role (reference /
+    baseline) comes from every config value known for it, marked in the label."""
+    role = row_role(values)
+    text = _label(values, fields) if label is None else label
+    return Row(text + (f" [{role}]" if role and label is None else ""), tuple(cells), kind,
+               role)  # type: ignore[arg-type]
+
+
+def _known(frame: pd.DataFrame, cfg: dict[str, str]) -> dict[str, str]:
+    """The config fields of the rows matching ``cfg`` that are the same for all of them (a
+    row's role needs its SUM and APM even when the table labels it by other fields)."""
+    sub = frame
+    for f, v in cfg.items():
+        sub = sub[sub[f] == v]
+    return {f: str(sub[f].iloc[0]) for f in CONFIG_FIELDS if len(sub) and sub[f].nunique() == 1}
 
 
 def _configs(frame: pd.DataFrame, fields: Sequence[str]) -> list[dict[str, str]]:
@@ -148,15 +196,51 @@ def _select(frame: pd.DataFrame, text_target: str, split: str = "all") -> pd.Dat
     return frame[(frame["split"] == split) & (text | execution)]
 
 
-def _caption(what: str, frame: pd.DataFrame, averaged: bool, cider: bool = False) -> str:
+def _trial_counts(frame: pd.DataFrame) -> str:
+    """``n = 3 trials per configuration (1 for: X, Y)``: the most common count, and the
+    configurations (by their table label) that have another count."""
+    counts = frame.groupby(list(CONFIG_FIELDS), sort=True)["trial"].nunique()
+    by_n: dict[int, list[str]] = {}
+    for key, n in counts.items():
+        values = dict(zip(CONFIG_FIELDS, key, strict=True))  # type: ignore[arg-type]
+        by_n.setdefault(int(n), []).append(f"{model_label(values['sum'])} + "
+                                           f"{model_label(values['apm'])}")
+    if list(by_n) == [1]:
+        return ("n = 1 trial (one training run) per configuration: no ± is shown (the paper's "
+                "± is the std across repeated training runs).")
+    common = max(by_n, key=lambda n: (len(by_n[n]), n))
+    text = f"n = {common} trial{'s' if common > 1 else ''} per configuration"
+    others = [f"{n} for {', '.join(sorted(set(by_n[n])))}"
+              for n in sorted(by_n, reverse=True) if n != common]
+    return (text + (f" ({'; '.join(others)})" if others else "")
+            + ("; one trial: no ±." if 1 in by_n else "."))
+
+
+def _caption(what: str, frame: pd.DataFrame, averaged: bool, cider: bool = False,
+             blocks: Sequence[Block] = ()) -> str:
     seeds = sorted(frame["seed"].unique().tolist())
-    parts = [what, f"Values ×100, mean ± std over seeds {seeds} (ddof={DDOF})."]
+    parts = [what, f"Values ×100, mean ± std across trials (independent training runs of a "
+                   f"configuration; sample std, ddof={DDOF}).", _trial_counts(frame)]
+    if len(seeds) > 1:
+        parts.append(f"Each trial's value is its mean over decoding seeds {seeds}.")
+    else:
+        parts.append(f"Decoding seed {seeds[0]}.")
+    identical = sum(c.identical for b in blocks for r in b.rows for c in r.cells)
+    if identical:
+        parts.append(f"{identical} cell(s) print one value without ±: all their trials gave "
+                     "identical values.")
     per_env = frame.loc[frame["env"] != "all", "n"]
     ns = per_env if len(per_env) else frame["n"]
     lo, hi = int(ns.min()), int(ns.max())
-    parts.append(f"Episodes per environment and seed: {lo if lo == hi else f'{lo}–{hi}'}.")
+    evals = frame.attrs.get("eval_sets") or []
+    where = f" ({', '.join(evals)} episodes)" if evals and evals != ["unknown"] else ""
+    parts.append(f"Episodes per environment{where}: {lo if lo == hi else f'{lo}–{hi}'}.")
     if averaged:
-        parts.append("Average = unweighted mean over environments, per seed.")
+        parts.append("Average = unweighted mean over environments, per trial.")
+    roles = {r.role for b in blocks for r in b.rows if r.role}
+    if roles:
+        parts.append("Rows marked [reference] (gold program, oracle summary) or [baseline] "
+                     "(retrieval) are context and never highlighted.")
     scope = frame.attrs.get("cider_scope")
     if scope and cider:
         parts.append(f"CIDEr document frequencies: {scope}.")
@@ -189,19 +273,21 @@ def table1(frame: pd.DataFrame, *, text_target: str = "program",
     blocks = []
     for cfg in _configs(sel, fields):
         base = tuple(cfg[f] for f in fields)
-        rows = [Row(env_label(e), tuple(cells.get((*base, e, c.key), Cell("absent"))
-                                        for c in columns)) for e in envs]
-        rows.append(Row("Average", tuple(avg.get((*base, c.key), Cell("absent"))
-                                         for c in columns), kind="average"))
-        blocks.append(Block(_label(cfg, fields), tuple(rows)))
+        known = {**_known(sel, cfg), **cfg}
+        rows = [_row(known, fields, [cells.get((*base, e, c.key), Cell("absent"))
+                                     for c in columns], label=env_label(e)) for e in envs]
+        rows.append(_row(known, fields, [avg.get((*base, c.key), Cell("absent"))
+                                         for c in columns], kind="average", label="Average"))
+        role = row_role(known)
+        blocks.append(Block(_label(cfg, fields) + (f" [{role}]" if role else ""), tuple(rows)))
     header = _header(fields)
+    blocks = list(highlight(blocks, columns, top_rows="average"))
     return Table(
         "table1_env_blocks", "Per-environment results per SUM" + (
             "" if fields == ["sum"] else " (and the other varying settings)"),
         _caption(f"Text metrics ({text_target} target) and execution rate per environment.",
-                 sel, averaged=True, cider=True),
-        header, "Environment", tuple(columns),
-        highlight(blocks, columns, top_rows="average"),
+                 sel, averaged=True, cider=True, blocks=blocks),
+        header, "Environment", tuple(columns), tuple(blocks),
         top_legend="best Average across blocks",
     )
 
@@ -222,15 +308,15 @@ def table2(frame: pd.DataFrame, *, text_target: str = "program",
         rows = []
         for cfg in _configs(sub, row_fields):
             base = (apm, *(cfg[f] for f in row_fields))
-            rows.append(Row(_label(cfg, row_fields),
-                            tuple(avg.get((*base, c.key), Cell("absent")) for c in columns)))
+            rows.append(_row({**_known(sub, cfg), **cfg, "apm": apm}, row_fields,
+                             [avg.get((*base, c.key), Cell("absent")) for c in columns]))
         blocks.append(Block(model_label(apm), tuple(rows)))
+    blocks = list(highlight(blocks, columns, top_rows="all"))
     return Table(
         "table2_apm_sum", "APM × SUM, averaged over environments",
         _caption(f"Text metrics ({text_target} target) and execution rate.", sel,
-                 averaged=True, cider=True),
-        "APM", _header(row_fields), tuple(columns),
-        highlight(blocks, columns, top_rows="all"),
+                 averaged=True, cider=True, blocks=blocks),
+        "APM", _header(row_fields), tuple(columns), tuple(blocks),
         top_legend="best in its column across all blocks",
     )
 
@@ -254,15 +340,15 @@ def table3_matrix(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
     sums = sorted(sel["sum"].unique())
     columns = [Column(s, model_label(s), group="SUM") for s in sums]
     avg = _seed_cells(env_mean(sel), [*row_fields, "sum"], decimals)
-    rows = [Row(_label(cfg, row_fields),
-                tuple(avg.get((*(cfg[f] for f in row_fields), s), Cell("absent")) for s in sums))
+    rows = [_row(cfg, row_fields,
+                 [avg.get((*(cfg[f] for f in row_fields), s), Cell("absent")) for s in sums])
             for cfg in _configs(sel, row_fields)]
-    blocks = [Block(None, tuple(rows))]
+    blocks = highlight([Block(None, tuple(rows))], columns, top_rows="none")
     return Table(
         "table3_exec_apm_sum", "Execution rate under REINFORCE, APM × SUM",
-        _caption("Execution rate of REINFORCE-trained APMs.", sel, averaged=True),
-        None, _header(row_fields), tuple(columns),
-        highlight(blocks, columns, top_rows="none"),
+        _caption("Execution rate of REINFORCE-trained APMs.", sel, averaged=True,
+                 blocks=blocks),
+        None, _header(row_fields), tuple(columns), blocks,
     )
 
 
@@ -286,13 +372,14 @@ def table3_envs(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
             base = (apm, *(cfg[f] for f in row_fields))
             vals = [cells.get((*base, e), Cell("absent")) for e in envs]
             vals.append(avg.get(base, Cell("absent")))
-            rows.append(Row(_label(cfg, row_fields), tuple(vals)))
+            rows.append(_row({**cfg, "apm": apm}, row_fields, vals))
         blocks.append(Block(model_label(apm), tuple(rows)))
+    blocks = list(highlight(blocks, columns, top_rows="all", top_columns="average"))
     return Table(
         "table3_exec_sum_env", "Execution rate under REINFORCE, SUM × environment",
-        _caption("Execution rate of REINFORCE-trained APMs per environment.", sel, averaged=True),
-        "APM", "SUM", tuple(columns),
-        highlight(blocks, columns, top_rows="all", top_columns="average"),
+        _caption("Execution rate of REINFORCE-trained APMs per environment.", sel, averaged=True,
+                 blocks=blocks),
+        "APM", "SUM", tuple(columns), tuple(blocks),
         top_legend="best Average across blocks",
     )
 
@@ -312,14 +399,14 @@ def table4_methods(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
     splits = [s for s in _SPLITS if s in set(sel["split"])]
     columns = [Column(s, s, group="Success Rate") for s in splits]
     avg = _seed_cells(env_mean(sel), [*fields, "split"], decimals)
-    rows = [Row(_label(cfg, fields),
-                tuple(avg.get((*(cfg[f] for f in fields), s), Cell("absent")) for s in splits))
+    rows = [_row({**_known(sel, cfg), **cfg}, fields,
+                 [avg.get((*(cfg[f] for f in fields), s), Cell("absent")) for s in splits])
             for cfg in _configs(sel, fields)]
-    blocks = [Block(None, tuple(rows))]
+    blocks = highlight([Block(None, tuple(rows))], columns, top_rows="none")
     return Table(
         "table4_success_methods", "Success rate, in-distribution vs novel tasks",
-        _caption("Episode success rate per method.", sel, averaged=True),
-        None, _header(fields), tuple(columns), highlight(blocks, columns, top_rows="none"),
+        _caption("Episode success rate per method.", sel, averaged=True, blocks=blocks),
+        None, _header(fields), tuple(columns), blocks,
     )
 
 
@@ -336,12 +423,11 @@ def table4_objectives(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
     splits = [s for s in _SPLITS if s in set(sel["split"])]
     columns = [Column(f"{o}|{s}", s, group=objective_label(o)) for o in objectives for s in splits]
     avg = _seed_cells(env_mean(sel), [*row_fields, "objective", "split"], decimals)
-    blocks = [_pivot_block(sel, row_fields, columns, avg)]
+    blocks = highlight([_pivot_block(sel, row_fields, columns, avg)], columns, top_rows="none")
     return Table(
         "table4_success_objectives", "Success rate per configuration, objective and split",
-        _caption("Episode success rate.", sel, averaged=True),
-        None, _header(row_fields), tuple(columns),
-        highlight(blocks, columns, top_rows="none"),
+        _caption("Episode success rate.", sel, averaged=True, blocks=blocks),
+        None, _header(row_fields), tuple(columns), blocks,
     )
 
 
@@ -352,31 +438,34 @@ def _pivot_block(sel: pd.DataFrame, row_fields: list[str], columns: list[Column]
     rows = []
     for cfg in _configs(sel, row_fields):
         base = tuple(cfg[f] for f in row_fields)
-        rows.append(Row(_label(cfg, row_fields),
-                        tuple(avg.get((*base, *c.key.split("|", 1)), Cell("absent"))
-                              for c in columns)))
+        rows.append(_row(cfg, row_fields,
+                         [avg.get((*base, *c.key.split("|", 1)), Cell("absent"))
+                          for c in columns]))
     return Block(None, tuple(rows))
 
 
 def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
     sel = _exec(frame, metric)
     regimes = set(sel["regime"])
-    if not regimes & {"zero-shot", "fine-tuned"}:
-        return "no runs with regime 'zero-shot' or 'fine-tuned'"
+    if not regimes & {UNTRAINED, "zero-shot", "fine-tuned"}:
+        return f"no runs with regime '{UNTRAINED}', 'zero-shot' or 'fine-tuned'"
     others = _varying(sel, ("objective",))
     row_fields = ["apm", *others]
-    order = sorted(regimes, key=lambda r: ({"zero-shot": 0, "fine-tuned": 1}.get(r, 2), r))
+    order = sorted(regimes, key=lambda r: (_REGIME_ORDER.get(r, 3), r))
     sums = sorted(sel["sum"].unique())
     columns = [Column(f"{s}|{r}", r, group=model_label(s)) for s in sums for r in order]
     avg = _seed_cells(env_mean(sel), [*row_fields, "sum", "regime"], decimals)
-    blocks = [_pivot_block(sel, row_fields, columns, avg)]
+    blocks = highlight([_pivot_block(sel, row_fields, columns, avg)], columns, top_rows="none")
     what = METRIC_LABELS[metric]
+    first = " / ".join(r for r in order if r != "fine-tuned" and r in _REGIME_ORDER) or "other"
     return Table(
         f"table5_zero_shot_{'exec' if metric == 'exec_rate' else metric}",
-        f"Zero-shot vs fine-tuned: {what.lower()}",
-        _caption(f"{what}, columns grouped by SUM.", sel, averaged=True),
-        None, _header(row_fields), tuple(columns),
-        highlight(blocks, columns, top_rows="none"),
+        f"{first[0].upper() + first[1:]} vs fine-tuned: {what.lower()}",
+        _caption(f"{what}, columns grouped by SUM. Regimes come from the checkpoints' training "
+                 f"cards: '{UNTRAINED}' is a model no optimiser step touched, 'zero-shot' a "
+                 "pretrained checkpoint used without fine-tuning.", sel, averaged=True,
+                 blocks=blocks),
+        None, _header(row_fields), tuple(columns), blocks,
     )
 
 

@@ -29,7 +29,7 @@ __all__ = [
     "make_cell",
 ]
 
-#: std over seeds uses the sample standard deviation (ddof=1), stated in every caption
+#: std across trials uses the sample standard deviation (ddof=1), stated in every caption
 DDOF = 1
 
 CellStatus = Literal["ok", "unavailable", "absent"]
@@ -44,20 +44,23 @@ FOOTNOTES: dict[str, str] = {
 
 @dataclass(frozen=True, slots=True)
 class Cell:
-    """One table cell: mean ± std over seeds, ×100."""
+    """One table cell: mean ± std across trials (training runs of a configuration), ×100."""
 
     status: CellStatus
     """``ok``, ``unavailable`` (a run recorded null) or ``absent`` (no run)."""
     mean: float | None = None
-    """Mean over seeds ×100 (``None`` unless ``ok``)."""
+    """Mean across trials ×100 (``None`` unless ``ok``)."""
     std: float | None = None
-    """Std over seeds ×100 with ``DDOF``; ``None`` for a single seed."""
-    n_seeds: int = 0
-    """How many seeds the cell aggregates."""
+    """Std across trials ×100 with ``DDOF``; ``None`` for a single trial."""
+    n_trials: int = 0
+    """How many trials the cell aggregates."""
     mean_text: str = ""
     """``mean`` formatted with the table's decimals."""
     std_text: str | None = None
-    """``std`` formatted, or ``None`` when there is no std (one seed)."""
+    """``std`` formatted, or ``None`` when no ± is printed (one trial, or identical trials)."""
+    identical: bool = False
+    """Two or more trials, all with exactly the same value: printed without ± (the caption says
+    so) rather than as a ±0.00 that reads like agreement between independent runs."""
     best: bool = False
     """Best in its column within its block (bold)."""
     top: bool = False
@@ -86,6 +89,9 @@ class Row:
     cells: tuple[Cell, ...]
     kind: Literal["item", "average"] = "item"
     """``average`` for the Average row of a block."""
+    role: Literal["reference", "baseline"] | None = None
+    """A context row (``gold`` / ``oracle`` references, the ``retrieval`` baseline): shown,
+    never marked best or top."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -139,23 +145,32 @@ class Table:
 
 
 def make_cell(values: Sequence[float], *, decimals: int = 2, present: bool = True) -> Cell:
-    """Aggregate per-seed fractions into a display cell (×100, mean ± std with ``DDOF``).
+    """Aggregate per-trial fractions into a display cell (×100, mean ± std with ``DDOF``).
 
-    ``values`` holds one value per seed, ``NaN`` where a run recorded null; any NaN makes the
-    cell ``unavailable`` (a partial mean would silently mix seeds). ``present=False`` or no
-    values gives ``absent``.
+    ``values`` holds one value per trial (each already its mean over decoding seeds), ``NaN``
+    where a run recorded null; any NaN makes the cell ``unavailable`` (a partial mean would
+    silently mix trials). ``present=False`` or no values gives ``absent``. One trial: no std.
+    Trials that are all exactly equal: ``identical`` and no ± printed.
+
+    Example:
+        >>> make_cell([0.5, 0.5, 0.5]).identical, make_cell([0.5, 0.5, 0.5]).std_text
+        (True, None)
+        >>> make_cell([0.25, 0.75]).std_text
+        '35.36'
     """
     if not present or len(values) == 0:
         return Cell("absent")
     arr = np.asarray(values, dtype=float)
     if np.isnan(arr).any():
-        return Cell("unavailable", n_seeds=len(arr))
+        return Cell("unavailable", n_trials=len(arr))
     stats = mean_std(arr * 100.0, ddof=DDOF)
     mean, std = stats.mean, stats.std
+    identical = len(arr) > 1 and bool(np.all(arr == arr[0]))
     return Cell(
         "ok", mean, std, len(arr),
         mean_text=f"{mean:.{decimals}f}",
-        std_text=None if std is None else f"{std:.{decimals}f}",
+        std_text=None if std is None or identical else f"{std:.{decimals}f}",
+        identical=identical,
     )
 
 
@@ -179,11 +194,12 @@ def highlight(
 
     Higher is better for every table metric. Ties are all marked, but when every candidate
     ties there is nothing to single out and nothing is marked; likewise a lone candidate.
+    Context rows (``Row.role``: references and baselines) never compete.
     """
     out = [list(b.rows) for b in blocks]
     for j, col in enumerate(columns):
         for rows in out:
-            items = [i for i, r in enumerate(rows) if r.kind == "item"
+            items = [i for i, r in enumerate(rows) if r.kind == "item" and r.role is None
                      and r.cells[j].status == "ok"]
             shown = {_display(rows[i].cells[j]) for i in items}
             if len(shown) < 2:
@@ -195,7 +211,8 @@ def highlight(
         if top_rows == "none" or (top_columns == "average" and col.kind != "average"):
             continue
         cand = [(b, i) for b, rows in enumerate(out) for i, r in enumerate(rows)
-                if (top_rows == "all" or r.kind == "average") and r.cells[j].status == "ok"]
+                if (top_rows == "all" or r.kind == "average") and r.role is None
+                and r.cells[j].status == "ok"]
         values = {_display(out[b][i].cells[j]) for b, i in cand}
         if len(values) < 2:
             continue
