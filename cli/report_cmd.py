@@ -27,12 +27,16 @@ def report(
     images_from: Annotated[list[Path] | None, typer.Option(
         "--images-from", help="Folder of pre-rendered observations the HTML may inline "
                               "(repeatable; run directories are always allowed).")] = None,
+    separate: Annotated[bool, typer.Option(
+        "--separate", help="Runs on different benchmarks, semantics profiles or episode sets "
+                           "get their own tables (OUT/<benchmark>-<semantics>/); without it "
+                           "such runs are refused (exit 2).")] = False,
 ) -> None:
     """Tables (LaTeX, Markdown, CSV) and the self-contained HTML report from run directories."""
     from vheval.report import write_report
 
     result = write_report(runs, out, formats=format.split(","), title=title,
-                          image_roots=images_from or ())
+                          image_roots=images_from or (), separate=separate)
     for path in result.files:
         console.print(str(path), highlight=False)
     for table_id, reason in result.skipped:

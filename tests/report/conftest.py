@@ -108,19 +108,21 @@ def build_run(root: Path, name: str, *, sum: str = "oracle", apm: str = "retriev
               envs: Sequence[str] = ("env1", "env2", "env3"), seeds: Sequence[int] = (0, 1),
               episodes_per_env: int = 6, quality: float = 0.6, seed: int = 0,
               records: list[dict[str, Any]] | None = None, spice: bool = False,
-              items: bool = False) -> Path:
+              items: bool = False, benchmark: str = "demo",
+              semantics: str = "vh-dataset") -> Path:
     """Write ``root/name/{records.jsonl,scores.json,manifest.json}`` and return the run dir."""
     rng = random.Random(seed)
     recs = records if records is not None else make_records(
         envs, seeds, episodes_per_env, rng, quality=quality)
-    config = {"name": name, "benchmark": "demo", "sum": sum, "apm": apm,
+    config = {"name": name, "benchmark": benchmark, "sum": sum, "apm": apm,
               "objective": objective, "regime": regime, "mode": "open", "view": "auto",
               "seeds": sorted({r["seed"] for r in recs})}
     run = root / name
     run.mkdir(parents=True)
     (run / "records.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
     (run / "scores.json").write_text(json.dumps(scores_from(recs, config, rng, spice=spice, items=items)))
-    (run / "manifest.json").write_text(json.dumps({"schema_version": 1, "config": config}))
+    (run / "manifest.json").write_text(json.dumps(
+        {"schema_version": 1, "config": {**config, "semantics": semantics}}))
     return run
 
 

@@ -28,7 +28,7 @@ sum = ["oracle", "blip"]
 apm = ["retrieval", "gold"]
 objective = ["il", "reinforce"]
 envs = ["env1", "env2"]
-seeds = [0, 1]
+decoding_seeds = [0, 1]
 [run]
 benchmark = "demo"
 """
@@ -147,6 +147,51 @@ def test_demo_grid_file_expands(repo_root: Path) -> None:
                 assert (repo_root / "checkpoints" / name).is_dir(), spec
 
 
+def test_seeds_is_ambiguous_in_a_grid(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="ambiguous") as info:
+        load_grid(_grid(tmp_path, GRID.replace("decoding_seeds", "seeds")))
+    assert "seed-*" in (info.value.hint or "") and "decoding_seeds" in (info.value.hint or "")
+
+
+def _trial(root: Path, n: int, seed: int | None = None) -> None:
+    folder = root / f"seed-{n}"
+    folder.mkdir(parents=True)
+    (folder / "training_card.json").write_text(json.dumps({"seed": n if seed is None else seed}))
+
+
+def test_trials_glob_expands_to_one_cell_per_trial(tmp_path: Path,
+                                                   monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.chdir(tmp_path)
+    for n in (2, 0, 1):
+        _trial(tmp_path / "ck" / "il", n)
+    grid = _grid(tmp_path, GRID.replace('apm = ["retrieval", "gold"]',
+                                        'apm = ["retrieval", "bart=ck/il/seed-*"]')
+                 .replace('objective = ["il", "reinforce"]',
+                          'objective = ["il"]\nregime = ["fine-tuned"]'))
+    configs = expand_grid(load_grid(grid), tmp_path / "runs")
+    assert [c.apm for c in configs if c.apm != "retrieval"] == [
+        f"bart=ck/il/seed-{n}" for n in (0, 1, 2)] * 2  # per SUM, trials in seed order
+    rec = Recorder()
+    result = run_grid(grid, tmp_path / "out", formats=["md", "csv"], runner=rec)
+    assert len(result.cells) == 8
+    md = (tmp_path / "out" / "report.md").read_text()
+    assert "bart (il)" in md and "seed-" not in md.split("|", 1)[1].split("Values")[0]
+    assert "n = 3 trials per configuration" in md
+
+
+def test_trials_glob_errors(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    from vheval.report.grid import expand_trials
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(ConfigError, match="matches no trial folder"):
+        expand_trials("bart=none/seed-*", "g.toml")
+    _trial(tmp_path / "ck", 0, seed=5)
+    with pytest.raises(ConfigError, match="seed 5, not 0"):
+        expand_trials("bart=ck/seed-*", "g.toml")
+    with pytest.raises(ConfigError, match="only a final"):
+        expand_trials("bart=c*/x", "g.toml")
+
+
 def test_cli_tables_bad_grid_exit_2(tmp_path: Path) -> None:
     out = CliRunner().invoke(app, ["tables", "--grid", str(tmp_path / "x.toml"), "--out",
                                    str(tmp_path / "o")])
@@ -172,10 +217,11 @@ def test_real_pipeline_grid_on_demo(tmp_path: Path, monkeypatch: pytest.MonkeyPa
 
     monkeypatch.setenv("VHEVAL_CACHE", str(tmp_path / "cache"))
     grid = _grid(tmp_path, """
+runs_dir = "out/runs"
 [grid]
 sum = ["oracle"]
 apm = ["retrieval", "gold"]
-seeds = [0]
+decoding_seeds = [0]
 [run]
 benchmark = "demo"
 limit = 4
@@ -190,6 +236,14 @@ progress = false
     assert second.n_reused == 2
     assert sessions == [len(json.loads((c.run_dir / "manifest.json").read_text())["sessions"])
                         for c in second.cells]  # not run (nor scored) again
+    # another --out, and a new commit since the runs were made: the reused runs stay read-only
+    before = {c.run_dir: (c.run_dir / "manifest.json").read_bytes() for c in first.cells}
+    monkeypatch.setattr("vheval.pipeline.runner.git_commit", lambda *a, **k: "f" * 40)
+    third = run_grid(grid, tmp_path / "elsewhere", formats=["md"])
+    assert third.n_reused == 2
+    assert {d: (d / "manifest.json").read_bytes() for d in before} == before
     gold = next(c.run_dir for c in first.cells if c.config.apm == "gold")
-    assert compare_runs(gold, gold).ok
+    same = compare_runs(gold, gold)
+    assert same.rows and all(r.verdict == "same" and r.delta == 0 for r in same.rows
+                             if r.delta is not None)
     assert "Per-environment results" in (tmp_path / "out" / "report.md").read_text()

@@ -41,15 +41,20 @@ def package_versions() -> dict[str, str | None]:
 
 
 def git_commit(start: Path | None = None) -> str | None:
-    """The source tree's git commit (with ``-dirty`` when modified), or None outside git."""
+    """The source tree's git commit (with ``-dirty`` when modified), or None outside git.
+
+    Changes under ``reports/`` do not count: that is where committed run outputs live, and
+    regenerating them (``rm -rf reports/demo && vheval tables ...``) must not stamp the new
+    manifests ``-dirty`` for deleting their own old copies.
+    """
     where = start or Path(__file__).resolve().parent
     try:
         head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=where, capture_output=True,
                               text=True, timeout=10, check=False)
         if head.returncode != 0:
             return None
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               cwd=where, capture_output=True, text=True, timeout=10, check=False)
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no", "--",
+                                ":(top)", ":(top,exclude)reports"], cwd=where, capture_output=True, text=True, timeout=10, check=False)
     except (OSError, subprocess.SubprocessError):
         return None
     return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")

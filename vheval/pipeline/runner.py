@@ -229,7 +229,8 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
                 hint="use another --output directory, or delete that one to start over",
             )
         session = manifest["sessions"][-1]
-        rd.write_manifest(manifest)
+        if todo:  # a run with nothing left to do is only rewritten if its scores change
+            rd.write_manifest(manifest)
         save = _saver(plan, run_dir)
         train_ids = frozenset(ep.id for ep in plan.train)
         new: list[dict[str, Any]] = []
@@ -249,6 +250,13 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
             records.sort(key=lambda r: (int(r["seed"]), order.get(str(r["episode_id"]), 0)))
             digest = stable_hash(records)
             scores = _previous_scores(rd, old, digest) if not new else None
+            if scores is not None:
+                # reused as it is (e.g. another commit, or files copied with new mtimes):
+                # read-only, its manifest still says how and when it was made
+                stats = plan.models.cache
+                return RunResult(run_dir, scores, len(records), 0, stats.hits, stats.misses,
+                                 time.perf_counter() - t0, time.perf_counter() - started,
+                                 len(plan.train))
             if scores is None:
                 labels = run_labels(config.objective, config.regime, plan.models.predictor,
                                     plan.models.summarizer)

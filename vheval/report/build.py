@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vheval.errors import ConfigError
-from vheval.report.frame import load_frame, resolve_source
+from vheval.report.frame import group_runs, load_frame, resolve_source
 from vheval.report.layouts import build_tables
 from vheval.report.render import (
     frame_to_csv,
@@ -67,6 +67,7 @@ def write_report(
     decimals: int = 2,
     max_episodes: int = 2000,
     image_roots: Sequence[str | Path] = (),
+    separate: bool = False,
 ) -> ReportFiles:
     """Read runs and write every requested format under ``out``.
 
@@ -75,12 +76,35 @@ def write_report(
         formats: any of :data:`FORMATS`.
         max_episodes: most episodes in the HTML episode browser (the page says when it cut).
         image_roots: folders besides each run dir that observation images may come from.
+        separate: runs on different benchmarks / semantics profiles / episode sets get their
+            own report each, under ``out/<benchmark>-<semantics>[-k]/`` (default: refuse them).
 
     Raises:
-        ConfigError: no runs or an unknown format. DataError: a malformed run file.
+        ConfigError: no runs, an unknown format, or (without ``separate``) runs that would mix
+            benchmarks, semantics profiles or episode sets. DataError: a malformed run file.
     """
     formats = parse_formats(formats)
     out = Path(out)
+    if separate:
+        groups = group_runs(paths)
+        if len(groups) > 1:
+            files: list[Path] = []
+            tables: list[str] = []
+            skipped: list[tuple[str, str]] = []
+            used: dict[str, int] = {}
+            for info, members in groups:
+                slug = f"{info.benchmark}-{info.semantics}"
+                used[slug] = used.get(slug, 0) + 1
+                sub = slug if used[slug] == 1 else f"{slug}-{used[slug]}"
+                part = write_report(members, out / sub, formats=formats,
+                                    title=f"{title} ({info.benchmark}, {info.semantics}, "
+                                          f"{info.episodes})",
+                                    decimals=decimals, max_episodes=max_episodes,
+                                    image_roots=image_roots)
+                files += part.files
+                tables += [f"{sub}/{t}" for t in part.tables]
+                skipped += [(f"{sub}/{t}", r) for t, r in part.skipped]
+            return ReportFiles(out, tuple(files), tuple(tables), tuple(skipped))
     frame = load_frame(paths)
     tableset = build_tables(frame, decimals=decimals)
     files: list[Path] = []

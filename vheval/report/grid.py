@@ -1,14 +1,17 @@
 """``vheval tables --grid``: expand a grid of configurations into runs, reuse finished ones, report.
 
 A grid TOML names lists under ``[grid]`` (``sum``, ``apm``, ``objective``, ``regime``; and
-``envs``, ``seeds``, ``split`` shared by every cell) and any other ``RunConfig`` setting under
+``envs``, ``decoding_seeds``, ``split`` shared by every cell) and any other ``RunConfig`` setting under
 ``[run]``. Each (sum, apm, objective, regime) cell is one ``vheval.pipeline.RunConfig``; its run
 directory lives under ``runs_dir`` (default ``OUT/runs``). Every cell goes through
 ``vheval.pipeline.run``, which returns a finished run untouched when nothing that affects it
 changed (settings hash, data and training hashes, versions, commit, checkpoints, records digest:
 nothing loaded, run or scored) and otherwise resumes it; cells with the same settings hash are
 expanded once. Then every table, the HTML report and ``grid_manifest.json`` are written under
-``OUT``. See docs/design/report.md.
+``OUT``. A model spec whose path ends in ``seed-*`` (``bart=ckpt/apm-il/seed-*``) names the
+trials of one configuration (the checkpoints ``vheval train --seeds`` writes): it expands to one
+cell per ``seed-N`` folder, and the tables pool them (mean ± std across trials). See
+docs/design/report.md.
 """
 
 from __future__ import annotations
@@ -35,7 +38,8 @@ __all__ = ["GridCell", "GridResult", "GridSpec", "RunOutcome", "expand_grid", "l
 _AXES = ("sum", "apm", "objective", "regime")
 #: an objective / regime the pipeline infers (the default when a grid does not set them)
 AUTO = "auto"
-_SHARED = ("envs", "seeds", "split")
+_SHARED = ("envs", "decoding_seeds", "split")
+_TRIAL_GLOB = "seed-*"
 _TOP = {"name", "title", "runs_dir", "grid", "run", "cells"}
 
 
@@ -113,6 +117,13 @@ def load_grid(path: str | Path) -> GridSpec:
     run = doc.get("run", {})
     if not isinstance(grid, dict) or not isinstance(run, dict):
         raise ConfigError(f"{path}: [grid] and [run] must be tables")
+    if "seeds" in grid:
+        raise ConfigError(
+            f"{path}: [grid] seeds is ambiguous: trials (independent training runs) and "
+            "decoding seeds are different axes",
+            hint="name a configuration's trials in the model spec (apm = "
+                 "[\"bart=ckpt/apm-il/seed-*\"], written by `vheval train --seeds 0,1,2`) and "
+                 "sampling-decoder seeds as decoding_seeds = [0, 1, 2]")
     bad = sorted(set(grid) - set(_AXES) - set(_SHARED))
     if bad:
         raise ConfigError(f"{path}: unknown [grid] key(s) {', '.join(bad)}",
@@ -143,9 +154,10 @@ def load_grid(path: str | Path) -> GridSpec:
         raise ConfigError(f"{path}: grid.split must be one of all, in-distribution, novel "
                           "(every run reports per-split rows anyway)")
     shared = {**run, "split": split}
-    for key in ("envs", "seeds"):
-        if key in grid:
-            shared[key] = grid[key]
+    if "envs" in grid:
+        shared["envs"] = grid["envs"]
+    if "decoding_seeds" in grid:
+        shared["seeds"] = grid["decoding_seeds"]
     name = doc.get("name", path.stem)
     runs_dir = doc.get("runs_dir")
     if not isinstance(name, str) or (runs_dir is not None and not isinstance(runs_dir, str)):
@@ -156,17 +168,62 @@ def load_grid(path: str | Path) -> GridSpec:
                     hashlib.sha256(raw).hexdigest())
 
 
-def expand_grid(spec: GridSpec, runs_dir: Path) -> list[RunConfig]:
-    """One ``RunConfig`` per (sum, apm, objective, regime), output under ``runs_dir``.
+def expand_trials(spec: str, where: str) -> tuple[str, ...]:
+    """``NAME=DIR/seed-*`` -> every ``NAME=DIR/seed-N`` folder, ordered by N; other specs as is.
 
-    Duplicates (same config hash) are expanded once.
+    Each trial folder must hold a ``training_card.json`` whose ``seed`` is N (so a copied or
+    renamed folder cannot pose as another trial).
+
+    Raises:
+        ConfigError: no folder matches, or a card is missing or disagrees (names the folder).
+    """
+    name, sep, arg = spec.partition("=")
+    if not sep or "*" not in arg:
+        return (spec,)
+    root = Path(arg)
+    if root.name != _TRIAL_GLOB or "*" in str(root.parent):
+        raise ConfigError(f"{where}: {spec!r}: only a final 'seed-*' may be a pattern (the "
+                          "trials DIR/seed-N that `vheval train --seeds` writes)")
+    found: list[tuple[int, Path]] = []
+    for folder in root.parent.glob(_TRIAL_GLOB):
+        tail = folder.name[len("seed-"):]
+        if folder.is_dir() and tail.isdigit():
+            found.append((int(tail), folder))
+    if not found:
+        raise ConfigError(f"{where}: {spec!r} matches no trial folder {root.parent}/seed-N",
+                          hint="train them with `vheval train ... --seeds 0,1,2 --out "
+                               f"{root.parent}` (paths are relative to the working directory)")
+    out = []
+    for n, folder in sorted(found):
+        card = folder / "training_card.json"
+        try:
+            seed = json.loads(card.read_text(encoding="utf-8")).get("seed")
+        except (OSError, json.JSONDecodeError, AttributeError):
+            raise ConfigError(f"{where}: trial {folder} has no readable training_card.json",
+                              hint="every trial folder is a checkpoint written by vheval "
+                                   "train") from None
+        if seed != n:
+            raise ConfigError(f"{where}: trial folder {folder} holds a checkpoint trained with "
+                              f"seed {seed!r}, not {n}", hint="rename the folder or retrain it")
+        out.append(f"{name}={folder.as_posix()}")
+    return tuple(out)
+
+
+def expand_grid(spec: GridSpec, runs_dir: Path) -> list[RunConfig]:
+    """One ``RunConfig`` per (sum, apm, objective, regime) and trial, output under ``runs_dir``.
+
+    ``seed-*`` specs expand to their trials (:func:`expand_trials`); duplicates (same config
+    hash) are expanded once.
     """
     from vheval.pipeline import RunConfig
 
     out: list[RunConfig] = []
     seen: set[str] = set()
+    where = str(spec.path)
     combos = [values for sub in spec.axes
-              for values in itertools.product(*(sub[k] for k in _AXES))]
+              for values in itertools.product(*(
+                  [t for v in sub[k] for t in expand_trials(v, where)] if k in ("sum", "apm")
+                  else sub[k] for k in _AXES))]
     for values in combos:
         # "auto" labels are left to the pipeline (the APM checkpoint's training card, or
         # none / n/a for baselines; see vheval.pipeline.labels)
