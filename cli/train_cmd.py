@@ -18,6 +18,21 @@ _Bench = Annotated[str, typer.Option(help="Benchmark name (demo, vh7).")]
 _Summ = Annotated[str, typer.Option(help="Summaries: oracle | reference.")]
 _Threads = Annotated[int, typer.Option(help="Torch CPU threads (1 measured fastest).")]
 _Quiet = Annotated[bool, typer.Option("--no-progress", help="No progress bar.")]
+_Seeds = Annotated[str | None, typer.Option(
+    "--seeds", help="Train one trial per seed (comma list, e.g. 0,1,2) into OUT/seed-N, each "
+                    "with its card; an --init folder of trials gives trial N its seed-N.")]
+
+
+def _trials(out: Path, init: str, seed: int, seeds: str | None) -> list[tuple[int, Path, str]]:
+    """(seed, out, init) per training run: one, or one per ``--seeds`` trial."""
+    if seeds is None:
+        return [(seed, out, init)]
+    from vheval.errors import ConfigError
+    from vheval.models.train.loop import parse_seeds, trial_plan
+
+    if seed != 0:
+        raise ConfigError("pass either --seed or --seeds, not both")
+    return [(t.seed, t.out, t.init) for t in trial_plan(out, parse_seeds(seeds), init)]
 
 
 def _report(card: dict[str, Any], out: Path, as_json: bool) -> None:
@@ -50,6 +65,7 @@ def train_sum(
     batch_size: _Batch = None,
     label_smoothing: Annotated[float, typer.Option(help="Cross-entropy label smoothing.")] = 0.0,
     seed: _Seed = 0,
+    seeds: _Seeds = None,
     threads: _Threads = 1,
     no_progress: _Quiet = False,
     as_json: JsonOpt = False,
@@ -58,11 +74,13 @@ def train_sum(
     from vheval.models.train.sum import sum_settings
     from vheval.models.train.sum import train_sum as run
 
-    settings = sum_settings(out, arch=arch, init=init, benchmark=benchmark, data=data, view=view,
-                            summaries=summaries, steps=steps, lr=lr, batch_size=batch_size,
-                            label_smoothing=label_smoothing, seed=seed, threads=threads)
-    report = run(settings, progress=not no_progress)
-    _report(report.card, report.out, as_json)
+    for t_seed, t_out, t_init in _trials(out, init, seed, seeds):
+        settings = sum_settings(t_out, arch=arch, init=t_init, benchmark=benchmark, data=data,
+                                view=view, summaries=summaries, steps=steps, lr=lr,
+                                batch_size=batch_size, label_smoothing=label_smoothing,
+                                seed=t_seed, threads=threads)
+        report = run(settings, progress=not no_progress)
+        _report(report.card, report.out, as_json)
 
 
 def train_apm(
@@ -85,6 +103,7 @@ def train_apm(
     label_smoothing: Annotated[float, typer.Option(help="Imitation label smoothing.")] = 0.1,
     no_grammar: Annotated[bool, typer.Option("--no-grammar", help="Unconstrained decoding.")] = False,
     seed: _Seed = 0,
+    seeds: _Seeds = None,
     threads: _Threads = 1,
     no_progress: _Quiet = False,
     as_json: JsonOpt = False,
@@ -93,14 +112,15 @@ def train_apm(
     from vheval.models.train.apm import apm_settings
     from vheval.models.train.apm import train_apm as run
 
-    settings = apm_settings(
-        out, arch=arch, init=init, objective=objective, benchmark=benchmark, data=data,
-        summaries=summaries, mode=mode, reward=reward, baseline=baseline, samples=samples,
-        sampling=sampling, steps=steps, lr=lr, batch_size=batch_size, seed=seed,
-        label_smoothing=label_smoothing, il_weight=il_weight, grammar=not no_grammar,
-        threads=threads)
-    report = run(settings, progress=not no_progress)
-    _report(report.card, report.out, as_json)
+    for t_seed, t_out, t_init in _trials(out, init, seed, seeds):
+        settings = apm_settings(
+            t_out, arch=arch, init=t_init, objective=objective, benchmark=benchmark, data=data,
+            summaries=summaries, mode=mode, reward=reward, baseline=baseline, samples=samples,
+            sampling=sampling, steps=steps, lr=lr, batch_size=batch_size, seed=t_seed,
+            label_smoothing=label_smoothing, il_weight=il_weight, grammar=not no_grammar,
+            threads=threads)
+        report = run(settings, progress=not no_progress)
+        _report(report.card, report.out, as_json)
 
 
 def register(app: typer.Typer, *, data: typer.Typer, bench: typer.Typer, setup: typer.Typer,

@@ -26,11 +26,15 @@ if TYPE_CHECKING:
 
 __all__ = [
     "CHECKPOINT_DIR",
+    "MAX_TRIALS",
     "LoopConfig",
     "LoopResult",
     "StepOutput",
+    "Trial",
     "TrainingDiverged",
     "batch_indices",
+    "parse_seeds",
+    "trial_plan",
     "run_loop",
     "seed_everything",
 ]
@@ -41,6 +45,64 @@ _STATE = "trainer_state.pt"
 _META = "trainer_state.json"
 
 T = TypeVar("T")
+
+
+#: the most trials one ``vheval train --seeds`` call trains (each is a full training run)
+MAX_TRIALS = 32
+
+
+@dataclass(frozen=True, slots=True)
+class Trial:
+    """One training run of a ``--seeds`` call: its seed, output folder and initialisation."""
+
+    seed: int
+    out: Path
+    init: str
+
+
+def parse_seeds(text: str) -> tuple[int, ...]:
+    """``"0,1,2"`` -> ``(0, 1, 2)``; each seed in [0, 2**32), at most :data:`MAX_TRIALS`.
+
+    Raises:
+        ConfigError: not a comma list of distinct integers in range.
+
+    Example:
+        >>> parse_seeds("0, 1,2")
+        (0, 1, 2)
+    """
+    items = [t.strip() for t in text.split(",") if t.strip()]
+    try:
+        seeds = tuple(int(t) for t in items)
+    except ValueError:
+        raise ConfigError(f"--seeds must be a comma list of integers, got {text!r}") from None
+    if not seeds or len(set(seeds)) != len(seeds):
+        raise ConfigError(f"--seeds must list distinct seeds, got {text!r}")
+    if any(not 0 <= s < 2**32 for s in seeds) or len(seeds) > MAX_TRIALS:
+        raise ConfigError(f"--seeds: each seed must be in [0, 2^32) and at most {MAX_TRIALS} "
+                          f"of them, got {text!r}")
+    return seeds
+
+
+def trial_plan(out: Path, seeds: tuple[int, ...], init: str) -> list[Trial]:
+    """The trials ``out/seed-N``; an ``init`` folder of trials (``init/seed-N`` exist, as for
+    REINFORCE from imitation trials) gives trial N the init ``init/seed-N``.
+
+    Raises:
+        ConfigError: ``init`` holds trials but not one for a requested seed.
+    """
+    root = Path(init)
+    has_trials = init != "tiny" and root.is_dir() and any(root.glob("seed-*"))
+    plan = []
+    for seed in seeds:
+        start = init
+        if has_trials:
+            if not (root / f"seed-{seed}").is_dir():
+                raise ConfigError(f"--init {init} holds trials but no seed-{seed}",
+                                  hint="train that trial first, or pass --seeds with the "
+                                       "seeds it has")
+            start = str(root / f"seed-{seed}")
+        plan.append(Trial(seed, out / f"seed-{seed}", start))
+    return plan
 
 
 class TrainingDiverged(VhevalError):
