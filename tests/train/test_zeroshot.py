@@ -25,7 +25,7 @@ def _vocab(folder: Path) -> dict[str, int]:
 def test_zeroshot_card_and_tokenizer(zeroshot: str, trained: str) -> None:
     card = read_card(ROOT / zeroshot)
     assert card is not None
-    assert (card["regime"], card["objective"]) == ("zero-shot", "none")
+    assert (card["regime"], card["objective"]) == ("untrained (random init)", "none")
     assert "random-init tiny" in card["note"]
     assert card["init"] == {"checkpoint": "tiny", "seed": 0}
     assert card["elapsed_s"] is None
@@ -41,7 +41,7 @@ def test_zeroshot_apm_declares_no_grammar_and_is_labelled_zero_shot() -> None:
     card = read_card(ROOT / "apm-bart-zeroshot")
     assert card is not None and card["decoding"]["grammar"] is False
     apm = build_predictor(f"bart={ROOT / 'apm-bart-zeroshot'}")
-    assert run_labels(None, None, apm) == ("none", "zero-shot")
+    assert run_labels(None, None, apm) == ("none", "untrained (random init)")
     # untrained: nothing executable on the held-out validation episodes
     assert card["final_validation"]["executable"] == 0.0
 

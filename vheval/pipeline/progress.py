@@ -75,32 +75,46 @@ def summary_table(scores: Mapping[str, Any], *, title: str = "") -> Table:
     ]
     acc: dict[tuple[str, str, str], list[float | None]] = {}
     ns: dict[str, int] = {}
+    by_seed: dict[tuple[str, str, int], list[float | None]] = {}
     for row in rows:
         if row["split"] != "all":
             continue
         acc.setdefault((row["env"], row["target"], row["metric"]), []).append(row["value"])
         ns[row["env"]] = row["n"]
-    envs = sorted({env for env, _, _ in acc if env != "all"},
-                  key=lambda e: (len(e), e)) + ["all"]
+        if row["env"] != "all":
+            by_seed.setdefault((row["target"], row["metric"], int(row["seed"])),
+                               []).append(row["value"])
+    # the tables' Average: per seed the unweighted mean over environments, then over seeds
+    # (any unavailable environment makes it n/a, as in the tables)
+    for (target, metric, _), values in sorted(by_seed.items()):
+        mean = None if any(v is None for v in values) else sum(values) / len(values)  # type: ignore[arg-type]
+        acc.setdefault(("Average", target, metric), []).append(mean)
+    envs = sorted({env for env, _, _ in acc if env not in ("all", "Average")},
+                  key=lambda e: (len(e), e)) + ["Average", "all"]
     refs = scores.get("caption_references") or ["authored"]
     ref_note = ("references" if refs == ["authored"]
                 else "the oracle's scene text (no authored references)" if refs == ["oracle-text"]
                 else "authored references or the oracle's scene text")
     table = Table(title=title or None, show_lines=False,
                   caption=f"x100; program metrics: APM vs gold; SUM: captions vs {ref_note}; "
-                  "CIDEr per env")
+                  "CIDEr per env; Average = unweighted mean over environments (as in the "
+                  "tables); all (pooled) = every episode counted once")
     table.add_column("env")
     table.add_column("n", justify="right")
     for target, metric, label in columns:
         if any((e, target, metric) in acc for e in envs):
             table.add_column(label, justify="right")
     for env in envs:
-        cells = [env if env != "all" else "[bold]all[/]", str(ns.get(env, 0))]
+        label = {"all": "all (pooled)", "Average": "[bold]Average[/]"}.get(env, env)
+        cells = [label, str(ns.get(env, 0)) if env != "Average" else ""]
         for target, metric, _ in columns:
             if not any((e, target, metric) in acc for e in envs):
                 continue
             values = acc.get((env, target, metric), [])
             known = [v for v in values if v is not None]
+            if env == "Average" and len(known) != len(values):
+                cells.append("n/a")
+                continue
             cells.append(_pct(sum(known) / len(known)) if known else "n/a")
         table.add_row(*cells)
     return table

@@ -3,8 +3,9 @@
 The seed paper's zero-shot rows use public pretrained checkpoints, which need the network. The
 offline substitute bundled in ``checkpoints/`` is the untrained tiny model: the same tokenizer
 and the same seeded random initialisation that ``vheval train apm|sum --init tiny`` starts
-from, saved without a single optimiser step. Its card says ``regime: "zero-shot"``,
-``objective: "none"``, so the zero-shot vs fine-tuned tables compare the fine-tuned checkpoints
+from, saved without a single optimiser step. Its card says ``regime: "untrained (random init)"``
+(not "zero-shot", which names a *pretrained* checkpoint used without fine-tuning) and
+``objective: "none"``, so the untrained vs fine-tuned tables compare the fine-tuned checkpoints
 with their own starting point. The APM card declares no decoding grammar (a grammar's verb
 arities are learned from training programs, which a zero-shot model has not seen).
 
@@ -26,6 +27,9 @@ from .data import caption_examples, data_hash, split_episodes
 from .evaluate import episode_contexts, score_programs
 from .imitation import predict_programs
 from .sum import _init, benchmark_geometry, sum_settings
+
+#: the regime of a model no optimiser step has touched (tables: "untrained (random init)")
+UNTRAINED = "untrained (random init)"
 
 if TYPE_CHECKING:
     from vheval.data.episode import Episode
@@ -69,7 +73,7 @@ def build_zeroshot_apm(out: Path, *, arch: str = "bart", seed: int = 0,
     model.save_pretrained(out, safe_serialization=True)
     tokenizer.save_pretrained(out)
     card = {
-        "kind": "apm", "arch": arch, "objective": "none", "regime": "zero-shot", "note": NOTE,
+        "kind": "apm", "arch": arch, "objective": "none", "regime": UNTRAINED, "note": NOTE,
         "init": init_info, "seed": seed,
         "data": {"benchmark": benchmark, "tokenizer_texts_hash": data_hash(train),
                  "n_train": 0, "n_val": len(val), "summaries": settings.summaries,
@@ -105,7 +109,7 @@ def build_zeroshot_sum(out: Path, *, arch: str = "blip", seed: int = 0,
     captioner.tokenizer.save_pretrained(out)
     captioner.processor.save_pretrained(out)
     card = {
-        "kind": "sum", "arch": arch, "objective": "none", "regime": "zero-shot", "note": NOTE,
+        "kind": "sum", "arch": arch, "objective": "none", "regime": UNTRAINED, "note": NOTE,
         "init": info, "seed": seed,
         "data": {"benchmark": benchmark, "tokenizer_texts_hash": data_hash(train), "n_train": 0,
                  "view": settings.view, "summaries": settings.summaries},
