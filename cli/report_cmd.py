@@ -58,8 +58,11 @@ def tables(
 
 
 def compare(
-    baseline: Annotated[Path, typer.Argument(help="Baseline run directory or scores.json.")],
-    current: Annotated[Path, typer.Argument(help="Current run directory or scores.json.")],
+    baseline: Annotated[str, typer.Argument(
+        help="Baseline run directory or scores.json; several trials of one configuration as a "
+             "comma list or a quoted glob ('runs/il-seed-*').")],
+    current: Annotated[str, typer.Argument(
+        help="Current run directory or scores.json (or its trials, as for BASELINE).")],
     metric: Annotated[list[str] | None, typer.Option(
         "--metric", help="Metric to gate on (repeatable; TARGET.METRIC to disambiguate).")] = None,
     tolerance: Annotated[float, typer.Option(
@@ -69,7 +72,10 @@ def compare(
         help="Also write the comparison as Markdown (e.g. $GITHUB_STEP_SUMMARY).")] = None,
     seed: Annotated[int, typer.Option(help="Bootstrap seed.")] = 0,
 ) -> None:
-    """Compare CURRENT with BASELINE; exit 1 when a metric is significantly worse."""
+    """Compare CURRENT with BASELINE; exit 1 when a metric is significantly worse.
+
+    Episodes are paired; with several trials on a side its trials are resampled too (the
+    caption says which bootstrap ran)."""
     from vheval.report import compare_runs, render_comparison_markdown
 
     result = compare_runs(baseline, current, metrics=metric, tolerance=tolerance, alpha=alpha,

@@ -195,3 +195,52 @@ def test_text_metric_interval_only_when_corpus_is_mean_of_items(make_run) -> Non
     bleu = _row(res, "Bleu_4", target="program")
     assert bleu.method == "delta-only" and bleu.low is None
     assert _row(res, "ROUGE_L", "env1", "program").method == "delta-only"
+
+
+def _trials(make_run, prefix: str, qualities: list[float], seed: int) -> list[Path]:
+    return [make_run(f"{prefix}{i}", apm=f"bart=ck/{prefix}/seed-{i}",
+                     records=make_records(("env1", "env2"), (0,), 30, random.Random(seed + i),
+                                          quality=q), seed=seed + i)
+            for i, q in enumerate(qualities)]
+
+
+def test_trial_aware_compare_resamples_episodes_and_trials(make_run, tmp_path: Path) -> None:
+    base = _trials(make_run, "b", [0.7, 0.7, 0.7], 10)
+    worse = _trials(make_run, "w", [0.2, 0.25, 0.3], 20)
+    result = compare_runs(base, worse, seed=1, n_resamples=2000)
+    row = _row(result, "exec_rate")
+    assert row.method == "paired-bootstrap+trials" and result.trials == (3, 3)
+    assert "over trials (3 baseline, 3 current" in result.note
+    assert row.verdict == "regression" and not result.ok
+    # the value is the mean over trials of each trial's mean
+    per_trial = [np.mean([json.loads(x)["exec_rate"] for x in
+                          (r / "records.jsonl").read_text().splitlines()]) for r in worse]
+    assert row.current == pytest.approx(np.mean(per_trial), abs=1e-12)
+    # the same trials against themselves: every delta 0, verdict same
+    same = compare_runs(base, [str(p) for p in base], n_resamples=500)
+    assert same.ok and all(r.delta in (0.0, None) and r.verdict in ("same", "n/a")
+                           for r in same.rows)
+    # trial spread widens the interval compared with one pooled trial of the same episodes
+    spread = _trials(make_run, "s", [0.1, 0.9, 0.5], 30)
+    wide = _row(compare_runs(base, spread, seed=2, n_resamples=2000), "exec_rate")
+    narrow = _row(compare_runs(base[:1], spread[2:], seed=2, n_resamples=2000), "exec_rate")
+    assert narrow.method == "paired-bootstrap"
+    assert (wide.high - wide.low) > (narrow.high - narrow.low)
+
+
+def test_trial_globs_on_the_cli(make_run, tmp_path: Path) -> None:
+    base = _trials(make_run, "b", [0.7, 0.7], 10)
+    cur = _trials(make_run, "c", [0.7, 0.7], 10)
+    res = runner.invoke(app, ["compare", str(base[0].parent / "b*"),
+                              f"{cur[0]},{cur[1]}", "--metric", "exec_rate"])
+    assert res.exit_code == 0, res.output
+    assert "trials (2 baseline, 2 current" in " ".join(res.output.split())
+    none = runner.invoke(app, ["compare", str(tmp_path / "nothing*"), str(cur[0])])
+    assert none.exit_code == 2 and "matches no run directory" in none.output
+
+
+def test_trials_on_different_episodes_refused(make_run) -> None:
+    a = make_run("t0", records=make_records(("env1",), (0,), 5, random.Random(1)))
+    b = make_run("t1", records=make_records(("env1",), (0,), 4, random.Random(2)), seed=2)
+    with pytest.raises(ConfigError, match="different \\(episode, seed\\) pairs"):
+        compare_runs([a, b], a)

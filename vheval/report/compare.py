@@ -1,11 +1,13 @@
 """Run-vs-baseline comparison: the CI gate behind ``vheval compare``.
 
-Per (target, metric, env) on split ``all``: the delta ``current - baseline`` (seed means), and,
-for metrics that are means over episodes (execution metrics and ``error:<category>`` fractions)
-when both sides are run directories with the same (episode, seed) pairs, a paired bootstrap
-interval over episodes (``vheval.metrics.paired_bootstrap``; each episode's value is its mean
-over seeds). Corpus-level text metrics, and any comparison of bare ``scores.json`` files, get the
-delta only, and the result says so. See docs/design/report.md for the verdict rules.
+Per (target, metric, env) on split ``all``: the delta ``current - baseline`` (each side's mean
+over its trials of each trial's decoding-seed mean), and, for metrics that are means over
+episodes (execution metrics and ``error:<category>`` fractions) when both sides are run
+directories with the same (episode, seed) pairs, a bootstrap interval: episodes are resampled
+jointly (paired) and, when a side has several trials (training runs of one configuration, e.g.
+``runs/il-seed-*``), its trials are resampled too (``vheval.metrics.stats.trial_bootstrap``);
+each row says which. Corpus-level text metrics, and any comparison of bare ``scores.json``
+files, get the delta only, and the result says so. See docs/design/report.md.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from vheval.errors import ConfigError
-from vheval.metrics.stats import paired_bootstrap
+from vheval.metrics.stats import trial_bootstrap
 from vheval.report.frame import (
     RunSource,
     iter_records,
@@ -41,7 +43,7 @@ __all__ = [
 EPISODE_METRICS = ("exec_rate", "executable", "success", "gcr")
 
 Verdict = Literal["regression", "worse", "same", "improved", "n/a"]
-Method = Literal["paired-bootstrap", "delta-only"]
+Method = Literal["paired-bootstrap", "paired-bootstrap+trials", "delta-only"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -82,6 +84,8 @@ class Comparison:
     paired: bool
     """Whether records were paired (both sides run dirs with the same episodes)."""
     note: str
+    trials: tuple[int, int] = (1, 1)
+    """Trials (runs) on the baseline and the current side."""
 
     @property
     def regressions(self) -> tuple[MetricDelta, ...]:
@@ -102,11 +106,68 @@ class _Side:
     items: dict[tuple[str, str], dict[tuple[str, int], float]]
 
 
-def _load(path: str | Path) -> _Side:
+def _load_one(path: str | Path) -> _Side:
     source = resolve_source(path)
     frame = read_scores(source.scores)
     records = None if source.records is None else tuple(iter_records(source.records))
     return _Side(source, frame[frame["split"] == "all"], records, read_items(source.scores))
+
+
+@dataclass(frozen=True, slots=True)
+class _Group:
+    """One side of a comparison: one run per trial (a single run is one trial)."""
+
+    trials: tuple[_Side, ...]
+
+    @property
+    def records(self) -> tuple[tuple[dict[str, Any], ...], ...] | None:
+        if any(t.records is None for t in self.trials):
+            return None
+        return tuple(t.records for t in self.trials)  # type: ignore[misc]
+
+    @property
+    def scores(self) -> pd.DataFrame:
+        return self.trials[0].scores
+
+
+def expand_side(spec: str | Path | Sequence[str | Path]) -> list[Path]:
+    """A side of a comparison: a run dir / scores.json, a comma list of them, or a glob
+    pattern (``'runs/il-seed-*'``, quoted so the shell leaves it) for several trials.
+
+    Raises:
+        ConfigError: a pattern matches nothing.
+    """
+    import glob
+
+    items: list[str | Path] = list(spec) if isinstance(spec, list | tuple) else [spec]
+    out: list[Path] = []
+    for item in items:
+        for part in (str(item).split(",") if "," in str(item) else [str(item)]):
+            if any(ch in part for ch in "*?["):
+                hits = sorted(glob.glob(part))
+                if not hits:
+                    raise ConfigError(f"{part!r} matches no run directory")
+                out += [Path(h) for h in hits]
+            elif part:
+                out.append(Path(part))
+    if not out:
+        raise ConfigError("expected a run directory or scores.json on each side")
+    return out
+
+
+def _load(spec: str | Path | Sequence[str | Path]) -> _Group:
+    trials = tuple(_load_one(p) for p in expand_side(spec))
+    first = trials[0]
+    for other in trials[1:]:
+        if (first.records is None) != (other.records is None):
+            raise ConfigError(f"{first.source.scores} and {other.source.scores}: trials of one "
+                              "side must all be run directories or all be scores.json files")
+        if first.records is not None and other.records is not None \
+                and _pairs(first.records) != _pairs(other.records):
+            raise ConfigError(f"trials {first.source.run_dir} and {other.source.run_dir} cover "
+                              "different (episode, seed) pairs",
+                              hint="trials of a configuration are evaluated on the same episodes")
+    return _Group(trials)
 
 
 _FRACTIONS = ("error:", "failure_stage:")
@@ -155,9 +216,9 @@ def _pairs(records: Sequence[Mapping[str, Any]]) -> set[tuple[str, int]]:
     return {(str(r["episode_id"]), int(r["seed"])) for r in records}
 
 
-def _check_same_episodes(base: _Side, cur: _Side) -> None:
+def _check_same_episodes(base: _Group, cur: _Group) -> None:
     if base.records is not None and cur.records is not None:
-        a, b = _pairs(base.records), _pairs(cur.records)
+        a, b = _pairs(base.records[0]), _pairs(cur.records[0])
         if a != b:
             only_a, only_b = sorted(a - b), sorted(b - a)
             example = (only_a or only_b)[0]
@@ -221,8 +282,8 @@ def _verdict(delta: float | None, low: float | None, high: float | None, higher:
 
 
 def compare_runs(
-    baseline: str | Path,
-    current: str | Path,
+    baseline: str | Path | Sequence[str | Path],
+    current: str | Path | Sequence[str | Path],
     *,
     metrics: Sequence[str] | None = None,
     tolerance: float = 0.0,
@@ -230,7 +291,8 @@ def compare_runs(
     seed: int = 0,
     n_resamples: int = 10_000,
 ) -> Comparison:
-    """Compare ``current`` against ``baseline`` (each a run dir or a ``scores.json``).
+    """Compare ``current`` against ``baseline`` (each a run dir or ``scores.json``, or the
+    trials of one configuration: a list, a comma list or a glob pattern of them).
 
     Args:
         metrics: metric names (``exec_rate``, ``Bleu_4``, ``caption.Bleu_4``); default every
@@ -263,19 +325,37 @@ def compare_runs(
                 None if np.isnan(vals).any() else float(vals.mean()))
         return out
 
-    b_vals, c_vals = seed_mean(base.scores), seed_mean(cur.scores)
+    def trial_mean(group: _Group) -> dict[tuple[str, str, str], float | None]:
+        per = [seed_mean(t.scores) for t in group.trials]
+        out: dict[tuple[str, str, str], float | None] = {}
+        for key in set.intersection(*(set(p) for p in per)):
+            vals = [p[key] for p in per]
+            out[key] = None if any(v is None for v in vals) else float(np.mean(vals))  # type: ignore[arg-type]
+        return out
+
+    b_vals, c_vals = trial_mean(base), trial_mean(cur)
     rows: list[MetricDelta] = []
     for key in sorted(set(b_vals) & set(c_vals), key=_order):
         if key[:2] not in wanted:
             continue
         rows.append(_row(key, b_vals[key], c_vals[key], base, cur, paired, tolerance, alpha,
                          seed, n_resamples))
-    note = ("paired bootstrap over episodes for per-episode metrics (and for text metrics whose "
-            "corpus value is the mean of their sentence scores, at env all); other corpus-level "
-            "text metrics: delta only" if paired else
+    nb, nc = len(base.trials), len(cur.trials)
+    how = ("paired bootstrap over episodes" if nb == nc == 1 else
+           f"bootstrap over episodes (paired) and over trials ({nb} baseline, {nc} current, "
+           "resampled per side)")
+    note = (f"{how} for per-episode metrics (and for text metrics whose corpus value is the "
+            "mean of their sentence scores, at env all); other corpus-level text metrics: "
+            "delta only" if paired else
             "delta only: at least one side has no records.jsonl, so no per-episode pairing")
-    return Comparison(str(baseline), str(current), tuple(rows), tolerance, alpha, seed,
-                      n_resamples, paired, note)
+    return Comparison(_name(baseline, base), _name(current, cur), tuple(rows), tolerance,
+                      alpha, seed, n_resamples, paired, note, (nb, nc))
+
+
+def _name(spec: str | Path | Sequence[str | Path], group: _Group) -> str:
+    if len(group.trials) == 1:
+        return str(group.trials[0].source.run_dir or group.trials[0].source.scores)
+    return str(spec) if isinstance(spec, str | Path) else ",".join(map(str, spec))
 
 
 def _order(key: tuple[str, str, str]) -> tuple[str, str, int, str]:
@@ -283,7 +363,7 @@ def _order(key: tuple[str, str, str]) -> tuple[str, str, int, str]:
     return (target, metric, 0 if env == "all" else 1, env)
 
 
-def _row(key: tuple[str, str, str], b: float | None, c: float | None, base: _Side, cur: _Side,
+def _row(key: tuple[str, str, str], b: float | None, c: float | None, base: _Group, cur: _Group,
          paired: bool, tolerance: float, alpha: float, seed: int,
          n_resamples: int) -> MetricDelta:
     target, metric, env = key
@@ -294,13 +374,15 @@ def _row(key: tuple[str, str, str], b: float | None, c: float | None, base: _Sid
                            + ("both runs" if b is None and c is None else
                               "the baseline" if b is None else "the current run"))
     episodic = target == "execution" and (metric in EPISODE_METRICS or _is_fraction(metric))
+    method: Method = ("paired-bootstrap" if len(base.trials) == len(cur.trials) == 1
+                      else "paired-bootstrap+trials")
     if paired and not episodic and env == "all":
         texts = _text_episodes(base, cur, target, metric)
         if texts is not None:
             xb, xc = texts
-            res = paired_bootstrap(xc, xb, seed=seed, n_resamples=n_resamples, alpha=alpha)
+            res = trial_bootstrap(xc, xb, seed=seed, n_resamples=n_resamples, alpha=alpha)
             return MetricDelta(target, metric, env, float(xb.mean()), float(xc.mean()),
-                               res.delta, res.low, res.high, res.n, "paired-bootstrap",
+                               res.delta, res.low, res.high, res.n, method,
                                higher, _verdict(res.delta, res.low, res.high, higher,
                                                 tolerance),
                                "over sentence-level scores (their mean is the corpus value)")
@@ -309,32 +391,32 @@ def _row(key: tuple[str, str, str], b: float | None, c: float | None, base: _Sid
                 "scores only: delta only")
         return MetricDelta(target, metric, env, b, c, c - b, None, None, None, "delta-only",
                            higher, _verdict(c - b, None, None, higher, tolerance), note)
-    eb = _per_episode(base.records, metric, env)
-    ec = _per_episode(cur.records, metric, env)
-    common = sorted(set(eb) & set(ec))
+    eb = [_per_episode(recs, metric, env) for recs in base.records]
+    ec = [_per_episode(recs, metric, env) for recs in cur.records]
+    common = sorted(set.intersection(*(set(e) for e in eb + ec)))
     if not common:
         return MetricDelta(target, metric, env, b, c, c - b, None, None, None, "delta-only",
                            higher, _verdict(c - b, None, None, higher, tolerance),
                            "no per-episode values in records: delta only")
-    xb = np.array([eb[e] for e in common])
-    xc = np.array([ec[e] for e in common])
-    res = paired_bootstrap(xc, xb, seed=seed, n_resamples=n_resamples, alpha=alpha)
+    xb = np.array([[e[k] for k in common] for e in eb])
+    xc = np.array([[e[k] for k in common] for e in ec])
+    res = trial_bootstrap(xc, xb, seed=seed, n_resamples=n_resamples, alpha=alpha)
     bm, cm = float(xb.mean()), float(xc.mean())
     return MetricDelta(target, metric, env, bm, cm, res.delta, res.low, res.high, res.n,
-                       "paired-bootstrap", higher,
+                       method, higher,
                        _verdict(res.delta, res.low, res.high, higher, tolerance), "")
 
 
-def _text_episodes(base: _Side, cur: _Side, target: str, metric: str
+def _text_episodes(base: _Group, cur: _Group, target: str, metric: str
                    ) -> tuple[np.ndarray, np.ndarray] | None:
-    """Per-episode (seed-averaged) sentence scores of both sides, or ``None``.
+    """Per-trial, per-episode (seed-averaged) sentence scores of both sides, or ``None``.
 
-    Only when both files carry ``items`` for the metric on the same (episode, seed) pairs *and*
-    each seed's corpus value is the mean of its items (ROUGE_L, CIDEr, SPICE; not corpus BLEU
-    or METEOR): then the interval is about the very number the tables show.
+    Only when every trial carries ``items`` for the metric on the same (episode, seed) pairs
+    *and* each seed's corpus value is the mean of its items (ROUGE_L, CIDEr, SPICE; not corpus
+    BLEU or METEOR): then the interval is about the very number the tables show.
     """
-    sides = []
-    for side in (base, cur):
+    all_items = []
+    for side in (*base.trials, *cur.trials):
         items = side.items.get((target, metric))
         if not items:
             return None
@@ -344,17 +426,22 @@ def _text_episodes(base: _Side, cur: _Side, target: str, metric: str
             vals = [v for (_, s), v in items.items() if s == seed_value]
             if not vals or not np.isfinite(value) or abs(float(np.mean(vals)) - value) > 1e-9:
                 return None
-        sides.append(items)
-    if set(sides[0]) != set(sides[1]):
+        all_items.append(items)
+    if any(set(i) != set(all_items[0]) for i in all_items[1:]):
         return None
-    per_ep: list[dict[str, list[float]]] = [defaultdict(list), defaultdict(list)]
-    for k, items in enumerate(sides):
-        for (episode, _), value in items.items():
-            per_ep[k][episode].append(value)
-    episodes = sorted(per_ep[0])
-    xb = np.array([np.mean(per_ep[0][e]) for e in episodes])
-    xc = np.array([np.mean(per_ep[1][e]) for e in episodes])
-    return xb, xc
+    episodes = sorted({e for e, _ in all_items[0]})
+
+    def matrix(group: list[dict[tuple[str, int], float]]) -> np.ndarray:
+        rows = []
+        for items in group:
+            per_ep: dict[str, list[float]] = defaultdict(list)
+            for (episode, _), value in items.items():
+                per_ep[episode].append(value)
+            rows.append([np.mean(per_ep[e]) for e in episodes])
+        return np.array(rows)
+
+    nb = len(base.trials)
+    return matrix(all_items[:nb]), matrix(all_items[nb:])
 
 
 def render_comparison_markdown(result: Comparison) -> str:
