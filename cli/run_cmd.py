@@ -13,7 +13,8 @@ BenchmarkOpt = Annotated[str | None, typer.Option(help="Benchmark name (demo, vh
 EnvsOpt = Annotated[str | None, typer.Option(help="Environments: 1,2,.. or env1,.. (default all).")]
 SplitOpt = Annotated[str | None, typer.Option(help="in-distribution | novel | all.")]
 EvalSetOpt = Annotated[
-    str | None, typer.Option(help="held-out (episodes no APM was fitted on, default) | all.")
+    str | None, typer.Option(help="held-out (episodes no APM was fitted on, default) | test "
+                                  "(what the tables report) | validation | all.")
 ]
 SumOpt = Annotated[
     str | None, typer.Option("--sum", help="SUM: NAME or NAME=CHECKPOINT (oracle, blip...).")
@@ -109,7 +110,7 @@ def run(
     result = run_pipeline(cfg)
     console.print(summary_table(result.scores, title=f"vheval run: {cfg.sum} -> {cfg.apm} "
                                 f"({cfg.mode} loop)"))
-    seen = "not evaluated (--eval-set all adds them)" if cfg.eval_set == "held-out" else "included"
+    seen = "included" if cfg.eval_set == "all" else "not evaluated (--eval-set all adds them)"
     console.print(f"{result.n_records} records ({result.n_new} new; cache {result.cache_hits} "
                   f"hits, {result.cache_misses} misses) in {result.elapsed_s:.1f}s; "
                   f"{result.n_train} training episodes {seen}", highlight=False)

@@ -15,7 +15,7 @@ from vheval.pipeline.progress import summary_table
 from vheval.report.frame import load_frame
 from vheval.report.layouts import table2
 
-from .conftest import make_records, scores_from
+from .conftest import make_records
 
 
 def test_terminal_average_equals_table_average_and_pooled_is_labelled(make_run) -> None:

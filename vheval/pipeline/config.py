@@ -23,12 +23,12 @@ __all__ = ["DEFAULT_METRICS", "VIEWS", "Mode", "RunConfig", "SplitChoice"]
 Mode = Literal["open", "closed"]
 SplitChoice = Literal["in-distribution", "novel", "all"]
 Device = Literal["cpu", "cuda"]
-EvalSet = Literal["held-out", "all"]
+EvalSet = Literal["held-out", "test", "validation", "all"]
 
 MODES: tuple[str, ...] = ("open", "closed")
 SPLITS: tuple[str, ...] = ("in-distribution", "novel", "all")
 DEVICES: tuple[str, ...] = ("cpu", "cuda")
-EVAL_SETS: tuple[str, ...] = ("held-out", "all")
+EVAL_SETS: tuple[str, ...] = ("held-out", "test", "validation", "all")
 VIEWS: tuple[str, ...] = ("auto", "first-person", "front-person")
 DEFAULT_METRICS: tuple[str, ...] = (
     "Bleu_1", "Bleu_2", "Bleu_3", "Bleu_4", "METEOR", "ROUGE_L", "CIDEr", "SPICE",
@@ -58,7 +58,9 @@ class RunConfig:
     """Which episodes: in-distribution, novel or all."""
     eval_set: EvalSet = "held-out"
     """``held-out``: only episodes no APM was fitted on (the held-out in-distribution episodes of
-    ``split_episodes`` plus novel tasks); ``all``: every episode (records say which were seen)."""
+    ``split_episodes`` plus novel tasks) = ``validation`` + ``test``; ``test``: the test
+    partition the tables report; ``validation``: the partition settings are chosen on;
+    ``all``: every episode (records say which were seen)."""
     sum: str = DEFAULT_SUM
     """SUM spec: a registry name or ``name=CHECKPOINT_DIR`` (default: the bundled tiny BLIP
     fine-tuned on the demo)."""

@@ -137,6 +137,8 @@ def score_records(records: Sequence[Mapping[str, Any]], config: RunConfig, *,
             "mode": config.mode,
             "view": config.view,
             "seeds": list(config.seeds),
+            "eval_set": config.eval_set,
+            "semantics": config.semantics,
         },
         "cider_scope": "per-env",
         "caption_references": sorted({str(r.get("reference_source") or "authored")

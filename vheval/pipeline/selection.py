@@ -22,7 +22,8 @@ __all__ = ["SPLIT_SEED", "VAL_FRACTION", "Selection", "episode_inputs", "referen
 _log = logging.getLogger(__name__)
 
 
-def _select(config: RunConfig, benchmark: Any, train_ids: set[str]) -> list[Episode]:
+def _select(config: RunConfig, benchmark: Any, train_ids: set[str],
+            partition: dict[str, str] | None = None) -> list[Episode]:
     episodes = list(benchmark.episodes)
     known = sorted({ep.env_id for ep in episodes} | set(getattr(benchmark, "envs", {}) or {}))
     if config.envs is not None:
@@ -36,6 +37,9 @@ def _select(config: RunConfig, benchmark: Any, train_ids: set[str]) -> list[Epis
         episodes = [ep for ep in episodes if ep.env_id in wanted]
     if config.eval_set == "held-out":
         episodes = [ep for ep in episodes if ep.id not in train_ids]
+    elif config.eval_set in ("test", "validation"):
+        parts = partition or {}
+        episodes = [ep for ep in episodes if parts.get(ep.id) == config.eval_set]
     if config.split != "all":
         episodes = [ep for ep in episodes if ep.split == config.split]
     if config.limit is not None:
@@ -79,10 +83,16 @@ def select(config: RunConfig) -> Selection:
         ConfigError, DataError: unknown benchmark or environment, empty selection.
     """
     from vheval.data import load_benchmark
+    from vheval.models.train.data import split_episodes
 
     benchmark = load_benchmark(config.benchmark, data=config.data)
-    train = training_episodes(benchmark)
-    return Selection(benchmark, train, _select(config, benchmark, {ep.id for ep in train}))
+    splits = split_episodes(list(benchmark.episodes), val_fraction=VAL_FRACTION, seed=SPLIT_SEED)
+    train = list(splits.train)
+    partition = {ep.id: name for name, eps in (
+        ("validation", splits.val + splits.novel), ("test", splits.test + splits.test_novel))
+        for ep in eps}
+    return Selection(benchmark, train, _select(config, benchmark, {ep.id for ep in train},
+                                               partition))
 
 
 def episode_inputs(episodes: Sequence[Episode], seed: int,

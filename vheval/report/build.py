@@ -88,7 +88,7 @@ def write_report(
     if separate:
         groups = group_runs(paths)
         if len(groups) > 1:
-            files: list[Path] = []
+            parts: list[Path] = []
             tables: list[str] = []
             skipped: list[tuple[str, str]] = []
             used: dict[str, int] = {}
@@ -101,10 +101,10 @@ def write_report(
                                           f"{info.episodes})",
                                     decimals=decimals, max_episodes=max_episodes,
                                     image_roots=image_roots)
-                files += part.files
+                parts += part.files
                 tables += [f"{sub}/{t}" for t in part.tables]
                 skipped += [(f"{sub}/{t}", r) for t, r in part.skipped]
-            return ReportFiles(out, tuple(files), tuple(tables), tuple(skipped))
+            return ReportFiles(out, tuple(parts), tuple(tables), tuple(skipped))
     frame = load_frame(paths)
     tableset = build_tables(frame, decimals=decimals)
     files: list[Path] = []

@@ -139,7 +139,7 @@ def expand_side(spec: str | Path | Sequence[str | Path]) -> list[Path]:
     """
     import glob
 
-    items: list[str | Path] = list(spec) if isinstance(spec, list | tuple) else [spec]
+    items: list[str | Path] = ([spec] if isinstance(spec, str | Path) else list(spec))
     out: list[Path] = []
     for item in items:
         for part in (str(item).split(",") if "," in str(item) else [str(item)]):

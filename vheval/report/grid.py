@@ -153,7 +153,8 @@ def load_grid(path: str | Path) -> GridSpec:
     if not isinstance(split, str):
         raise ConfigError(f"{path}: grid.split must be one of all, in-distribution, novel "
                           "(every run reports per-split rows anyway)")
-    shared = {**run, "split": split}
+    # tables report the test partition unless the grid says otherwise
+    shared = {"eval_set": "test", **run, "split": split}
     if "envs" in grid:
         shared["envs"] = grid["envs"]
     if "decoding_seeds" in grid:

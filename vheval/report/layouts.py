@@ -202,7 +202,7 @@ def _trial_counts(frame: pd.DataFrame) -> str:
     counts = frame.groupby(list(CONFIG_FIELDS), sort=True)["trial"].nunique()
     by_n: dict[int, list[str]] = {}
     for key, n in counts.items():
-        values = dict(zip(CONFIG_FIELDS, key, strict=True))  # type: ignore[arg-type]
+        values = dict(zip(CONFIG_FIELDS, key, strict=True))
         by_n.setdefault(int(n), []).append(f"{model_label(values['sum'])} + "
                                            f"{model_label(values['apm'])}")
     if list(by_n) == [1]:
@@ -219,8 +219,8 @@ def _trial_counts(frame: pd.DataFrame) -> str:
 def _caption(what: str, frame: pd.DataFrame, averaged: bool, cider: bool = False,
              blocks: Sequence[Block] = ()) -> str:
     seeds = sorted(frame["seed"].unique().tolist())
-    parts = [what, f"Values ×100, mean ± std across trials (independent training runs of a "
-                   f"configuration; sample std, ddof={DDOF}).", _trial_counts(frame)]
+    parts = [what, (f"Values ×100, mean ± std across trials (independent training runs of a "
+                   f"configuration; sample std, ddof={DDOF})."), _trial_counts(frame)]
     if len(seeds) > 1:
         parts.append(f"Each trial's value is its mean over decoding seeds {seeds}.")
     else:

@@ -382,7 +382,8 @@ def train_apm(
                  "n_train": len(train), "n_val": len(val), "summaries": settings.summaries,
                  "mode": settings.mode, "train_episodes": [e.id for e in splits.train],
                  "val_episodes": [e.id for e in splits.val],
-                 "novel_episodes_excluded": len(splits.novel)},
+                 "novel_episodes_excluded": len(splits.novel) + len(splits.test_novel),
+                 "split": splits.record()},
         "decoding": {"grammar": grammar is not None, "scene_objects": "graph",
                      "arities": arities_from_programs(grammar_targets),
                      "navigation_verbs": sorted(navigation_verbs_from_programs(

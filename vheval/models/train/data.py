@@ -1,8 +1,11 @@
 """Training data built from a benchmark: APM (input text -> program) and SUM (image -> caption).
 
-Splits keep novel tasks out of training entirely: ``train`` and ``val`` are disjoint subsets of
-the in-distribution episodes (``val`` = held-out episodes, stratified by environment and chosen
-by a seeded hash of the episode id), ``novel`` is reported separately and never trained on. APM inputs are exactly what the
+Splits keep novel tasks out of training entirely. Three partitions: ``train`` (in-distribution
+episodes trained on), **validation** (``val``: held-out in-distribution, ``novel``: novel-task
+episodes; hyperparameters and recipes are chosen here) and **test** (``test`` /
+``test_novel``: what the tables report; never looked at while choosing). The held-out episodes
+are stratified by environment and chosen by a seeded hash of the episode id; held-out and novel
+episodes are then each divided between validation and test, stratified by environment again. APM inputs are exactly what the
 inference adapters read (:func:`vheval.models.prompt.apm_input`), with the summary from the
 ``oracle`` summarizer or the episode's reference summary.
 """
@@ -26,6 +29,7 @@ __all__ = [
     "ApmExample",
     "CaptionExample",
     "EpisodeSplits",
+    "Partition",
     "SummarySource",
     "TargetMode",
     "apm_examples",
@@ -77,16 +81,41 @@ class CaptionExample:
     """The reference summary."""
 
 
+Partition = Literal["train", "validation", "test"]
+
+
 @dataclass(frozen=True, slots=True)
 class EpisodeSplits:
-    """Disjoint episode sets: train, held-out validation (same tasks), novel tasks."""
+    """Disjoint episode sets: train; validation (same tasks, novel tasks); test (same, novel)."""
 
     train: tuple[Episode, ...]
     """Training episodes (in-distribution, not held out)."""
     val: tuple[Episode, ...]
-    """Held-out in-distribution episodes (validation and acceptance numbers)."""
+    """Validation, in-distribution: held-out episodes of trained tasks (model selection)."""
     novel: tuple[Episode, ...]
-    """Novel-task episodes: never trained on."""
+    """Validation, novel tasks: never trained on (model selection)."""
+    test: tuple[Episode, ...] = ()
+    """Test, in-distribution: reported in the tables, never used to choose anything."""
+    test_novel: tuple[Episode, ...] = ()
+    """Test, novel tasks."""
+
+    def partition(self, episode_id: str) -> Partition | None:
+        """Which partition an episode id is in (None: not in these splits)."""
+        for name, eps in (("train", self.train), ("validation", self.val + self.novel),
+                          ("test", self.test + self.test_novel)):
+            if any(e.id == episode_id for e in eps):
+                return name  # type: ignore[return-value]
+        return None
+
+    def record(self) -> dict[str, Any]:
+        """What a training card stores about the split: counts and the held-out ids."""
+        return {"train": len(self.train),
+                "validation": {"in-distribution": [e.id for e in self.val],
+                               "novel": [e.id for e in self.novel]},
+                "test": {"in-distribution": [e.id for e in self.test],
+                         "novel": [e.id for e in self.test_novel]},
+                "selected_on": "validation (test is never used to choose a setting; "
+                               "docs/design/training.md)"}
 
 
 def _unit(text: str, seed: int) -> float:
@@ -95,8 +124,8 @@ def _unit(text: str, seed: int) -> float:
 
 
 def split_episodes(episodes: Sequence[Episode], *, val_fraction: float = 0.25,
-                   seed: int = 0) -> EpisodeSplits:
-    """Split ``episodes`` into train / held-out val / novel (see module docstring).
+                   seed: int = 0, validation_share: float = 0.5) -> EpisodeSplits:
+    """Split ``episodes`` into train / validation / test (see module docstring).
 
     The held-out set is stratified by environment, so every environment has held-out episodes:
     the total is ``round(n * val_fraction)`` of the ``n`` in-distribution episodes, shared
@@ -106,20 +135,34 @@ def split_episodes(episodes: Sequence[Episode], *, val_fraction: float = 0.25,
     are chosen by a seeded hash of their id. An in-distribution episode whose task title is
     also a novel task's title is held out too, so novel titles are never trained on.
 
+    The held-out episodes, and separately the novel-task episodes, are then divided by the same
+    rule into validation (``validation_share`` of them, seed ``seed + 1``) and test: every
+    environment with two or more such episodes has at least one in each, and an environment
+    with only one puts it in test, so the reported partition covers every environment.
+
     Raises:
-        ConfigError: ``val_fraction`` outside [0, 1).
+        ConfigError: ``val_fraction`` outside [0, 1) or ``validation_share`` outside [0, 1).
     """
     if not 0 <= val_fraction < 1:
         raise ConfigError(f"val_fraction must be in [0, 1), got {val_fraction}")
-    novel = tuple(e for e in episodes if e.split == "novel")
+    if not 0 <= validation_share < 1:
+        raise ConfigError(f"validation_share must be in [0, 1), got {validation_share}")
+    novel = [e for e in episodes if e.split == "novel"]
     novel_titles = {e.task_title.strip().lower() for e in novel}
     ind = [e for e in episodes if e.split != "novel"]
     forced = {e.id for e in ind if e.task_title.strip().lower() in novel_titles}
-    val_ids = forced | _stratified_val_ids([e for e in ind if e.id not in forced],
-                                           val_fraction, seed)
-    train = tuple(e for e in ind if e.id not in val_ids)
-    val = tuple(e for e in ind if e.id in val_ids)
-    return EpisodeSplits(train, val, novel)
+    held_ids = forced | _stratified_val_ids([e for e in ind if e.id not in forced],
+                                            val_fraction, seed)
+    train = tuple(e for e in ind if e.id not in held_ids)
+    held = [e for e in ind if e.id in held_ids]
+    val_ids = _stratified_val_ids(held, validation_share, seed + 1)
+    novel_val_ids = _stratified_val_ids(novel, validation_share, seed + 1)
+    return EpisodeSplits(
+        train,
+        tuple(e for e in held if e.id in val_ids),
+        tuple(e for e in novel if e.id in novel_val_ids),
+        tuple(e for e in held if e.id not in val_ids),
+        tuple(e for e in novel if e.id not in novel_val_ids))
 
 
 def _stratified_val_ids(ind: Sequence[Episode], val_fraction: float, seed: int) -> set[str]:

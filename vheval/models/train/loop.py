@@ -30,13 +30,13 @@ __all__ = [
     "LoopConfig",
     "LoopResult",
     "StepOutput",
-    "Trial",
     "TrainingDiverged",
+    "Trial",
     "batch_indices",
     "parse_seeds",
-    "trial_plan",
     "run_loop",
     "seed_everything",
+    "trial_plan",
 ]
 
 #: the folder (inside ``out``) holding the last resumable checkpoint

@@ -238,6 +238,7 @@ def train_sum(
 
         splits = split_episodes(episodes, val_fraction=settings.val_fraction,
                                 seed=settings.split_seed)
+        split_record: dict[str, Any] | None = splits.record()
         train = caption_examples(splits.train, view=settings.view, summaries=settings.summaries,
                                  size=settings.image_size, graph_of=graph_of,
                                  geometry_of=geometry_of)
@@ -246,6 +247,7 @@ def train_sum(
                                geometry_of=geometry_of)
     else:
         train, val = list(examples[0]), list(examples[1])
+        split_record = None  # examples given by the caller: its split, not ours
     captioner, info = _init(settings, train)
     model, tokenizer, processor = captioner.model, captioner.tokenizer, captioner.processor
 
@@ -293,7 +295,8 @@ def train_sum(
         "data": {"benchmark": settings.benchmark, "hash": data_hash(train), "n_train": len(train),
                  "n_val": len(val), "view": settings.view, "summaries": settings.summaries,
                  "render": {"size": list(settings.image_size),
-                            "geometry": examples is None and geometry_of is not None}},
+                            "geometry": examples is None and geometry_of is not None},
+                 "split": split_record},
         "curve": result.curve, "validation": result.validation, "final_validation": final,
         "resumed_from_step": result.resumed_from,
         "elapsed_s": round(time.perf_counter() - t0, 2), "versions": versions(),
