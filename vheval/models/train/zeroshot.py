@@ -128,12 +128,15 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--arch", default=None)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--benchmark", default="demo")
+    parser.add_argument("--data", type=Path, default=None)
     args = parser.parse_args(argv)
+    where = {"benchmark": args.benchmark, "data": args.data}
     if args.kind == "apm":
-        card = build_zeroshot_apm(args.out, arch=args.arch or "bart", seed=args.seed)
+        card = build_zeroshot_apm(args.out, arch=args.arch or "bart", seed=args.seed, **where)
     else:
-        card = build_zeroshot_sum(args.out, arch=args.arch or "blip", seed=args.seed)
-    print(f"{args.out}: {card['kind']} {card['arch']} zero-shot "
+        card = build_zeroshot_sum(args.out, arch=args.arch or "blip", seed=args.seed, **where)
+    print(f"{args.out}: {card['kind']} {card['arch']} untrained (random init) "
           f"{card.get('final_validation', {})}")
 
 

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Choose the REINFORCE recipe on the VALIDATION partition only (docs/design/training.md,
+# "Selection on validation"). Trains each candidate from the bundled imitation checkpoint
+# (training seed 0) and prints `python -m vheval.models.train.measure`, whose val / novel rows
+# are the validation partition (held-out in-distribution / novel tasks); the test partition
+# that the tables report is never read here. Rule, fixed before looking: the highest validation
+# success (val + novel), then executability, then distinct programs; ties keep the earlier
+# candidate in the list below. About 4 minutes per candidate on a loaded 2-core machine.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+VHEVAL="${VHEVAL:-.venv/bin/vheval}"
+PY="${PY:-.venv/bin/python}"
+OUT="${OUT:-/tmp/vheval-select-reinforce}"
+export SOURCE_DATE_EPOCH="${SOURCE_DATE_EPOCH:-0}" PYTHONHASHSEED=0
+export OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 TOKENIZERS_PARALLELISM=false
+mkdir -p "$OUT"
+declare -A CANDIDATES=(
+  [w0]="--reward exec --il-weight 0"
+  [w1]="--reward exec --il-weight 1"
+  [w2]="--reward exec --il-weight 2"
+  [w4]="--reward exec --il-weight 4"
+  [gcr2]="--reward gcr --il-weight 2"
+)
+ARGS=()
+for name in w0 w1 w2 w4 gcr2; do
+  if [ ! -f "$OUT/$name/training_card.json" ]; then
+    # shellcheck disable=SC2086
+    "$VHEVAL" train apm --arch bart --objective reinforce --init checkpoints/apm-bart-il \
+      --baseline beam-mean --samples 4 ${CANDIDATES[$name]} --seed 0 --no-progress \
+      --out "$OUT/$name" > "$OUT/$name.log"
+  fi
+  ARGS+=("$name=$OUT/$name")
+done
+"$PY" -m vheval.models.train.measure il=checkpoints/apm-bart-il "${ARGS[@]}"
