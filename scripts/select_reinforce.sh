@@ -22,7 +22,7 @@ declare -A CANDIDATES=(
   [gcr2]="--reward gcr --il-weight 2"
 )
 ARGS=()
-for name in w0 w1 w2 w4 gcr2; do
+for name in w0 w1 w4 gcr2 w2; do
   if [ ! -f "$OUT/$name/training_card.json" ]; then
     # shellcheck disable=SC2086
     "$VHEVAL" train apm --arch bart --objective reinforce --init checkpoints/apm-bart-il \

@@ -220,11 +220,12 @@ def trial_bootstrap(a: Values | Sequence[Sequence[float]], b: Values | Sequence[
         raise MetricInputError(f"paired samples differ in items: {xa.shape[1]} vs {xb.shape[1]}")
     ta, n = xa.shape
     tb = xb.shape[0]
-    delta = float(xa.mean() - xb.mean())
     rng = _rng(seed)
     if ta == 1 and tb == 1:
+        delta = float(np.mean(xa[0] - xb[0]))
         boots = _resampled_means(xa[0] - xb[0], rng, n_resamples)
     else:
+        delta = float(xa.mean() - xb.mean())
         boots = np.empty(n_resamples, dtype=np.float64)
         step = max(1, _CHUNK // (n * max(ta, tb)))
         for start in range(0, n_resamples, step):
