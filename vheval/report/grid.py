@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 from vheval import __version__
 from vheval.errors import ConfigError
 from vheval.report.build import FORMATS, ReportFiles, parse_formats, write_report
+from vheval.report.frame import trial_name
 
 if TYPE_CHECKING:
     from vheval.pipeline import RunConfig
@@ -289,6 +290,7 @@ def run_grid(
                  "shared": {k: (list(v) if isinstance(v, tuple) else v)
                             for k, v in spec.shared.items()}},
         "cells": [{**{k: getattr(c.config, k) for k in _AXES},
+                   "trial": trial_name(c.config.sum, c.config.apm)[2] or None,
                    "config_hash": c.config.config_hash(),
                    "run_dir": _rel(c.run_dir, out), "reused": c.reused} for c in cells],
         "files": [_rel(p, out) for p in report.files],
