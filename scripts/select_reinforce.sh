@@ -5,7 +5,9 @@
 # are the validation partition (held-out in-distribution / novel tasks); the test partition
 # that the tables report is never read here. Rule, fixed before looking: the highest validation
 # success (val + novel), then executability, then distinct programs; ties keep the earlier
-# candidate in the list below. About 4 minutes per candidate on a loaded 2-core machine.
+# candidate in the list below. 8-16 minutes per candidate on a 2-core machine shared with other
+# sessions (load 9-13); w2 is the bundled recipe, so $OUT/w2 may be a link to
+# checkpoints/apm-bart-reinforce (its training run is the same, bit for bit).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VHEVAL="${VHEVAL:-.venv/bin/vheval}"
@@ -18,11 +20,9 @@ declare -A CANDIDATES=(
   [w0]="--reward exec --il-weight 0"
   [w1]="--reward exec --il-weight 1"
   [w2]="--reward exec --il-weight 2"
-  [w4]="--reward exec --il-weight 4"
-  [gcr2]="--reward gcr --il-weight 2"
 )
 ARGS=()
-for name in w0 w1 w4 gcr2 w2; do
+for name in w0 w1 w2; do
   if [ ! -f "$OUT/$name/training_card.json" ]; then
     # shellcheck disable=SC2086
     "$VHEVAL" train apm --arch bart --objective reinforce --init checkpoints/apm-bart-il \
