@@ -90,6 +90,10 @@ def test_mean_std_across_trials_ddof1_times_100(hand_table: Table) -> None:
     assert "n = 2 trials per configuration" in hand_table.caption
     assert "identical" in hand_table.caption and "ddof=1" in hand_table.caption
     assert "Episodes per environment: 3." in hand_table.caption
+    # equal only to the printed precision (BLEU of 0 vs 1e-9): still one value, never ±0.00
+    near = make_cell([0.0, 1e-11, 2e-11])
+    assert (near.mean_text, near.std_text, near.identical) == ("0.00", None, True)
+    assert make_cell([0.0, 0.0001]).std_text == "0.01"
 
 
 def test_unavailable_and_absent_are_na_never_zero(hand_table: Table) -> None:

@@ -228,7 +228,7 @@ def _caption(what: str, frame: pd.DataFrame, averaged: bool, cider: bool = False
     identical = sum(c.identical for b in blocks for r in b.rows for c in r.cells)
     if identical:
         parts.append(f"{identical} cell(s) print one value without ±: all their trials gave "
-                     "identical values.")
+                     "identical values (to the printed precision).")
     per_env = frame.loc[frame["env"] != "all", "n"]
     ns = per_env if len(per_env) else frame["n"]
     lo, hi = int(ns.min()), int(ns.max())

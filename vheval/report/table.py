@@ -59,8 +59,9 @@ class Cell:
     std_text: str | None = None
     """``std`` formatted, or ``None`` when no ± is printed (one trial, or identical trials)."""
     identical: bool = False
-    """Two or more trials, all with exactly the same value: printed without ± (the caption says
-    so) rather than as a ±0.00 that reads like agreement between independent runs."""
+    """Two or more trials, all with the same value at the printed precision: printed without ±
+    (the caption says so) rather than as a ±0.00 that reads like agreement between
+    independent runs."""
     best: bool = False
     """Best in its column within its block (bold)."""
     top: bool = False
@@ -150,7 +151,7 @@ def make_cell(values: Sequence[float], *, decimals: int = 2, present: bool = Tru
     ``values`` holds one value per trial (each already its mean over decoding seeds), ``NaN``
     where a run recorded null; any NaN makes the cell ``unavailable`` (a partial mean would
     silently mix trials). ``present=False`` or no values gives ``absent``. One trial: no std.
-    Trials that are all exactly equal: ``identical`` and no ± printed.
+    Trials that are all equal at the printed precision: ``identical`` and no ± printed.
 
     Example:
         >>> make_cell([0.5, 0.5, 0.5]).identical, make_cell([0.5, 0.5, 0.5]).std_text
@@ -165,7 +166,10 @@ def make_cell(values: Sequence[float], *, decimals: int = 2, present: bool = Tru
         return Cell("unavailable", n_trials=len(arr))
     stats = mean_std(arr * 100.0, ddof=DDOF)
     mean, std = stats.mean, stats.std
-    identical = len(arr) > 1 and bool(np.all(arr == arr[0]))
+    # identical as printed: trials that differ only below the table's precision (e.g. BLEU-4 of
+    # 0 vs 1e-9) would otherwise show a ±0.00 that reads like agreement of independent runs
+    shown = {f"{v * 100.0:.{decimals}f}" for v in arr}
+    identical = len(arr) > 1 and len(shown) == 1
     return Cell(
         "ok", mean, std, len(arr),
         mean_text=f"{mean:.{decimals}f}",
