@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from vheval.report import compare_runs, load_frame
+from vheval.report.frame import split_trial
 
 
 def _demo(repo_root: Path) -> Path:
@@ -27,7 +28,9 @@ def test_manifest_lists_complete_runs(repo_root: Path) -> None:
     for name in manifest["files"]:
         assert (demo / name).is_file(), name
     frame = load_frame(runs)
-    assert set(frame["apm"]) == {c["apm"] for c in manifest["cells"]}
+    # trials DIR/seed-N of one configuration pool into one DIR/seed-* row
+    assert set(frame["apm"]) == {split_trial(c["apm"])[0] for c in manifest["cells"]}
+    assert set(frame["trial"]) == {c["trial"] or "" for c in manifest["cells"]}
     same = compare_runs(runs[0], runs[0], n_resamples=200)
     assert same.rows and all(r.verdict in ("same", "n/a") for r in same.rows)
     assert all(r.delta == 0 for r in same.rows if r.delta is not None)
