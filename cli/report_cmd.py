@@ -35,12 +35,16 @@ def report(
     images_from: Annotated[list[Path] | None, typer.Option(
         "--images-from", help="Folder of pre-rendered observations the HTML may inline "
                               "(repeatable; run directories are always allowed).")] = None,
+    separate: Annotated[bool, typer.Option(
+        "--separate", help="Runs on different benchmarks, semantics profiles or episode sets "
+                           "get their own tables (OUT/<benchmark>-<semantics>/); without it "
+                           "such runs are refused (exit 2).")] = False,
 ) -> None:
     """Tables (LaTeX, Markdown, CSV) and the self-contained HTML report from run directories."""
     from vheval.report import write_report
 
     result = write_report(runs, out, formats=format.split(","), title=title,
-                          image_roots=images_from or ())
+                          image_roots=images_from or (), separate=separate)
     for path in result.files:
         console.print(str(path), highlight=False)
     for table_id, reason in result.skipped:
@@ -70,8 +74,11 @@ def tables(
 
 
 def compare(
-    baseline: Annotated[Path, typer.Argument(help="Baseline run directory or scores.json.")],
-    current: Annotated[Path, typer.Argument(help="Current run directory or scores.json.")],
+    baseline: Annotated[str, typer.Argument(
+        help="Baseline run directory or scores.json; several trials of one configuration as a "
+             "comma list or a quoted glob ('runs/il-seed-*').")],
+    current: Annotated[str, typer.Argument(
+        help="Current run directory or scores.json (or its trials, as for BASELINE).")],
     metric: Annotated[list[str] | None, typer.Option(
         "--metric", help="Metric to gate on (repeatable; TARGET.METRIC to disambiguate).")] = None,
     tolerance: Annotated[float, typer.Option(
@@ -84,7 +91,10 @@ def compare(
         help="Also write the comparison as Markdown (e.g. $GITHUB_STEP_SUMMARY).")] = None,
     seed: Annotated[int, seed_option("Bootstrap seed.")] = 0,
 ) -> None:
-    """Compare CURRENT with BASELINE; exit 1 when a metric is significantly worse."""
+    """Compare CURRENT with BASELINE; exit 1 when a metric is significantly worse.
+
+    Episodes are paired; with several trials on a side its trials are resampled too (the
+    caption says which bootstrap ran)."""
     from vheval.report import compare_runs, render_comparison_markdown
 
     if markdown is not None:
@@ -102,11 +112,16 @@ def compare(
     console.print("no significant regression", highlight=False)
 
 
-def _check_markdown(markdown: Path, runs: tuple[Path, ...]) -> None:
-    """``--markdown`` may not be a file the comparison reads (scores, records, manifest)."""
+def _check_markdown(markdown: Path, sides: tuple[str, ...]) -> None:
+    """``--markdown`` may not be a file the comparison reads (scores, records, manifest) of any
+    trial on either side (a side is a path, a comma list or a glob)."""
+    import glob
+
     from vheval.fileio import check_output_path
 
     inputs: list[Path] = []
+    runs = [Path(m) for side in sides for part in side.split(",") if part
+            for m in (sorted(glob.glob(part)) or [part])]
     for run in runs:
         inputs.append(run)
         if run.is_dir():

@@ -31,7 +31,8 @@ EnvsOpt = Annotated[
 SplitOpt = Annotated[
     str | None, typer.Option(help="in-distribution | novel | all.", show_default="all")]
 EvalSetOpt = Annotated[str | None, typer.Option(
-    help="held-out (episodes no APM was fitted on) | all.", show_default="held-out")]
+    help="held-out (episodes no APM was fitted on) | test (what the tables report) | "
+    "validation | all.", show_default="held-out")]
 SumOpt = Annotated[str | None, typer.Option(
     "--sum", help="SUM: NAME or NAME=CHECKPOINT (oracle, blip...).",
     show_default="blip=bundled:sum-blip")]
@@ -150,7 +151,7 @@ def run(
     result = run_one(cfg, where)
     console.print(summary_table(result.scores, title=f"vheval run: {cfg.sum} -> {cfg.apm} "
                                 f"({cfg.mode} loop)"))
-    seen = "not evaluated (--eval-set all adds them)" if cfg.eval_set == "held-out" else "included"
+    seen = "included" if cfg.eval_set == "all" else "not evaluated (--eval-set all adds them)"
     console.print(f"{result.n_records} records ({result.n_new} new; cache {result.cache_hits} "
                   f"hits, {result.cache_misses} misses) in {result.elapsed_s:.1f}s; "
                   f"{result.n_train} training episodes {seen}", highlight=False)

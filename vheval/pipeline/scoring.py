@@ -182,6 +182,8 @@ def _document(job: ScoreJob, groups: Mapping[tuple[str, int, str], list[Mapping[
             "mode": config.mode,
             "view": config.view,
             "seeds": list(config.seeds),
+            "eval_set": config.eval_set,
+            "semantics": config.semantics,
             **({"coupling": config.coupling}
                if getattr(config, "coupling", "text") != "text" else {}),
         },
