@@ -86,6 +86,9 @@ def train_apm(
     no_grammar: Annotated[bool, typer.Option("--no-grammar", help="Unconstrained decoding.")] = False,
     seed: _Seed = 0,
     threads: _Threads = 1,
+    tokenizer: Annotated[str | None, typer.Option(
+        help="--init tiny tokenizer: word (default) | bpe | wordpiece | unigram.")] = None,
+    vocab_size: Annotated[int, typer.Option(help="Sub-word tokenizer vocabulary size.")] = 2000,
     no_progress: _Quiet = False,
     as_json: JsonOpt = False,
 ) -> None:
@@ -98,7 +101,7 @@ def train_apm(
         summaries=summaries, mode=mode, reward=reward, baseline=baseline, samples=samples,
         sampling=sampling, steps=steps, lr=lr, batch_size=batch_size, seed=seed,
         label_smoothing=label_smoothing, il_weight=il_weight, grammar=not no_grammar,
-        threads=threads)
+        threads=threads, tokenizer=tokenizer, vocab_size=vocab_size)
     report = run(settings, progress=not no_progress)
     _report(report.card, report.out, as_json)
 

@@ -100,7 +100,10 @@ class HFSeq2Seq:
                                        attention_mask=enc["attention_mask"][rows], **kwargs)
 
         out = _hf.generate(run, len(texts), self.decoding, [t.encode() for t in texts])
-        return [t.strip() for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
+        from .tokenizers import program_text
+
+        return [program_text(self.tokenizer, t.strip())
+                for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
 
     def _object_masks(self, requests: Sequence[ActionRequest]) -> list[Any] | None:
         """One object mask per request (its scene's classes; None = every object), or None

@@ -177,7 +177,7 @@ def _model(arch: str, vocab: int) -> tuple[Any, Any | None]:
 
 
 def build_tiny(arch: str, out_dir: str | Path, *, texts: Iterable[str] | None = None,
-               seed: int = 0) -> Path:
+               seed: int = 0, tokenizer: str = "word", vocab_size: int | None = None) -> Path:
     """Build a tiny ``arch`` checkpoint with a tokenizer trained on ``texts``; save to ``out_dir``.
 
     Args:
@@ -187,6 +187,11 @@ def build_tiny(arch: str, out_dir: str | Path, *, texts: Iterable[str] | None = 
         texts: tokenizer training texts (programs, summaries, APM inputs); a small built-in set
             is always added so that verbs like ``[END]`` exist.
         seed: torch seed for the random initialisation (same seed, same weights).
+        tokenizer: ``word`` (default) or a sub-word family of
+            :mod:`vheval.models.tokenizers` (``bpe``, ``wordpiece``, ``unigram``), saved in
+            that family's hub files.
+        vocab_size: sub-word vocabulary size (default
+            :data:`vheval.models.tokenizers.DEFAULT_VOCAB`).
 
     Returns:
         ``out_dir`` as a Path.
@@ -200,20 +205,27 @@ def build_tiny(arch: str, out_dir: str | Path, *, texts: Iterable[str] | None = 
     if arch not in SUM_ARCHS + APM_ARCHS:
         raise ConfigError(f"no tiny configuration for {arch!r}",
                           hint=f"choose one of: {', '.join(SUM_ARCHS + APM_ARCHS)}")
-    tokenizer = train_tokenizer([*tiny_texts(), *(texts or ())],
-                                prefix_bos=arch in ("blip", "git"))
+    corpus = [*tiny_texts(), *(texts or ())]
+    out = Path(out_dir)
+    if tokenizer == "word":
+        tok = train_tokenizer(corpus, prefix_bos=arch in ("blip", "git"))
+    else:
+        from .tokenizers import DEFAULT_VOCAB, train_family_tokenizer
+
+        out.mkdir(parents=True, exist_ok=True)
+        tok = train_family_tokenizer(tokenizer, corpus, out, vocab_size=vocab_size or DEFAULT_VOCAB,
+                                     prefix_bos=arch in ("blip", "git"))
     quiet()
     torch.manual_seed(seed)
-    model, processor = _model(arch, len(tokenizer))
+    model, processor = _model(arch, len(tok))
     start = PAD if arch == "t5" else (EOS if arch == "bart" else BOS)
     model.generation_config = generation_config(
         decoder_start_token_id=start if arch not in ("blip", "git") else None,
         bos_token_id=BOS, eos_token_id=EOS, pad_token_id=PAD, max_new_tokens=64,
     )
-    out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     model.save_pretrained(out, safe_serialization=True)
-    tokenizer.save_pretrained(out)
+    tok.save_pretrained(out)
     if processor is not None:
         processor.save_pretrained(out)
     return out

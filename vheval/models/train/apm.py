@@ -11,6 +11,7 @@ programs, so held-out scenes' objects can be named); ``--init DIR`` continues fr
 
 from __future__ import annotations
 
+import re
 import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -32,10 +33,16 @@ from .data import (
     split_episodes,
 )
 from .evaluate import EpisodeContext, episode_contexts, score_programs
-from .grammar import ProgramGrammar, arities_from_programs, navigation_verbs_from_programs
+from .grammar import (
+    DecodingGrammar,
+    ProgramGrammar,
+    arities_from_programs,
+    navigation_verbs_from_programs,
+)
 from .imitation import ImitationConfig, imitation_step_fn, predict_programs, validation_loss
 from .loop import LoopConfig, LoopResult, StepOutput, run_loop
 from .reinforce import ReinforceConfig, RewardKind, interpreter_reward, reinforce_step_fn
+from .token_grammar import GRAMMAR_VERSION, StepTrieGrammar, ids_from_programs
 
 if TYPE_CHECKING:
     from vheval.data.episode import Episode
@@ -97,6 +104,11 @@ class ApmTrainSettings:
     """Grammar-constrained decoding (scene objects only) for sampling and validation."""
     reached_rule: bool = True
     """Grammar: non-navigation verbs act only on objects an earlier step named."""
+    tokenizer: str | None = None
+    """Tokenizer family of a ``--init tiny`` model (:data:`vheval.models.tokenizers.FAMILIES`;
+    None: ``word``); with a checkpoint init, None or the checkpoint's own family."""
+    vocab_size: int = 2000
+    """Vocabulary size of a sub-word tokenizer trained for ``--init tiny``."""
     untie_embeddings: bool = True
     """Give the output layer its own weights instead of sharing the input embeddings: with
     tied weights every input-only word (task words) is pushed towards the same "never
@@ -119,6 +131,11 @@ class ApmTrainSettings:
                               hint=f"choose one of: {', '.join(APM_ARCHS)}")
         if self.objective not in ("il", "reinforce"):
             raise ConfigError(f"objective must be il or reinforce, got {self.objective!r}")
+        from vheval.models.tokenizers import FAMILIES
+
+        if self.tokenizer is not None and self.tokenizer not in FAMILIES:
+            raise ConfigError(f"unknown tokenizer family {self.tokenizer!r}",
+                              hint=f"choose one of: {', '.join(FAMILIES)}")
         if self.objective == "reinforce" and self.mode != "program":
             raise ConfigError("REINFORCE trains whole programs (--mode program): the interpreter "
                               "rewards a complete program")
@@ -174,6 +191,8 @@ def apm_settings(
     grammar: bool = True,
     reached_rule: bool = True,
     threads: int | None = 1,
+    tokenizer: str | None = None,
+    vocab_size: int = 2000,
 ) -> ApmTrainSettings:
     """Settings from CLI-style options; unset ``steps``/``lr``/``batch_size`` take the measured
     defaults of the objective. ``baseline`` accepts ``beam-mean`` for ``mean``.
@@ -201,7 +220,7 @@ def apm_settings(
         out=out, arch=arch, init=init, objective=objective,  # type: ignore[arg-type]
         benchmark=benchmark, data=data, summaries=summaries,  # type: ignore[arg-type]
         mode=mode, reward=reward, grammar=grammar,  # type: ignore[arg-type]
-        reached_rule=reached_rule, loop=loop,
+        reached_rule=reached_rule, loop=loop, tokenizer=tokenizer, vocab_size=vocab_size,
         imitation=ImitationConfig(batch_size=bs, label_smoothing=label_smoothing),
         reinforce=ReinforceConfig(batch_size=bs, samples=samples,
                                   strategy=sampling,  # type: ignore[arg-type]
@@ -210,15 +229,34 @@ def apm_settings(
 
 
 def build_grammar(tokenizer: Any, vocab_size: int, targets: Sequence[str], *,
-                  mode: TargetMode = "program", reached: bool = True) -> ProgramGrammar:
-    """The decoding grammar for ``tokenizer``: verb arities and (with ``reached``) the
-    navigation verbs learned from ``targets`` (whole programs)."""
-    return ProgramGrammar.from_vocab(
-        tokenizer.get_vocab(), vocab_size=vocab_size, eos_id=int(tokenizer.eos_token_id),
+                  mode: TargetMode = "program", reached: bool = True,
+                  objects: Sequence[str] = ()) -> StepTrieGrammar:
+    """The decoding grammar for ``tokenizer`` (tries of its own pieces, any tokenizer family):
+    verb arities, script ids and (with ``reached``) the navigation verbs learned from
+    ``targets``; ``objects`` are the classes allowed when a request has no scene graph (the
+    targets' objects are always included).
+
+    Raises:
+        ConfigError: the grammar cannot produce some target token for token (named).
+    """
+    seen = {m.lower() for t in targets for m in _OBJECT_NAMES.findall(t)}
+    grammar = StepTrieGrammar.build(
+        tokenizer, vocab_size=vocab_size, eos_id=int(tokenizer.eos_token_id),
         special_ids=tokenizer.all_special_ids, arities=arities_from_programs(targets),
+        ids=ids_from_programs(targets), objects=sorted(seen | {o.lower() for o in objects}),
         max_steps=1 if mode == "next_step" else None,
         navigation=navigation_verbs_from_programs(targets) if reached and mode == "program"
         else None)
+    bad = grammar.check_targets(targets[:64])
+    if bad:
+        raise ConfigError(f"the decoding grammar cannot produce {len(bad)} training target(s) "
+                          f"with this tokenizer, e.g. {bad[0]!r}",
+                          hint="train without the grammar (--no-grammar) or with another "
+                          "tokenizer family")
+    return grammar
+
+
+_OBJECT_NAMES = re.compile(r"<([^<>]+)>")
 
 
 def untie_output_embeddings(model: Any) -> bool:
@@ -251,20 +289,33 @@ def untie_output_embeddings(model: Any) -> bool:
     return changed
 
 
-def grammar_from_card(folder: str | Path, tokenizer: Any, vocab_size: int) -> ProgramGrammar | None:
+def grammar_from_card(folder: str | Path, tokenizer: Any,
+                      vocab_size: int) -> ProgramGrammar | StepTrieGrammar | None:
     """The decoding grammar a trained checkpoint was validated with (from its card's
-    ``decoding`` block), or None when the card is missing or trained without one. For
-    inference adapters: pass it to :class:`GrammarLogitsProcessor` with each request's
-    ``grammar.object_mask(scene_classes(request.graph))``."""
+    ``decoding`` block), or None when the card is missing or trained without one. Cards with
+    ``grammar_version`` 2 get the token-trie grammar (any tokenizer); older cards (the bundled
+    word-level checkpoints) the surface-form grammar they were trained with, so their outputs
+    stay what they were. For inference adapters: pass it to :class:`GrammarLogitsProcessor`
+    with each request's ``grammar.object_mask(scene_classes(request.graph))``."""
     card = read_card(folder)
     decoding = (card or {}).get("decoding") or {}
     if not decoding.get("grammar"):
         return None
     nav = decoding.get("navigation_verbs")
+    arities = {k: tuple(v) for k, v in decoding.get("arities", {}).items()}
+    if decoding.get("grammar_version") == GRAMMAR_VERSION:
+        return StepTrieGrammar.build(
+            tokenizer, vocab_size=vocab_size, eos_id=int(tokenizer.eos_token_id),
+            special_ids=tokenizer.all_special_ids, arities=arities,
+            ids=list(decoding.get("ids") or ()), objects=list(decoding.get("objects") or ()),
+            max_steps=decoding.get("max_steps"), navigation=None if nav is None else list(nav))
+    if decoding.get("grammar_version") is not None:
+        raise ConfigError(f"{folder}: unknown decoding grammar_version "
+                          f"{decoding.get('grammar_version')!r} in the training card",
+                          hint=f"this vheval reads version {GRAMMAR_VERSION} (or none)")
     return ProgramGrammar.from_vocab(
         tokenizer.get_vocab(), vocab_size=vocab_size, eos_id=int(tokenizer.eos_token_id),
-        special_ids=tokenizer.all_special_ids,
-        arities={k: tuple(v) for k, v in decoding.get("arities", {}).items()},
+        special_ids=tokenizer.all_special_ids, arities=arities,
         max_steps=decoding.get("max_steps"), navigation=None if nav is None else list(nav))
 
 
@@ -343,12 +394,15 @@ def train_apm(
     grammar_targets = [e.target for e in (
         train if settings.mode != "both"
         else apm_examples(splits.train, summaries=settings.summaries, graph_of=graph_of))]
+    from vheval.models.tokenizers import family_of
+
     model, tokenizer, init_info = _init_model(settings, train, [graph_of(e) for e in all_eps])
     if settings.untie_embeddings:
         untie_output_embeddings(model)
     vocab_size = int(model.get_output_embeddings().weight.shape[0])
+    scene_objects = sorted({o for e in train for o in e.objects})
     grammar = (build_grammar(tokenizer, vocab_size, grammar_targets, mode=decode_mode,
-                             reached=settings.reached_rule)
+                             reached=settings.reached_rule, objects=scene_objects)
                if settings.grammar else None)
     val_ctx = episode_contexts(splits.val, graph_of)
 
@@ -383,7 +437,11 @@ def train_apm(
                  "mode": settings.mode, "train_episodes": [e.id for e in splits.train],
                  "val_episodes": [e.id for e in splits.val],
                  "novel_episodes_excluded": len(splits.novel)},
+        "tokenizer": {"family": family_of(tokenizer), "vocab_size": len(tokenizer)},
         "decoding": {"grammar": grammar is not None, "scene_objects": "graph",
+                     "grammar_version": GRAMMAR_VERSION,
+                     "ids": list(ids_from_programs(grammar_targets)),
+                     "objects": sorted(grammar.objects) if grammar is not None else None,
                      "arities": arities_from_programs(grammar_targets),
                      "navigation_verbs": sorted(navigation_verbs_from_programs(
                          grammar_targets)) if settings.reached_rule else None,
@@ -417,20 +475,31 @@ def _init_model(settings: ApmTrainSettings, train: Sequence[ApmExample],
         card = read_card(settings.init) or {}
         info = {"checkpoint": str(settings.init), "objective": card.get("objective"),
                 "data_hash": (card.get("data") or {}).get("hash")}
+        from vheval.models.tokenizers import family_of
+
+        if settings.tokenizer is not None and settings.tokenizer != family_of(tokenizer):
+            raise ConfigError(f"--tokenizer {settings.tokenizer} but {settings.init} has a "
+                              f"{family_of(tokenizer)} tokenizer",
+                              hint="a checkpoint keeps its tokenizer: leave --tokenizer out")
         return model, tokenizer, info
     from vheval.models.tiny import build_tiny
 
     with tempfile.TemporaryDirectory(prefix="vheval-tiny-") as tmp:
+        family = settings.tokenizer or "word"
         folder = build_tiny(settings.arch, Path(tmp), texts=_tokenizer_texts(train, graphs),
-                            seed=settings.loop.seed)
+                            seed=settings.loop.seed, tokenizer=family,
+                            vocab_size=settings.vocab_size)
         model, tokenizer = load_apm(settings.arch, folder)
-    return model, tokenizer, {"checkpoint": "tiny", "seed": settings.loop.seed}
+    tiny: dict[str, Any] = {"checkpoint": "tiny", "seed": settings.loop.seed}
+    if family != "word":  # word-level cards stay as they were
+        tiny["tokenizer"] = {"family": family, "vocab_size": settings.vocab_size}
+    return model, tokenizer, tiny
 
 
 def _step_fn(settings: ApmTrainSettings, model: Any, tokenizer: Any,
              train: Sequence[ApmExample], splits: EpisodeSplits,
              graph_of: Callable[[Episode], Mapping[str, Any]],
-             grammar: ProgramGrammar | None) -> Callable[[int], StepOutput]:
+             grammar: DecodingGrammar | None) -> Callable[[int], StepOutput]:
     if settings.objective == "il":
         return imitation_step_fn(model, tokenizer, train, settings.imitation,
                                  seed=settings.loop.seed)

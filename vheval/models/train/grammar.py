@@ -7,9 +7,13 @@ after the last argument a new verb or the end; objects come only from the scene.
 is applied during sampling (REINFORCE) and when scoring sampled sequences, so the policy whose
 gradient is taken is the constrained one. See docs/design/training.md.
 
-Tokens are classified by their surface form: ``[WALK]`` verbs, ``<cup>`` objects, ``(1)`` ids
-(the word-level tokenizer of :mod:`vheval.models.tiny` keeps them whole). Nothing here imports
-torch at module level.
+This module's :class:`ProgramGrammar` classifies tokens by their surface form (``[WALK]``
+verbs, ``<cup>`` objects, ``(1)`` ids: the word-level tokenizer of :mod:`vheval.models.tiny`
+keeps them whole); it is kept for the checkpoints trained with it (cards without
+``grammar_version``, the bundled ones), whose outputs must not change. New training uses
+:class:`vheval.models.train.token_grammar.StepTrieGrammar`, which constrains over token
+sequences and works for any tokenizer. :class:`GrammarLogitsProcessor` drives either (the
+:class:`DecodingGrammar` protocol). Nothing here imports torch at module level.
 """
 
 from __future__ import annotations
@@ -17,7 +21,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, Protocol
 
 from vheval.errors import ConfigError
 
@@ -25,6 +29,7 @@ if TYPE_CHECKING:
     import torch
 
 __all__ = [
+    "DecodingGrammar",
     "Expect",
     "GrammarLogitsProcessor",
     "Kind",
@@ -46,6 +51,31 @@ _MARKERS = "\u2581\u0120 "
 #: token kinds: a whole verb/object/id, the pieces of a split id, a line separator, the end
 Kind = Literal["verb", "object", "id", "open", "digit", "dot", "close", "sep", "end"]
 Expect = frozenset[Kind]
+
+
+class DecodingGrammar(Protocol):
+    """What the decoding code needs of a grammar (both grammars implement it)."""
+
+    @property
+    def navigation(self) -> Any:
+        """None when the reached-objects rule is off."""
+        ...
+
+    def to_dict(self) -> dict[str, Any]:
+        """Summary for cards and ``describe()``."""
+        ...
+
+    def object_mask(self, names: Iterable[str] | None) -> Any:
+        """The per-request constraint for a scene holding ``names`` (None: unconstrained)."""
+        ...
+
+    def allowed_mask(self, generated: Sequence[int], objects: Any = None) -> torch.Tensor:
+        """Boolean mask of the tokens allowed after ``generated``."""
+        ...
+
+    def sequence_masks(self, sequences: torch.Tensor, objects: Sequence[Any]) -> torch.Tensor:
+        """``[B, T-1, V]`` masks for teacher-forced scoring."""
+        ...
 
 
 def arities_from_programs(programs: Iterable[str]) -> dict[str, tuple[int, ...]]:
@@ -383,13 +413,13 @@ class ProgramGrammar:
 
 
 class GrammarLogitsProcessor:
-    """A ``transformers`` logits processor applying :class:`ProgramGrammar` during ``generate``.
+    """A ``transformers`` logits processor applying a :class:`DecodingGrammar` in ``generate``.
 
     Rows of ``input_ids`` are split evenly among the examples (beam search and
     ``num_return_sequences`` expand each example into consecutive rows).
     """
 
-    def __init__(self, grammar: ProgramGrammar, objects: Sequence[torch.Tensor | None]) -> None:
+    def __init__(self, grammar: DecodingGrammar, objects: Sequence[Any]) -> None:
         self.grammar = grammar
         self.objects = list(objects)
 

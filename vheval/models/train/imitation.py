@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any
 from vheval.errors import ConfigError
 
 from .data import ApmExample
-from .grammar import ProgramGrammar
+from .grammar import DecodingGrammar
 from .loop import StepOutput, batch_indices
 from .seq2seq import (
     SpecialIds,
@@ -133,7 +133,7 @@ def predict_programs(
     tokenizer: Any,
     examples: Sequence[ApmExample],
     *,
-    grammar: ProgramGrammar | None = None,
+    grammar: DecodingGrammar | None = None,
     batch_size: int = 32,
     num_beams: int = 1,
     max_new_tokens: int = 96,

@@ -21,7 +21,7 @@ from vheval.errors import ConfigError
 
 from .data import ApmExample
 from .evaluate import EpisodeContext
-from .grammar import ProgramGrammar
+from .grammar import DecodingGrammar
 from .loop import StepOutput, batch_indices
 from .seq2seq import (
     decode_programs,
@@ -115,7 +115,7 @@ def reinforce_step_fn(
     config: ReinforceConfig,
     *,
     seed: int,
-    grammar: ProgramGrammar | None = None,
+    grammar: DecodingGrammar | None = None,
 ) -> Callable[[int], StepOutput]:
     """``step -> StepOutput`` (logs ``reward_mean``, ``reward_std``, ``baseline``,
     ``greedy_reward``) for :func:`vheval.models.train.loop.run_loop`."""

@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 from vheval.errors import ConfigError
 
-from .grammar import GrammarLogitsProcessor, ProgramGrammar, format_program_tokens
+from .grammar import DecodingGrammar, GrammarLogitsProcessor, format_program_tokens
 
 if TYPE_CHECKING:
     import torch
@@ -116,8 +116,8 @@ def generate_sequences(
     k: int = 1,
     temperature: float = 1.0,
     max_new_tokens: int = 64,
-    grammar: ProgramGrammar | None = None,
-    objects: Sequence[torch.Tensor | None] = (),
+    grammar: DecodingGrammar | None = None,
+    objects: Sequence[Any] = (),
 ) -> torch.Tensor:
     """Decoder sequences (``[rows, T]``, starting with the start token), ``k`` per input.
 
@@ -153,7 +153,10 @@ def generate_sequences(
 
 def decode_programs(tokenizer: Any, sequences: torch.Tensor) -> list[str]:
     """Program texts (one ``[VERB] ...`` per line) from generated sequences."""
-    texts = tokenizer.batch_decode(sequences, skip_special_tokens=True)
+    from vheval.models.tokenizers import program_text
+
+    texts = [program_text(tokenizer, t)
+             for t in tokenizer.batch_decode(sequences, skip_special_tokens=True)]
     return [format_program_tokens(t) or t.strip() for t in texts]
 
 
