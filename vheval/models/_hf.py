@@ -6,6 +6,7 @@ and transformers are imported inside the functions.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from collections.abc import Callable, Sequence
 from typing import Any
@@ -16,7 +17,8 @@ from .checkpoint import Checkpoint
 from .threads import apply_threads
 from .types import Decoding
 
-__all__ = ["backend", "check_device", "generate", "generation_kwargs", "load_pretrained", "quiet"]
+__all__ = ["backend", "check_device", "checkpoint_decoding", "file_generation", "generate",
+           "generation_kwargs", "load_pretrained", "processor_settings", "quiet"]
 
 
 def backend(name: str) -> Any:
@@ -142,3 +144,59 @@ def generate(
         raise AdapterError(f"generation failed ({decoding.strategy}): {exc}",
                            hint="the checkpoint may need inputs this adapter does not give it "
                            "(a text prompt, another processor)") from exc
+
+
+#: generation settings a checkpoint's files may set that change what ``generate`` produces
+#: (beyond the strategy vheval passes); recorded in ``describe()`` when not the library default
+_FILE_GENERATION = ("num_beams", "do_sample", "no_repeat_ngram_size", "forced_bos_token_id",
+                    "forced_eos_token_id", "length_penalty", "early_stopping",
+                    "repetition_penalty", "min_length", "min_new_tokens",
+                    "encoder_no_repeat_ngram_size", "bad_words_ids", "top_k", "top_p",
+                    "temperature", "diversity_penalty", "num_beam_groups")
+
+
+def file_generation(model: Any) -> dict[str, Any]:
+    """The generation settings of ``model``'s files (``generation_config.json`` or, for older
+    repos, ``config.json``) that differ from the library defaults: ``generate`` applies them
+    unless vheval overrides them (it passes only the strategy, beams and max_new_tokens)."""
+    transformers = backend("transformers")
+    default = transformers.GenerationConfig()
+    gen = getattr(model, "generation_config", None)
+    out: dict[str, Any] = {}
+    for key in _FILE_GENERATION:
+        value = getattr(gen, key, None)
+        if value is not None and value != getattr(default, key, None):
+            out[key] = value
+    return out
+
+
+def checkpoint_decoding(model: Any, fallback: Decoding) -> Decoding:
+    """The decoding a checkpoint's files ask for when the user gave none: beam search with
+    the file's ``num_beams`` (BART's 4), else ``fallback`` (greedy). Sampling defaults in a
+    file are not followed: vheval samples only when asked, with a seed."""
+    beams = int(file_generation(model).get("num_beams", 1) or 1)
+    if beams > 1:
+        return Decoding("beam", beams, fallback.max_new_tokens)
+    return fallback
+
+
+def processor_settings(processor: Any) -> dict[str, Any]:
+    """What an image processor does to an image (for ``describe()``): class, resize target,
+    crop, rescale and normalisation constants, as loaded from ``preprocessor_config.json``."""
+    out: dict[str, Any] = {"type": type(processor).__name__}
+    for key in ("size", "crop_size", "do_resize", "do_center_crop", "do_rescale",
+                "rescale_factor", "do_normalize", "image_mean", "image_std", "resample",
+                "do_convert_rgb"):
+        value = getattr(processor, key, None)
+        if value is None:
+            continue
+        if dataclasses.is_dataclass(value) and not isinstance(value, type):
+            value = {k: v for k, v in dataclasses.asdict(value).items() if v is not None}
+        elif hasattr(value, "items"):
+            value = {k: v for k, v in dict(value).items() if v is not None}
+        elif isinstance(value, tuple):
+            value = list(value)
+        elif not isinstance(value, (bool, int, float, str, list)):
+            value = int(value) if hasattr(value, "__int__") else str(value)
+        out[key] = value
+    return out

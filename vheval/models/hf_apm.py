@@ -71,6 +71,11 @@ class HFSeq2Seq:
             "args": {"checkpoint": self.checkpoint.source, "warm_start": self.warm_start,
                      "template": TEMPLATE_VERSION},
             "checkpoint_digest": self.checkpoint.digest, "decoding": self.decoding.to_dict()}
+        generation = _hf.file_generation(self.model)
+        if generation:
+            # what the checkpoint's generation config adds (forced BOS, no-repeat n-grams...);
+            # absent when it sets nothing, so the tiny checkpoints' cache keys stay as they were
+            out["decoding"]["from_checkpoint"] = generation
         if self.grammar is not None:
             # only present when constrained, so unconstrained cache keys stay as they were
             out["decoding"]["grammar"] = {**self.grammar.to_dict(), "scene_objects": "graph",
@@ -159,7 +164,19 @@ def _build(
         model = _hf.load_pretrained(_CLASSES[name], ckpt, device=device,
                                     trust_remote_code=trust_remote_code)
     grammar = None if warm else _card_grammar(ckpt, model, tokenizer)
-    return HFSeq2Seq(name, ckpt, model, tokenizer, device, decoding or APM_DECODING, warm, grammar)
+    chosen = decoding or _hf.checkpoint_decoding(model, _card_decoding(ckpt))
+    return HFSeq2Seq(name, ckpt, model, tokenizer, device, chosen, warm, grammar)
+
+
+def _card_decoding(ckpt: Checkpoint) -> Decoding:
+    """:data:`APM_DECODING`, with the card's ``max_new_tokens`` when larger (sub-word
+    programs are longer in tokens; cards without it keep the default)."""
+    from vheval.models.train.card import read_card
+
+    budget = ((read_card(ckpt.path) or {}).get("decoding") or {}).get("max_new_tokens")
+    if isinstance(budget, int) and budget > APM_DECODING.max_new_tokens:
+        return Decoding(max_new_tokens=budget)
+    return APM_DECODING
 
 
 def _card_grammar(ckpt: Checkpoint, model: Any, tokenizer: Any) -> Any:

@@ -51,8 +51,14 @@ class HFCaptioner:
     decoding: Decoding = field(default_factory=lambda: SUM_DECODING)
 
     def describe(self) -> dict[str, Any]:
-        return {"name": self.name, "args": {"checkpoint": self.checkpoint.source},
-                "checkpoint_digest": self.checkpoint.digest, "decoding": self.decoding.to_dict()}
+        out: dict[str, Any] = {"name": self.name, "args": {"checkpoint": self.checkpoint.source},
+                               "checkpoint_digest": self.checkpoint.digest,
+                               "decoding": self.decoding.to_dict(),
+                               "processor": _hf.processor_settings(self.processor)}
+        generation = _hf.file_generation(self.model)
+        if generation:
+            out["decoding"]["from_checkpoint"] = generation
+        return out
 
     def summarize(self, observations: Sequence[Observation]) -> list[str]:
         if not observations:
@@ -104,7 +110,8 @@ def _build(
         raise AdapterError(f"checkpoint {ckpt.source!r} has no usable image processor: {exc}",
                            hint="it needs a preprocessor_config.json") from exc
     tokenizer = _hf.load_tokenizer(ckpt, trust_remote_code=trust_remote_code)
-    return HFCaptioner(name, ckpt, model, processor, tokenizer, device, decoding or SUM_DECODING)
+    chosen = decoding or _hf.checkpoint_decoding(model, SUM_DECODING)
+    return HFCaptioner(name, ckpt, model, processor, tokenizer, device, chosen)
 
 
 def build_blip(arg: str | None, **kw: Any) -> HFCaptioner:

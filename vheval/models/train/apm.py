@@ -15,7 +15,7 @@ import re
 import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -259,6 +259,15 @@ def build_grammar(tokenizer: Any, vocab_size: int, targets: Sequence[str], *,
 _OBJECT_NAMES = re.compile(r"<([^<>]+)>")
 
 
+def generation_budget(tokenizer: Any, targets: Sequence[str], *, floor: int = 96) -> int:
+    """``max_new_tokens`` for decoding programs: 1.25 x the longest target in this tokenizer's
+    pieces (+1 for the end), at least ``floor`` (the word-level default; sub-word programs
+    are 2-3x longer in tokens and would otherwise be cut off)."""
+    longest = max((len(tokenizer(t, add_special_tokens=False)["input_ids"]) for t in targets),
+                  default=0)
+    return max(floor, -(-longest * 5 // 4) + 1)
+
+
 def untie_output_embeddings(model: Any) -> bool:
     """Give every tied weight (output layer, encoder/decoder input embeddings) its own copy
     and record ``tie_word_embeddings=False`` in the configs, so that ``from_pretrained`` loads
@@ -405,16 +414,18 @@ def train_apm(
                              reached=settings.reached_rule, objects=scene_objects)
                if settings.grammar else None)
     val_ctx = episode_contexts(splits.val, graph_of)
+    budget = generation_budget(tokenizer, grammar_targets)
 
     def evaluate() -> dict[str, float]:
         metrics = {"val_loss": validation_loss(model, tokenizer, val, settings.imitation)} \
             if val else {}
         if decode_mode == "program" and val_programs:
-            programs = predict_programs(model, tokenizer, val_programs, grammar=grammar)
+            programs = predict_programs(model, tokenizer, val_programs, grammar=grammar,
+                                        max_new_tokens=budget)
             metrics.update(score_programs(val_programs, programs, val_ctx))
         return metrics
 
-    step_fn = _step_fn(settings, model, tokenizer, train, splits, graph_of, grammar)
+    step_fn = _step_fn(settings, model, tokenizer, train, splits, graph_of, grammar, budget)
     fingerprint = {"settings": {k: v for k, v in settings.to_dict().items() if k != "out"},
                    "data": data_hash(train), "init": init_info}
     result = run_loop(model, step_fn, settings.loop, out=settings.out, fingerprint=fingerprint,
@@ -446,7 +457,7 @@ def train_apm(
                      "navigation_verbs": sorted(navigation_verbs_from_programs(
                          grammar_targets)) if settings.reached_rule else None,
                      "max_steps": 1 if decode_mode == "next_step" else None,
-                     "strategy": "greedy"},
+                     "strategy": "greedy", "max_new_tokens": budget},
         "curve": result.curve,
         "validation": result.validation,
         "final_validation": final,
@@ -499,11 +510,13 @@ def _init_model(settings: ApmTrainSettings, train: Sequence[ApmExample],
 def _step_fn(settings: ApmTrainSettings, model: Any, tokenizer: Any,
              train: Sequence[ApmExample], splits: EpisodeSplits,
              graph_of: Callable[[Episode], Mapping[str, Any]],
-             grammar: DecodingGrammar | None) -> Callable[[int], StepOutput]:
+             grammar: DecodingGrammar | None, budget: int) -> Callable[[int], StepOutput]:
     if settings.objective == "il":
         return imitation_step_fn(model, tokenizer, train, settings.imitation,
                                  seed=settings.loop.seed)
     contexts: Mapping[str, EpisodeContext] = episode_contexts(splits.train, graph_of)
     reward = interpreter_reward(settings.reward, contexts)
-    return reinforce_step_fn(model, tokenizer, train, reward, settings.reinforce,
+    config = replace(settings.reinforce, max_new_tokens=max(settings.reinforce.max_new_tokens,
+                                                           budget))
+    return reinforce_step_fn(model, tokenizer, train, reward, config,
                              seed=settings.loop.seed, grammar=grammar)

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from .apm import build_grammar, load_apm
+from .apm import build_grammar, generation_budget, load_apm
 from .data import ApmExample, SummarySource, apm_examples, episode_summary, split_episodes
 from .evaluate import episode_contexts, score_programs
 from .imitation import predict_programs
@@ -100,7 +100,9 @@ def heldout_table(
                         " +grammar": build_grammar(tokenizer, vocab, train_targets, reached=False),
                         " +grammar+reached": build_grammar(tokenizer, vocab, train_targets)}
             for suffix, grammar in grammars.items():
-                progs = predict_programs(model, tokenizer, examples, grammar=grammar)
+                progs = predict_programs(model, tokenizer, examples, grammar=grammar,
+                                         max_new_tokens=generation_budget(tokenizer,
+                                                                          train_targets))
                 name = label + suffix
                 rows.append(Row(name, split_name, score_programs(examples, progs, contexts),
                                 progs))
