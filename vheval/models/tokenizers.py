@@ -100,6 +100,7 @@ def _unigram(texts: list[str], vocab: int, out: Path, prefix_bos: bool) -> Any:
         user_defined_symbols=["<mask>"], character_coverage=1.0, hard_vocab_limit=False,
         normalization_rule_name="identity", minloglevel=2, num_threads=1,
     )
+    (out / "spiece.vocab").unlink(missing_ok=True)  # a trainer by-product, not a hub file
     sp = spm.SentencePieceProcessor(model_file=str(out / "spiece.model"))
     pieces = [(sp.id_to_piece(i), float(sp.get_score(i))) for i in range(sp.get_piece_size())]
     tok = Tokenizer(models.Unigram(pieces, unk_id=3, byte_fallback=False))
