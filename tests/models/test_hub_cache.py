@@ -115,7 +115,8 @@ def test_vheval_run_blip_bart_through_the_cache_records_what_was_used(
     cmd = [str(Path(sys.executable).with_name("vheval")), "run", "--sum", "blip", "--apm", "bart", "--limit", "2",
            "--output", str(out), "--no-progress", "--no-cache"]
     env = {**_env(hf_home), "VHEVAL_CACHE": str(tmp_path / "cache")}
-    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+    done = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=600,
+                          check=False)
     assert done.returncode == 0, done.stdout + done.stderr
     manifest = json.loads((out / "manifest.json").read_text())
     models = json.dumps(manifest["models"])
