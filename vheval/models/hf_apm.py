@@ -37,6 +37,8 @@ __all__ = [
 
 #: default decoding for APMs: greedy, programs run to ~10 lines of ~8 tokens
 APM_DECODING = Decoding(max_new_tokens=128)
+#: distinct inputs generated together at most (more are bucketed by length)
+BUCKET = 32
 #: inputs are truncated to this many tokens (the tiny models have 512 positions)
 MAX_INPUT_TOKENS = 512
 
@@ -86,14 +88,42 @@ class HFSeq2Seq:
         """No-op: neural APMs are trained with ``vheval train apm``."""
 
     def predict(self, requests: Sequence[ActionRequest]) -> list[str]:
+        """Programs for ``requests``: each distinct (input, scene) generated once; more than
+        :data:`BUCKET` distinct inputs are sorted by length and generated in buckets of that
+        size (less padding); the KV cache is on (``generate``'s default)."""
         if not requests:
             return []
         texts = [apm_input(r) for r in requests]
+        masks = self._object_masks(requests)
+        keys = [(text, self._scene_key(r)) for text, r in zip(texts, requests, strict=True)]
+        first: dict[tuple[str, tuple[str, ...] | None], int] = {}
+        for i, key in enumerate(keys):
+            first.setdefault(key, i)
+        unique = list(first.values())
+        order = unique if len(unique) <= BUCKET else sorted(
+            unique, key=lambda i: len(self.tokenizer(texts[i])["input_ids"]))
+        decoded: dict[int, str] = {}
+        for b in range(0, len(order), BUCKET):
+            rows = order[b : b + BUCKET]
+            for i, text in zip(rows, self._generate([texts[i] for i in rows],
+                                                    None if masks is None
+                                                    else [masks[i] for i in rows]),
+                               strict=True):
+                decoded[i] = text
+        return [decoded[first[key]] for key in keys]
+
+    def _scene_key(self, request: ActionRequest) -> tuple[str, ...] | None:
+        """What the grammar constrains a request by (its scene's classes), None without one."""
+        if self.grammar is None or request.graph is None:
+            return None
+        from vheval.models.train.data import scene_classes
+
+        return scene_classes(request.graph)
+
+    def _generate(self, texts: list[str], masks: list[Any] | None) -> list[str]:
         limit = min(MAX_INPUT_TOKENS, int(getattr(self.tokenizer, "model_max_length", 512)))
         enc = self.tokenizer(texts, padding=True, truncation=True, max_length=limit,
                              return_tensors="pt", return_token_type_ids=False).to(self.device)
-
-        masks = self._object_masks(requests)
 
         def run(rows: slice, kwargs: dict[str, Any]) -> Any:
             if masks is not None:

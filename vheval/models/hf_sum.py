@@ -49,6 +49,8 @@ class HFCaptioner:
     tokenizer: Any
     device: str = "cpu"
     decoding: Decoding = field(default_factory=lambda: SUM_DECODING)
+    last_distinct: int = 0
+    """Distinct images in the last :meth:`summarize` call (reported by the benchmark)."""
 
     def describe(self) -> dict[str, Any]:
         out: dict[str, Any] = {"name": self.name, "args": {"checkpoint": self.checkpoint.source},
@@ -61,17 +63,33 @@ class HFCaptioner:
         return out
 
     def summarize(self, observations: Sequence[Observation]) -> list[str]:
+        """Captions for ``observations``; the image processor and ``generate`` run once per
+        distinct image (episodes of one apartment share their initial observation)."""
         if not observations:
             return []
         images = [_image_of(obs, self.name) for obs in observations]
-        pixels = self.processor(images=images, return_tensors="pt")["pixel_values"].to(self.device)
-        keys = [hashlib.sha256(im.tobytes()).digest() for im in images]
+        keys = [hashlib.sha256(f"{im.size}{im.mode}".encode() + im.tobytes()).digest()
+                for im in images]
+        first: dict[bytes, int] = {}
+        for i, key in enumerate(keys):
+            first.setdefault(key, i)
+        rows = list(first.values())
+        self.last_distinct = len(rows)
+        distinct = [images[i] for i in rows]
+        pixels = self.processor(images=distinct, return_tensors="pt")["pixel_values"].to(
+            self.device, dtype=self._dtype())
+        seeds = [hashlib.sha256(im.tobytes()).digest() for im in distinct]
 
-        def run(rows: slice, kwargs: dict[str, Any]) -> Any:
-            return self.model.generate(pixel_values=pixels[rows], **kwargs)
+        def run(batch: slice, kwargs: dict[str, Any]) -> Any:
+            return self.model.generate(pixel_values=pixels[batch], **kwargs)
 
-        out = _hf.generate(run, len(images), self.decoding, keys)
-        return [t.strip() for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
+        out = _hf.generate(run, len(distinct), self.decoding, seeds)
+        texts = [t.strip() for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
+        by_key = dict(zip((keys[i] for i in rows), texts, strict=True))
+        return [by_key[k] for k in keys]
+
+    def _dtype(self) -> Any:
+        return next(self.model.parameters()).dtype
 
 
 def _image_of(obs: Observation, name: str) -> Any:
