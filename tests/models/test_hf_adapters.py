@@ -237,7 +237,9 @@ def test_every_builtin_describes_itself_in_one_json_shape(tiny_dirs: dict[str, P
               for n in PREDICTORS.names()]
     for model in built:
         d = model.describe()
-        assert set(d) == {"name", "args", "checkpoint_digest", "decoding"}, model.name
+        # image captioners also record their image processor (what the files made it do)
+        extra = {"processor"} if hasattr(model, "processor") else set()
+        assert set(d) == {"name", "args", "checkpoint_digest", "decoding"} | extra, model.name
         assert d["name"] == model.name and isinstance(d["checkpoint_digest"], str)
         json.dumps(d)
 

@@ -1,0 +1,337 @@
+"""``vheval bench models``: the SUM / APM adapters at real size against the naive loop.
+
+Each architecture is built at its real size from its public config
+(:mod:`vheval.models.hub_configs`) with random weights: no download, and the architecture,
+vocabulary and sequence lengths are what cost time. Inputs are the demo benchmark's (APM:
+:func:`vheval.models.prompt.apm_input` with oracle summaries; SUM: the rendered initial
+observations at the run size 384x288). Tokenizers of each model's family are trained on the
+demo corpus (small vocabularies; the output layer keeps the config's vocabulary size).
+
+Random weights rarely emit the end token, so every output would run to the limit: generation
+is capped at the mean length of the benchmark's gold programs (APM) or oracle summaries (SUM)
+in the model's own tokenizer, stated in every row (``max_new_tokens``).
+
+Per model: the naive loop a user writes (tokenizer / image processor and ``generate`` per
+episode, batch 1) over the first ``naive_items`` inputs, then vheval's adapter
+(``inference_mode``, KV cache, dedup, length buckets) at each batch size over ``items``
+inputs; greedy decoding, so outputs must be equal (``outputs_equal`` compares the naive
+items). ``peak_rss_mb`` is the process's peak so far (it only grows: models run in order).
+"""
+
+from __future__ import annotations
+
+import resource
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from vheval.errors import ConfigError
+
+__all__ = ["ModelBenchRow", "bench_models", "distinct_observation_bench", "observations_of",
+           "resolve_device"]
+
+APM_MODELS = ("bart", "t5", "bert")
+SUM_MODELS = ("blip", "git")
+
+
+@dataclass(frozen=True, slots=True)
+class ModelBenchRow:
+    """One model, size and batch size."""
+
+    role: str
+    model: str
+    size: str
+    repo: str
+    batch: int
+    items: int
+    items_per_s: float
+    naive_items_per_s: float
+    speedup: float
+    outputs_equal: bool
+    peak_rss_mb: float
+    max_new_tokens: int
+    device: str
+    dtype: str
+    threads: int
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-able form."""
+        return asdict(self)
+
+
+def observations_of(episodes: Sequence[Any]) -> list[Any]:
+    """The initial observation of each episode, rendered as ``vheval run`` does (384x288)."""
+    from vheval.data import load_graph
+    from vheval.env.render import render
+    from vheval.models.types import Observation
+
+    cache: dict[str, Any] = {}
+    out = []
+    for e in episodes:
+        key = str(e.graph)
+        if key not in cache:
+            cache[key] = render(load_graph(e.graph))
+        out.append(Observation(e.id, 0, "auto", image=cache[key]))
+    return out
+
+
+def _peak_rss_mb() -> float:
+    kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return round(kb / (1024 * 1024) if sys.platform == "darwin" else kb / 1024, 1)
+
+
+def resolve_device(device: str) -> str:
+    """``auto`` -> ``cuda`` when present, else ``cpu``."""
+    import torch
+
+    if device == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if device not in ("cpu", "cuda"):
+        raise ConfigError(f"device must be auto, cpu or cuda, got {device!r}")
+    if device == "cuda" and not torch.cuda.is_available():
+        raise ConfigError("--device cuda but CUDA is not available", hint="use --device auto")
+    return device
+
+
+def _dtype(name: str, device: str) -> Any:
+    import torch
+
+    table = {"float32": torch.float32, "bfloat16": torch.bfloat16, "float16": torch.float16}
+    if name not in table:
+        raise ConfigError(f"dtype must be float32, bfloat16 or float16, got {name!r}")
+    if name != "float32" and device == "cpu":
+        raise ConfigError(f"--dtype {name} is for GPUs", hint="use float32 on CPU")
+    return table[name]
+
+
+def _demo_inputs() -> tuple[list[Any], list[str], list[str], list[Any]]:
+    """(APM requests, gold programs, oracle summaries, rendered initial observations)."""
+    from vheval.data import load_benchmark, load_graph
+    from vheval.env.render import render
+    from vheval.models.train.data import episode_summary, normalise_program
+    from vheval.models.types import ActionRequest, Observation
+
+    eps = load_benchmark("demo").episodes
+    graphs = [load_graph(e.graph) for e in eps]
+    summaries = [episode_summary(e, g, "oracle") for e, g in zip(eps, graphs, strict=True)]
+    reqs = [ActionRequest(e.id, e.env_id, e.task_title, e.description, s)
+            for e, s in zip(eps, summaries, strict=True)]
+    gold = [normalise_program(e.program_text) for e in eps]
+    obs = [Observation(e.id, 0, "auto", image=render(g)) for e, g in zip(eps, graphs, strict=True)]
+    return reqs, gold, summaries, obs
+
+
+def _mean_tokens(tokenizer: Any, texts: Sequence[str], cap: int) -> int:
+    lengths = [len(tokenizer(t, add_special_tokens=False)["input_ids"]) + 1 for t in texts]
+    return max(1, min(cap, round(sum(lengths) / max(1, len(lengths)))))
+
+
+def _build(spec: Any, corpus: list[str], device: str, dtype: Any,
+           tiny: bool = False) -> tuple[Any, Any]:
+    from vheval.models.spec_build import model_from_spec, special_ids_of
+    from vheval.models.tokenizers import train_family_tokenizer
+
+    tokenizer = train_family_tokenizer(spec.family, corpus, vocab_size=2000,
+                                       prefix_bos=spec.arch in ("blip", "git"))
+    model = model_from_spec(spec, ids=special_ids_of(tokenizer), tiny=tiny)
+    return model.to(device=device, dtype=dtype).eval(), tokenizer
+
+
+def _timed(fn: Callable[[], list[Any]]) -> tuple[list[Any], float]:
+    t0 = time.perf_counter()
+    out = fn()
+    return out, time.perf_counter() - t0
+
+
+def _apm_rows(spec: Any, reqs: list[Any], gold: list[str], corpus: list[str], *,
+              batches: Sequence[int], items: int, naive_items: int, device: str,
+              dtype: Any, threads: int, tiny: bool) -> list[ModelBenchRow]:
+    import torch
+
+    from vheval.models.checkpoint import Checkpoint
+    from vheval.models.hf_apm import HFSeq2Seq
+    from vheval.models.prompt import apm_input
+    from vheval.models.types import Decoding
+
+    model, tokenizer = _build(spec, corpus, device, dtype, tiny)
+    cap = _mean_tokens(tokenizer, gold, 256)
+    texts = [apm_input(r) for r in reqs[:items]]
+
+    def naive() -> list[str]:
+        out = []
+        for text in texts[:naive_items]:
+            enc = tokenizer(text, return_tensors="pt", truncation=True, max_length=512,
+                            return_token_type_ids=False).to(device)
+            ids = model.generate(**enc, max_new_tokens=cap, do_sample=False, num_beams=1)
+            out.append(tokenizer.decode(ids[0], skip_special_tokens=True).strip())
+        return out
+
+    base, t_naive = _timed(naive)
+    naive_rate = len(base) / t_naive
+    adapter = HFSeq2Seq(spec.arch, Checkpoint(spec.repo, Path("."), True, "sha256:random"),
+                        model, tokenizer, device, Decoding(max_new_tokens=cap))
+    rows = []
+    for b in batches:
+        def batched(b: int = b) -> list[str]:
+            out: list[str] = []
+            with torch.inference_mode():
+                for s in range(0, len(reqs[:items]), b):
+                    out.extend(adapter.predict(reqs[s : min(s + b, items)]))
+            return out
+
+        got, t = _timed(batched)
+        rate = len(got) / t
+        rows.append(ModelBenchRow("apm", spec.arch, spec.size, spec.repo, b, len(got),
+                                  round(rate, 3), round(naive_rate, 3),
+                                  round(rate / naive_rate, 2), got[: len(base)] == base,
+                                  _peak_rss_mb(), cap, device, str(dtype).split(".")[-1],
+                                  threads))
+    return rows
+
+
+def _sum_rows(spec: Any, obs: list[Any], summaries: list[str], corpus: list[str], *,
+              batches: Sequence[int], items: int, naive_items: int, device: str,
+              dtype: Any, threads: int, tiny: bool) -> list[ModelBenchRow]:
+    import torch
+
+    from vheval.models.checkpoint import Checkpoint
+    from vheval.models.hf_sum import HFCaptioner
+    from vheval.models.types import Decoding
+
+    model, tokenizer = _build(spec, corpus, device, dtype, tiny)
+    processor = _processor(spec)
+    cap = _mean_tokens(tokenizer, summaries, 40)
+    distinct = _distinct(obs)[:items]
+
+    def naive() -> list[str]:
+        out = []
+        for o in distinct[:naive_items]:
+            pixels = processor(images=o.image.convert("RGB"),
+                               return_tensors="pt")["pixel_values"].to(device, dtype=dtype)
+            ids = model.generate(pixel_values=pixels, max_new_tokens=cap, do_sample=False,
+                                 num_beams=1)
+            out.append(tokenizer.decode(ids[0], skip_special_tokens=True).strip())
+        return out
+
+    base, t_naive = _timed(naive)
+    naive_rate = len(base) / t_naive
+    adapter = HFCaptioner(spec.arch, Checkpoint(spec.repo, Path("."), True, "sha256:random"),
+                          model, processor, tokenizer, device, Decoding(max_new_tokens=cap))
+    rows = []
+    for b in batches:
+        def batched(b: int = b) -> list[str]:
+            out: list[str] = []
+            with torch.inference_mode():
+                for s in range(0, len(distinct), b):
+                    out.extend(adapter.summarize(distinct[s : s + b]))
+            return out
+
+        got, t = _timed(batched)
+        rate = len(got) / t
+        rows.append(ModelBenchRow("sum", spec.arch, spec.size, spec.repo, b, len(got),
+                                  round(rate, 3), round(naive_rate, 3),
+                                  round(rate / naive_rate, 2), got[: len(base)] == base,
+                                  _peak_rss_mb(), cap, device, str(dtype).split(".")[-1],
+                                  threads))
+    return rows
+
+
+def _distinct(obs: list[Any]) -> list[Any]:
+    """Observations with distinct images (batching is measured on distinct inputs)."""
+    seen: set[bytes] = set()
+    out = []
+    for o in obs:
+        key = o.image.tobytes()
+        if key not in seen:
+            seen.add(key)
+            out.append(o)
+    return out
+
+
+def _processor(spec: Any) -> Any:
+    """The repo's image processor (PIL backend), from its preprocessor_config values."""
+    import importlib
+
+    tf: Any = importlib.import_module("transformers")
+    cfg = dict(spec.processor or {})
+    kind = cfg.pop("image_processor_type")
+    cfg.pop("processor_class", None)
+    return getattr(tf, f"{kind}Pil")(**cfg)
+
+
+def bench_models(size: str = "base", *, models: Sequence[str] | None = None,
+                 batches: Sequence[int] = (1, 8, 32), items: int = 32, naive_items: int = 4,
+                 device: str = "auto", dtype: str = "float32",
+                 threads: int = 1, tiny: bool = False) -> list[ModelBenchRow]:
+    """Rows for every model of ``size`` (``tiny``: shrunk configs, for tests).
+
+    Raises:
+        ConfigError: unknown size, model, device or dtype.
+    """
+    import torch
+
+    from vheval.models.hub_configs import repos_for
+
+    if size not in ("base", "large"):
+        raise ConfigError(f"size must be base or large, got {size!r}")
+    chosen = tuple(models or (*SUM_MODELS, *APM_MODELS))
+    unknown = set(chosen) - set(SUM_MODELS + APM_MODELS)
+    if unknown:
+        raise ConfigError(f"unknown models {sorted(unknown)}",
+                          hint=f"choose from {', '.join(SUM_MODELS + APM_MODELS)}")
+    dev = resolve_device(device)
+    torch_dtype = _dtype(dtype, dev)
+    if threads > 0:
+        torch.set_num_threads(threads)
+    reqs, gold, summaries, obs = _demo_inputs()
+    corpus = [*gold, *summaries, *(r.task_title + " " + r.description for r in reqs)]
+    pool = repos_for(size)
+    rows: list[ModelBenchRow] = []
+    torch.manual_seed(0)
+    for name in chosen:
+        spec = next((s for s in pool if s.arch == name), None)
+        if spec is None:
+            raise ConfigError(f"no {size} config for {name}")
+        n_threads = int(torch.get_num_threads())
+        if name in SUM_MODELS:
+            rows += _sum_rows(spec, obs, summaries, corpus, batches=batches, items=items,
+                              naive_items=naive_items, device=dev, dtype=torch_dtype,
+                              threads=n_threads, tiny=tiny)
+        else:
+            rows += _apm_rows(spec, reqs, gold, corpus, batches=batches, items=items,
+                              naive_items=naive_items, device=dev, dtype=torch_dtype,
+                              threads=n_threads, tiny=tiny)
+    return rows
+
+
+def distinct_observation_bench(observations: Sequence[Any], captioner: Any, *,
+                               naive_items: int = 4) -> dict[str, Any]:
+    """SUM episodes per second over ``observations`` (one per episode): the naive loop
+    (processor + ``generate`` per episode, measured on the first ``naive_items``) vs the
+    adapter, which computes each distinct observation once."""
+    import torch
+
+    naive_obs = list(observations[:naive_items])
+
+    def naive() -> list[str]:
+        out: list[str] = []
+        for o in naive_obs:
+            pixels = captioner.processor(images=o.image.convert("RGB"),
+                                         return_tensors="pt")["pixel_values"]
+            ids = captioner.model.generate(pixel_values=pixels.to(captioner.device),
+                                           max_new_tokens=captioner.decoding.max_new_tokens,
+                                           do_sample=False, num_beams=1)
+            out.append(captioner.tokenizer.decode(ids[0], skip_special_tokens=True).strip())
+        return out
+
+    base, t_naive = _timed(naive)
+    with torch.inference_mode():
+        got, t = _timed(lambda: captioner.summarize(list(observations)))
+    naive_rate, rate = len(base) / t_naive, len(got) / t
+    return {"episodes": len(got), "distinct": captioner.last_distinct,
+            "episodes_per_s": round(rate, 3), "naive_episodes_per_s": round(naive_rate, 3),
+            "speedup": round(rate / naive_rate, 2), "outputs_equal": got[: len(base)] == base,
+            "peak_rss_mb": _peak_rss_mb()}
