@@ -64,7 +64,8 @@ class HFCaptioner:
 
     def summarize(self, observations: Sequence[Observation]) -> list[str]:
         """Captions for ``observations``; the image processor and ``generate`` run once per
-        distinct image (episodes of one apartment share their initial observation)."""
+        distinct image (repeated observations, e.g. closed-loop steps that change nothing, or
+        precomputed image files reused across episodes)."""
         if not observations:
             return []
         images = [_image_of(obs, self.name) for obs in observations]
