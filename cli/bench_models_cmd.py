@@ -16,7 +16,8 @@ def bench_models(
         help="Comma-separated subset of blip,git,bart,t5,bert.")] = None,
     batches: Annotated[str, typer.Option(help="Batch sizes, comma-separated.")] = "1,8,32",
     items: Annotated[int, typer.Option(help="Inputs per batched measurement.")] = 32,
-    naive_items: Annotated[int, typer.Option(help="Inputs for the naive loop.")] = 4,
+    naive_items: Annotated[int | None, typer.Option(
+        help="Inputs for the naive loop (default: the same --items).")] = None,
     device: Annotated[str, typer.Option(help="auto | cpu | cuda (auto: cuda when present).")] = "auto",
     dtype: Annotated[str, typer.Option(help="float32 | bfloat16 | float16 (GPU only).")] = "float32",
     threads: Annotated[int, typer.Option(help="Torch CPU threads (1 measured fastest).")] = 1,
@@ -33,7 +34,8 @@ def bench_models(
     rows = run(size, models=models.split(",") if models else None,
                batches=tuple(int(b) for b in batches.split(",")), items=items,
                naive_items=naive_items, device=device, dtype=dtype, threads=threads)
-    extra = _distinct(benchmark, data, limit, size, device, naive_items) if benchmark else None
+    extra = (_distinct(benchmark, data, limit, size, device, naive_items or 4)
+             if benchmark else None)
     if as_json:
         out = [r.to_json() for r in rows]
         print(json.dumps(out if extra is None else {"rows": out, "distinct": extra}, indent=2))

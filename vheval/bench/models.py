@@ -12,7 +12,8 @@ is capped at the mean length of the benchmark's gold programs (APM) or oracle su
 in the model's own tokenizer, stated in every row (``max_new_tokens``).
 
 Per model: the naive loop a user writes (tokenizer / image processor and ``generate`` per
-episode, batch 1) over the first ``naive_items`` inputs, then vheval's adapter
+episode, batch 1) over the same inputs (or only the first ``naive_items``: then the two rates
+are over different inputs and only indicative), then vheval's adapter
 (``inference_mode``, KV cache, dedup, length buckets) at each batch size over ``items``
 inputs; greedy decoding, so outputs must be equal (``outputs_equal`` compares the naive
 items). ``peak_rss_mb`` is the process's peak so far (it only grows: models run in order).
@@ -263,7 +264,7 @@ def _processor(spec: Any) -> Any:
 
 
 def bench_models(size: str = "base", *, models: Sequence[str] | None = None,
-                 batches: Sequence[int] = (1, 8, 32), items: int = 32, naive_items: int = 4,
+                 batches: Sequence[int] = (1, 8, 32), items: int = 32, naive_items: int | None = None,
                  device: str = "auto", dtype: str = "float32",
                  threads: int = 1, tiny: bool = False) -> list[ModelBenchRow]:
     """Rows for every model of ``size`` (``tiny``: shrunk configs, for tests).
@@ -290,6 +291,7 @@ def bench_models(size: str = "base", *, models: Sequence[str] | None = None,
     corpus = [*gold, *summaries, *(r.task_title + " " + r.description for r in reqs)]
     pool = repos_for(size)
     rows: list[ModelBenchRow] = []
+    naive_n = items if naive_items is None else min(naive_items, items)
     torch.manual_seed(0)
     for name in chosen:
         spec = next((s for s in pool if s.arch == name), None)
@@ -298,11 +300,11 @@ def bench_models(size: str = "base", *, models: Sequence[str] | None = None,
         n_threads = int(torch.get_num_threads())
         if name in SUM_MODELS:
             rows += _sum_rows(spec, obs, summaries, corpus, batches=batches, items=items,
-                              naive_items=naive_items, device=dev, dtype=torch_dtype,
+                              naive_items=naive_n, device=dev, dtype=torch_dtype,
                               threads=n_threads, tiny=tiny)
         else:
             rows += _apm_rows(spec, reqs, gold, corpus, batches=batches, items=items,
-                              naive_items=naive_items, device=dev, dtype=torch_dtype,
+                              naive_items=naive_n, device=dev, dtype=torch_dtype,
                               threads=n_threads, tiny=tiny)
     return rows
 

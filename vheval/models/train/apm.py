@@ -259,13 +259,15 @@ def build_grammar(tokenizer: Any, vocab_size: int, targets: Sequence[str], *,
 _OBJECT_NAMES = re.compile(r"<([^<>]+)>")
 
 
-def generation_budget(tokenizer: Any, targets: Sequence[str], *, floor: int = 96) -> int:
+def generation_budget(tokenizer: Any, targets: Sequence[str], *, floor: int = 96,
+                      ceiling: int = 500) -> int:
     """``max_new_tokens`` for decoding programs: 1.25 x the longest target in this tokenizer's
     pieces (+1 for the end), at least ``floor`` (the word-level default; sub-word programs
-    are 2-3x longer in tokens and would otherwise be cut off)."""
+    are 1.5-2x longer in tokens and would otherwise be cut off), at most ``ceiling`` (the tiny
+    models have 512 positions; vh7 has a 643-piece BPE program)."""
     longest = max((len(tokenizer(t, add_special_tokens=False)["input_ids"]) for t in targets),
                   default=0)
-    return max(floor, -(-longest * 5 // 4) + 1)
+    return min(ceiling, max(floor, -(-longest * 5 // 4) + 1))
 
 
 def untie_output_embeddings(model: Any) -> bool:
