@@ -269,7 +269,7 @@ class StepTrieGrammar:
                 allowed_names = self._node_names(pos, scene)
                 for tok, child in pos.node.children.items():
                     if child.names & allowed_names:
-                        nxt.setdefault(tok, []).append(self._enter(pos, pos.trie, child, scene))
+                        nxt.setdefault(tok, []).append(self._enter(pos, pos.trie, child))
                 continue
             starts, can_end = self._starts(pos, scene)
             end = end or can_end
@@ -278,7 +278,7 @@ class StepTrieGrammar:
                     if child.names & names:
                         base = _Pos(pos.phase, pos.steps, pos.n_args, pos.arity, pos.free,
                                     pos.reached, pos.step_objects, None, trie)
-                        nxt.setdefault(tok, []).append(self._enter(base, trie, child, scene))
+                        nxt.setdefault(tok, []).append(self._enter(base, trie, child))
         return nxt, end
 
     def _node_names(self, pos: _Pos, scene: frozenset[str]) -> frozenset[str]:
@@ -286,9 +286,10 @@ class StepTrieGrammar:
             return self._verb_names(pos)
         return frozenset(f"{n}\0{i}" for n in self._arg_names(pos, scene) for i in self.ids)
 
-    def _enter(self, pos: _Pos, trie: str, child: _Node, scene: frozenset[str]) -> _Pos:
-        """Move into ``child``; a node that ends an element also yields the finished state
-        (kept as the same position: the leaf and its continuations are both open)."""
+    @staticmethod
+    def _enter(pos: _Pos, trie: str, child: _Node) -> _Pos:
+        """``pos`` moved into trie node ``child`` (:meth:`_expand` adds the finished element
+        when ``child`` ends one)."""
         return _Pos(pos.phase, pos.steps, pos.n_args, pos.arity, pos.free, pos.reached,
                     pos.step_objects, child, trie)
 
