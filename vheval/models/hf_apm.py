@@ -194,8 +194,20 @@ def _build(
         model = _hf.load_pretrained(_CLASSES[name], ckpt, device=device,
                                     trust_remote_code=trust_remote_code)
     grammar = None if warm else _card_grammar(ckpt, model, tokenizer)
-    chosen = decoding or _hf.checkpoint_decoding(model, _card_decoding(ckpt))
+    chosen = decoding or _default_decoding(ckpt, model)
     return HFSeq2Seq(name, ckpt, model, tokenizer, device, chosen, warm, grammar)
+
+
+def _default_decoding(ckpt: Checkpoint, model: Any) -> Decoding:
+    """Without ``--num-beams``: a training card's decoding (greedy, the one its validation
+    numbers were measured with), else what the checkpoint's generation config asks for
+    (BART's 4 beams), else :data:`APM_DECODING`."""
+    from vheval.models.train.card import read_card
+
+    card = read_card(ckpt.path)
+    if card is not None and (card.get("decoding") or {}).get("strategy") == "greedy":
+        return _card_decoding(ckpt)
+    return _hf.checkpoint_decoding(model, _card_decoding(ckpt))
 
 
 def _card_decoding(ckpt: Checkpoint) -> Decoding:
