@@ -50,7 +50,8 @@ def main(out_path: str) -> None:
         text = apm.predict([request])
         report[spec] = {"path": str(apm.checkpoint.path), "describe": apm.describe(),
                         "generated": seen, "text": text,
-                        "warm_start": apm.warm_start}
+                        "warm_start": apm.warm_start,
+                        "no_repeat": apm.model.generation_config.no_repeat_ngram_size}
     with open(out_path, "w", encoding="utf-8") as fh:
         json.dump(report, fh)
 

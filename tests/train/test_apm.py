@@ -99,8 +99,9 @@ def test_card_rebuilds_the_validation_grammar(il_run: Any) -> None:
     grammar = grammar_from_card(il_run.out, tokenizer, vocab)
     assert grammar is not None and grammar.navigation
     decoding = il_run.card["decoding"]
-    assert {tokenizer.convert_ids_to_tokens(i).lstrip("\u2581")[1:-1] for i in grammar.navigation} \
-        == set(decoding["navigation_verbs"])
+    assert decoding["grammar_version"] == 2  # the token-trie grammar: verbs by name
+    assert set(grammar.navigation) == set(decoding["navigation_verbs"])
+    assert set(grammar.verbs) == set(decoding["arities"])
 
 
 def test_next_step_pairs_end_with_end_token(tmp_path: Path) -> None:
