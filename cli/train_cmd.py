@@ -133,6 +133,9 @@ def train_apm(
     seed: _Seed = 0,
     seeds: _Seeds = None,
     threads: _Threads = 1,
+    tokenizer: Annotated[str | None, typer.Option(
+        help="--init tiny tokenizer: word (default) | bpe | wordpiece | unigram.")] = None,
+    vocab_size: Annotated[int, typer.Option(help="Sub-word tokenizer vocabulary size.")] = 2000,
     no_progress: _Quiet = False,
     as_json: JsonOpt = False,
     sum_: Annotated[str | None, typer.Option(
@@ -151,7 +154,7 @@ def train_apm(
             summaries=summaries, mode=mode, reward=reward, baseline=baseline, samples=samples,
             sampling=sampling, steps=steps, lr=lr, batch_size=batch_size, seed=t_seed,
             label_smoothing=label_smoothing, il_weight=il_weight, grammar=not no_grammar,
-            threads=threads)
+            threads=threads, tokenizer=tokenizer, vocab_size=vocab_size)
         if sum_ is not None:
             from vheval.models.train.apm_on_sum import train_apm_on_sum
 

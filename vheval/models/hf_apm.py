@@ -38,6 +38,8 @@ __all__ = [
 
 #: default decoding for APMs: greedy, programs run to ~10 lines of ~8 tokens
 APM_DECODING = Decoding(max_new_tokens=128)
+#: distinct inputs generated together at most (more are bucketed by length)
+BUCKET = 32
 #: inputs are truncated to this many tokens (the tiny models have 512 positions)
 MAX_INPUT_TOKENS = 512
 
@@ -79,6 +81,11 @@ class HFSeq2Seq:
             "args": {"checkpoint": self.checkpoint.source, "warm_start": self.warm_start,
                      "template": TEMPLATE_VERSION},
             "checkpoint_digest": self.checkpoint.digest, "decoding": self.decoding.to_dict()}
+        generation = _hf.file_generation(self.model)
+        if generation:
+            # what the checkpoint's generation config adds (forced BOS, no-repeat n-grams...);
+            # absent when it sets nothing, so the tiny checkpoints' cache keys stay as they were
+            out["decoding"]["from_checkpoint"] = generation
         if self.grammar is not None:
             # only present when constrained, so unconstrained cache keys stay as they were
             out["decoding"]["grammar"] = {**self.grammar.to_dict(), "scene_objects": "graph",
@@ -89,14 +96,42 @@ class HFSeq2Seq:
         """No-op: neural APMs are trained with ``vheval train apm``."""
 
     def predict(self, requests: Sequence[ActionRequest]) -> list[str]:
+        """Programs for ``requests``: each distinct (input, scene) generated once; more than
+        :data:`BUCKET` distinct inputs are sorted by length and generated in buckets of that
+        size (less padding); the KV cache is on (``generate``'s default)."""
         if not requests:
             return []
         texts = [apm_input(r) for r in requests]
+        masks = self._object_masks(requests)
+        keys = [(text, self._scene_key(r)) for text, r in zip(texts, requests, strict=True)]
+        first: dict[tuple[str, tuple[str, ...] | None], int] = {}
+        for i, key in enumerate(keys):
+            first.setdefault(key, i)
+        unique = list(first.values())
+        order = unique if len(unique) <= BUCKET else sorted(
+            unique, key=lambda i: len(self.tokenizer(texts[i])["input_ids"]))
+        decoded: dict[int, str] = {}
+        for b in range(0, len(order), BUCKET):
+            rows = order[b : b + BUCKET]
+            for i, text in zip(rows, self._generate([texts[i] for i in rows],
+                                                    None if masks is None
+                                                    else [masks[i] for i in rows]),
+                               strict=True):
+                decoded[i] = text
+        return [decoded[first[key]] for key in keys]
+
+    def _scene_key(self, request: ActionRequest) -> tuple[str, ...] | None:
+        """What the grammar constrains a request by (its scene's classes), None without one."""
+        if self.grammar is None or request.graph is None:
+            return None
+        from vheval.models.train.data import scene_classes
+
+        return scene_classes(request.graph)
+
+    def _generate(self, texts: list[str], masks: list[Any] | None) -> list[str]:
         limit = min(MAX_INPUT_TOKENS, int(getattr(self.tokenizer, "model_max_length", 512)))
         enc = self.tokenizer(texts, padding=True, truncation=True, max_length=limit,
                              return_tensors="pt", return_token_type_ids=False).to(self.device)
-
-        masks = self._object_masks(requests)
 
         def run(rows: slice, kwargs: dict[str, Any]) -> Any:
             if masks is not None:
@@ -108,7 +143,10 @@ class HFSeq2Seq:
                                        attention_mask=enc["attention_mask"][rows], **kwargs)
 
         out = _hf.generate(run, len(texts), self.decoding, [t.encode() for t in texts])
-        return [t.strip() for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
+        from .tokenizers import program_text
+
+        return [program_text(self.tokenizer, t.strip())
+                for t in self.tokenizer.batch_decode(out, skip_special_tokens=True)]
 
     def predict_embeds(self, requests: Sequence[ActionRequest], latents: Sequence[Any]
                        ) -> list[str]:
@@ -194,7 +232,31 @@ def _build(
         model = _hf.load_pretrained(_CLASSES[name], ckpt, device=device,
                                     trust_remote_code=trust_remote_code)
     grammar = None if warm else _card_grammar(ckpt, model, tokenizer)
-    return HFSeq2Seq(name, ckpt, model, tokenizer, device, decoding or APM_DECODING, warm, grammar)
+    chosen = decoding or _default_decoding(ckpt, model)
+    return HFSeq2Seq(name, ckpt, model, tokenizer, device, chosen, warm, grammar)
+
+
+def _default_decoding(ckpt: Checkpoint, model: Any) -> Decoding:
+    """Without ``--num-beams``: a training card's decoding (greedy, the one its validation
+    numbers were measured with), else what the checkpoint's generation config asks for
+    (BART's 4 beams), else :data:`APM_DECODING`."""
+    from vheval.models.train.card import read_card
+
+    card = read_card(ckpt.path)
+    if card is not None and (card.get("decoding") or {}).get("strategy") == "greedy":
+        return _card_decoding(ckpt)
+    return _hf.checkpoint_decoding(model, _card_decoding(ckpt))
+
+
+def _card_decoding(ckpt: Checkpoint) -> Decoding:
+    """:data:`APM_DECODING`, with the card's ``max_new_tokens`` when larger (sub-word
+    programs are longer in tokens; cards without it keep the default)."""
+    from vheval.models.train.card import read_card
+
+    budget = ((read_card(ckpt.path) or {}).get("decoding") or {}).get("max_new_tokens")
+    if isinstance(budget, int) and budget > APM_DECODING.max_new_tokens:
+        return Decoding(max_new_tokens=budget)
+    return APM_DECODING
 
 
 def _card_grammar(ckpt: Checkpoint, model: Any, tokenizer: Any) -> Any:

@@ -51,12 +51,23 @@ class HFCaptioner:
     decoding: Decoding = field(default_factory=lambda: SUM_DECODING)
     output_depends_on: ClassVar[frozenset[str]] = frozenset({"image"})
     """A captioner sees the image and nothing else (no prompt text)."""
+    last_distinct: int = 0
+    """Distinct images in the last :meth:`summarize` call (reported by the benchmark)."""
 
     def describe(self) -> dict[str, Any]:
-        return {"name": self.name, "args": {"checkpoint": self.checkpoint.source},
-                "checkpoint_digest": self.checkpoint.digest, "decoding": self.decoding.to_dict()}
+        out: dict[str, Any] = {"name": self.name, "args": {"checkpoint": self.checkpoint.source},
+                               "checkpoint_digest": self.checkpoint.digest,
+                               "decoding": self.decoding.to_dict(),
+                               "processor": _hf.processor_settings(self.processor)}
+        generation = _hf.file_generation(self.model)
+        if generation:
+            out["decoding"]["from_checkpoint"] = generation
+        return out
 
     def summarize(self, observations: Sequence[Observation]) -> list[str]:
+        """Captions for ``observations``; the image processor and ``generate`` run once per
+        distinct image (repeated observations, e.g. closed-loop steps that change nothing, or
+        precomputed image files reused across episodes)."""
         if not observations:
             return []
         out, _pixels = self.generate_ids(observations)
@@ -66,13 +77,28 @@ class HFCaptioner:
         """``(token-id rows, pixel_values)``: the generated captions before decoding, and the
         images as the model saw them (the latent coupling, ``vheval.models.latent``, reads both)."""
         images = [_image_of(obs, self.name) for obs in observations]
-        pixels = self.processor(images=images, return_tensors="pt")["pixel_values"].to(self.device)
-        keys = [hashlib.sha256(im.tobytes()).digest() for im in images]
+        keys = [hashlib.sha256(f"{im.size}{im.mode}".encode() + im.tobytes()).digest()
+                for im in images]
+        first: dict[bytes, int] = {}
+        for i, key in enumerate(keys):
+            first.setdefault(key, i)
+        rows = list(first.values())
+        self.last_distinct = len(rows)
+        distinct = [images[i] for i in rows]
+        pixels = self.processor(images=distinct, return_tensors="pt")["pixel_values"].to(
+            self.device, dtype=self._dtype())
+        seeds = [hashlib.sha256(im.tobytes()).digest() for im in distinct]
 
-        def run(rows: slice, kwargs: dict[str, Any]) -> Any:
-            return self.model.generate(pixel_values=pixels[rows], **kwargs)
+        def run(batch: slice, kwargs: dict[str, Any]) -> Any:
+            return self.model.generate(pixel_values=pixels[batch], **kwargs)
 
-        return _hf.generate(run, len(images), self.decoding, keys), pixels
+        out = _hf.generate(run, len(distinct), self.decoding, seeds)
+        slot = {keys[i]: j for j, i in enumerate(rows)}
+        index = [slot[k] for k in keys]
+        return [out[j] for j in index], pixels[index]
+
+    def _dtype(self) -> Any:
+        return next(self.model.parameters()).dtype
 
 
 def _image_of(obs: Observation, name: str) -> Any:
@@ -112,7 +138,8 @@ def _build(
         raise AdapterError(f"checkpoint {ckpt.source!r} has no usable image processor: {exc}",
                            hint="it needs a preprocessor_config.json") from exc
     tokenizer = _hf.load_tokenizer(ckpt, trust_remote_code=trust_remote_code)
-    return HFCaptioner(name, ckpt, model, processor, tokenizer, device, decoding or SUM_DECODING)
+    chosen = decoding or _hf.checkpoint_decoding(model, SUM_DECODING)
+    return HFCaptioner(name, ckpt, model, processor, tokenizer, device, chosen)
 
 
 def build_blip(arg: str | None, **kw: Any) -> HFCaptioner:

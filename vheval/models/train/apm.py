@@ -14,7 +14,7 @@ from __future__ import annotations
 import tempfile
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -32,10 +32,16 @@ from .data import (
     split_episodes,
 )
 from .evaluate import EpisodeContext, episode_contexts, score_programs
-from .grammar import ProgramGrammar, arities_from_programs, navigation_verbs_from_programs
+from .grammar import (
+    DecodingGrammar,
+    arities_from_programs,
+    navigation_verbs_from_programs,
+)
+from .grammars import build_grammar, generation_budget, grammar_from_card
 from .imitation import ImitationConfig, imitation_step_fn, predict_programs, validation_loss
 from .loop import LoopConfig, LoopResult, StepOutput, run_loop
 from .reinforce import ReinforceConfig, RewardKind, interpreter_reward, reinforce_step_fn
+from .token_grammar import GRAMMAR_VERSION, ids_from_programs
 
 if TYPE_CHECKING:
     from vheval.data.episode import Episode
@@ -50,6 +56,7 @@ __all__ = [
     "TrainReport",
     "apm_settings",
     "build_grammar",
+    "generation_budget",
     "grammar_from_card",
     "load_apm",
     "train_apm",
@@ -97,6 +104,11 @@ class ApmTrainSettings:
     """Grammar-constrained decoding (scene objects only) for sampling and validation."""
     reached_rule: bool = True
     """Grammar: non-navigation verbs act only on objects an earlier step named."""
+    tokenizer: str | None = None
+    """Tokenizer family of a ``--init tiny`` model (:data:`vheval.models.tokenizers.FAMILIES`;
+    None: ``word``); with a checkpoint init, None or the checkpoint's own family."""
+    vocab_size: int = 2000
+    """Vocabulary size of a sub-word tokenizer trained for ``--init tiny``."""
     untie_embeddings: bool = True
     """Give the output layer its own weights instead of sharing the input embeddings: with
     tied weights every input-only word (task words) is pushed towards the same "never
@@ -119,6 +131,11 @@ class ApmTrainSettings:
                               hint=f"choose one of: {', '.join(APM_ARCHS)}")
         if self.objective not in ("il", "reinforce"):
             raise ConfigError(f"objective must be il or reinforce, got {self.objective!r}")
+        from vheval.models.tokenizers import FAMILIES
+
+        if self.tokenizer is not None and self.tokenizer not in FAMILIES:
+            raise ConfigError(f"unknown tokenizer family {self.tokenizer!r}",
+                              hint=f"choose one of: {', '.join(FAMILIES)}")
         if self.objective == "reinforce" and self.mode != "program":
             raise ConfigError("REINFORCE trains whole programs (--mode program): the interpreter "
                               "rewards a complete program")
@@ -174,6 +191,8 @@ def apm_settings(
     grammar: bool = True,
     reached_rule: bool = True,
     threads: int | None = 1,
+    tokenizer: str | None = None,
+    vocab_size: int = 2000,
 ) -> ApmTrainSettings:
     """Settings from CLI-style options; unset ``steps``/``lr``/``batch_size`` take the measured
     defaults of the objective. ``baseline`` accepts ``beam-mean`` for ``mean``.
@@ -201,24 +220,12 @@ def apm_settings(
         out=out, arch=arch, init=init, objective=objective,  # type: ignore[arg-type]
         benchmark=benchmark, data=data, summaries=summaries,  # type: ignore[arg-type]
         mode=mode, reward=reward, grammar=grammar,  # type: ignore[arg-type]
-        reached_rule=reached_rule, loop=loop,
+        reached_rule=reached_rule, loop=loop, tokenizer=tokenizer, vocab_size=vocab_size,
         imitation=ImitationConfig(batch_size=bs, label_smoothing=label_smoothing),
         reinforce=ReinforceConfig(batch_size=bs, samples=samples,
                                   strategy=sampling,  # type: ignore[arg-type]
                                   baseline=base, il_weight=il_weight),  # type: ignore[arg-type]
     )
-
-
-def build_grammar(tokenizer: Any, vocab_size: int, targets: Sequence[str], *,
-                  mode: TargetMode = "program", reached: bool = True) -> ProgramGrammar:
-    """The decoding grammar for ``tokenizer``: verb arities and (with ``reached``) the
-    navigation verbs learned from ``targets`` (whole programs)."""
-    return ProgramGrammar.from_vocab(
-        tokenizer.get_vocab(), vocab_size=vocab_size, eos_id=int(tokenizer.eos_token_id),
-        special_ids=tokenizer.all_special_ids, arities=arities_from_programs(targets),
-        max_steps=1 if mode == "next_step" else None,
-        navigation=navigation_verbs_from_programs(targets) if reached and mode == "program"
-        else None)
 
 
 def untie_output_embeddings(model: Any) -> bool:
@@ -249,23 +256,6 @@ def untie_output_embeddings(model: Any) -> bool:
             if cfg is not None:
                 cfg.tie_word_embeddings = False
     return changed
-
-
-def grammar_from_card(folder: str | Path, tokenizer: Any, vocab_size: int) -> ProgramGrammar | None:
-    """The decoding grammar a trained checkpoint was validated with (from its card's
-    ``decoding`` block), or None when the card is missing or trained without one. For
-    inference adapters: pass it to :class:`GrammarLogitsProcessor` with each request's
-    ``grammar.object_mask(scene_classes(request.graph))``."""
-    card = read_card(folder)
-    decoding = (card or {}).get("decoding") or {}
-    if not decoding.get("grammar"):
-        return None
-    nav = decoding.get("navigation_verbs")
-    return ProgramGrammar.from_vocab(
-        tokenizer.get_vocab(), vocab_size=vocab_size, eos_id=int(tokenizer.eos_token_id),
-        special_ids=tokenizer.all_special_ids,
-        arities={k: tuple(v) for k, v in decoding.get("arities", {}).items()},
-        max_steps=decoding.get("max_steps"), navigation=None if nav is None else list(nav))
 
 
 def load_apm(arch: str, folder: str | Path) -> tuple[Any, Any]:
@@ -351,24 +341,29 @@ def train_apm(
         train if settings.mode != "both"
         else apm_examples(splits.train, summaries=settings.summaries, graph_of=graph_of,
                           summary_of=summary_of))]
+    from vheval.models.tokenizers import family_of
+
     model, tokenizer, init_info = _init_model(settings, train, [graph_of(e) for e in all_eps])
     if settings.untie_embeddings:
         untie_output_embeddings(model)
     vocab_size = int(model.get_output_embeddings().weight.shape[0])
+    scene_objects = sorted({o for e in train for o in e.objects})
     grammar = (build_grammar(tokenizer, vocab_size, grammar_targets, mode=decode_mode,
-                             reached=settings.reached_rule)
+                             reached=settings.reached_rule, objects=scene_objects)
                if settings.grammar else None)
     val_ctx = episode_contexts(splits.val, graph_of)
+    budget = generation_budget(tokenizer, grammar_targets)
 
     def evaluate() -> dict[str, float]:
         metrics = {"val_loss": validation_loss(model, tokenizer, val, settings.imitation)} \
             if val else {}
         if decode_mode == "program" and val_programs:
-            programs = predict_programs(model, tokenizer, val_programs, grammar=grammar)
+            programs = predict_programs(model, tokenizer, val_programs, grammar=grammar,
+                                        max_new_tokens=budget)
             metrics.update(score_programs(val_programs, programs, val_ctx))
         return metrics
 
-    step_fn = _step_fn(settings, model, tokenizer, train, splits, graph_of, grammar)
+    step_fn = _step_fn(settings, model, tokenizer, train, splits, graph_of, grammar, budget)
     fingerprint = {"settings": {k: v for k, v in settings.to_dict().items() if k != "out"},
                    "data": data_hash(train), "init": init_info,
                    **({"extra": dict(card_extra)} if card_extra else {})}
@@ -393,12 +388,16 @@ def train_apm(
                  "val_episodes": [e.id for e in splits.val],
                  "novel_episodes_excluded": len(splits.novel) + len(splits.test_novel),
                  "split": splits.record()},
+        "tokenizer": {"family": family_of(tokenizer), "vocab_size": len(tokenizer)},
         "decoding": {"grammar": grammar is not None, "scene_objects": "graph",
+                     "grammar_version": GRAMMAR_VERSION,
+                     "ids": list(ids_from_programs(grammar_targets)),
+                     "objects": sorted(grammar.objects) if grammar is not None else None,
                      "arities": arities_from_programs(grammar_targets),
                      "navigation_verbs": sorted(navigation_verbs_from_programs(
                          grammar_targets)) if settings.reached_rule else None,
                      "max_steps": 1 if decode_mode == "next_step" else None,
-                     "strategy": "greedy"},
+                     "strategy": "greedy", "max_new_tokens": budget},
         "curve": result.curve,
         "validation": result.validation,
         "final_validation": final,
@@ -429,24 +428,37 @@ def _init_model(settings: ApmTrainSettings, train: Sequence[ApmExample],
         card = read_card(settings.init) or {}
         info = {"checkpoint": str(settings.init), "objective": card.get("objective"),
                 "data_hash": (card.get("data") or {}).get("hash")}
+        from vheval.models.tokenizers import family_of
+
+        if settings.tokenizer is not None and settings.tokenizer != family_of(tokenizer):
+            raise ConfigError(f"--tokenizer {settings.tokenizer} but {settings.init} has a "
+                              f"{family_of(tokenizer)} tokenizer",
+                              hint="a checkpoint keeps its tokenizer: leave --tokenizer out")
         return model, tokenizer, info
     from vheval.models.tiny import build_tiny
 
     with tempfile.TemporaryDirectory(prefix="vheval-tiny-") as tmp:
+        family = settings.tokenizer or "word"
         folder = build_tiny(settings.arch, Path(tmp), texts=_tokenizer_texts(train, graphs),
-                            seed=settings.loop.seed)
+                            seed=settings.loop.seed, tokenizer=family,
+                            vocab_size=settings.vocab_size)
         model, tokenizer = load_apm(settings.arch, folder)
-    return model, tokenizer, {"checkpoint": "tiny", "seed": settings.loop.seed}
+    tiny: dict[str, Any] = {"checkpoint": "tiny", "seed": settings.loop.seed}
+    if family != "word":  # word-level cards stay as they were
+        tiny["tokenizer"] = {"family": family, "vocab_size": settings.vocab_size}
+    return model, tokenizer, tiny
 
 
 def _step_fn(settings: ApmTrainSettings, model: Any, tokenizer: Any,
              train: Sequence[ApmExample], splits: EpisodeSplits,
              graph_of: Callable[[Episode], Mapping[str, Any]],
-             grammar: ProgramGrammar | None) -> Callable[[int], StepOutput]:
+             grammar: DecodingGrammar | None, budget: int) -> Callable[[int], StepOutput]:
     if settings.objective == "il":
         return imitation_step_fn(model, tokenizer, train, settings.imitation,
                                  seed=settings.loop.seed)
     contexts: Mapping[str, EpisodeContext] = episode_contexts(splits.train, graph_of)
     reward = interpreter_reward(settings.reward, contexts)
-    return reinforce_step_fn(model, tokenizer, train, reward, settings.reinforce,
+    config = replace(settings.reinforce, max_new_tokens=max(settings.reinforce.max_new_tokens,
+                                                           budget))
+    return reinforce_step_fn(model, tokenizer, train, reward, config,
                              seed=settings.loop.seed, grammar=grammar)
