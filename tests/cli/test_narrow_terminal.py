@@ -48,14 +48,14 @@ def test_doctor_table_on_a_wide_terminal_folds_instead_of_cutting() -> None:
 @pytest.mark.parametrize("width", [80, 140])
 def test_compare_intervals_and_metrics_are_whole(width: int) -> None:
     runs = sorted(RUNS.iterdir())
-    base = next(r for r in runs if "bart_il" in r.name and r.name.startswith("demo-blip"))
+    base = next(r for r in runs if "bart_seed_0" in r.name and r.name.startswith("demo-blip_b"))
     cur = next(r for r in runs if "retrieval" in r.name and r.name.startswith("demo-blip_b"))
     result = compare_runs(base, cur, metrics=["exec_rate",
-                                              "execution.error:precondition:already_in_state"])
+                                              "execution.failure_stage:execution"])
     out = _render(comparison_tables(result, width=width), width)
     assert "…" not in out
     assert all(len(line) <= width for line in out.splitlines())
     for row in result.rows:
         if row.low is not None:
             assert f"[{row.low * 100:+.2f}, {row.high * 100:+.2f}]" in out
-    assert "error:precondition:already_in_state" in out
+    assert "failure_stage:execution" in out

@@ -73,7 +73,7 @@ def _grid(folder: Path, *, metrics: list[str] | None = None) -> Path:
         run["metrics"] = metrics
     lines = [f"name = {json.dumps(demo['name'])}", f"title = {json.dumps(demo['title'])}",
              'runs_dir = "runs"', "[grid]", 'sum = ["oracle"]', 'apm = ["retrieval", "gold"]',
-             f"envs = {json.dumps(demo['grid']['envs'][:3])}", "seeds = [0, 1]",
+             f"envs = {json.dumps(demo['grid']['envs'][:3])}", "decoding_seeds = [0, 1]",
              f"split = {json.dumps(demo['grid']['split'])}", "[run]"]
     lines += [f"{k} = {json.dumps(v)}" for k, v in run.items()]
     lines += ["[[cells]]", 'sum = ["blip=bundled:sum-blip"]', 'apm = ["retrieval"]']

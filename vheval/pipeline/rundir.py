@@ -157,7 +157,9 @@ class RunDir:
     def _check_identity(self) -> None:
         old = self.read_manifest()
         if old is None:
-            foreign = self._foreign()
+            # a run dir with shards/ is a distributed run not yet assembled: its shards carry
+            # their config hash, checked when they are gathered
+            foreign = [] if (self.path / "shards").is_dir() else self._foreign()
             if foreign:
                 raise ConfigError(
                     f"{self.path} holds {', '.join(foreign)} without a vheval manifest.json; "

@@ -44,7 +44,13 @@ from vheval.pipeline.cache import stable_hash
 from vheval.pipeline.config import RunConfig
 from vheval.pipeline.manifest import now_iso
 from vheval.pipeline.rundir import RunDir
-from vheval.pipeline.runner import RunResult, _completed, _manifest, _previous_scores
+from vheval.pipeline.runner import (
+    RunResult,
+    _completed,
+    _manifest,
+    _previous_scores,
+    record_warnings,
+)
 from vheval.pipeline.scoring import ScoreJob, score_many
 from vheval.pipeline.selection import Selection, select
 
@@ -358,15 +364,16 @@ class RayBackend:
             new = sum(r.n_new for r in reports)
             cell.dir.write_scores(scores[id(cell)])
             manifest = cell.manifest
+            warnings = [*reports[0].warnings, *record_warnings(cell.records)]
             manifest.update(ended_at=now_iso(), status="complete", n_records=len(cell.records),
-                            records_digest=stable_hash(cell.records))
+                            records_digest=stable_hash(cell.records), warnings=warnings)
             manifest["sessions"][-1].update(
                 ended_at=manifest["ended_at"], status="complete", new_records=new,
                 cache_hits=hits, cache_misses=misses, rollout_s=round(rollout_s, 3))
             cell.dir.write_manifest(manifest)
             cell.done = RunResult(cell.dir.path, scores[id(cell)], len(cell.records), new, hits,
                                   misses, rollout_s, time.perf_counter() - started,
-                                  reports[0].n_train)
+                                  reports[0].n_train, tuple(warnings))
 
     def _mark_failed(self, cell: _Cell, error: BaseException) -> None:
         """Record the failure in the run's manifest (when it has one), as a local run does."""
@@ -424,9 +431,13 @@ def _plan_view(config: RunConfig, selection: Selection, report: ShardReport) -> 
     models = SimpleNamespace(summarizer=_Described(report.models["sum"]),
                              predictor=_Described(report.models["apm"]),
                              sum_id={"decoding": report.decoding["sum"]},
-                             apm_id={"decoding": report.decoding["apm"]})
+                             apm_id={"decoding": report.decoding["apm"]},
+                             latent=_Described(report.coupling)
+                             if report.coupling.get("coupling") != "text" else None,
+                             sum_deps=report.deps.get("sum", frozenset()),
+                             apm_deps=report.deps.get("apm", frozenset()))
     return SimpleNamespace(config=config, episodes=selection.episodes, train=selection.train,
-                           models=models)
+                           models=models, warnings=list(report.warnings))
 
 
 def _stderr(message: str) -> None:

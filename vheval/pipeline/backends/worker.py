@@ -73,6 +73,13 @@ class ShardReport:
     labels: tuple[str, str]
     """``(objective, regime)`` for scores.json (``run_labels``)."""
     n_train: int
+    coupling: dict[str, Any] = field(default_factory=lambda: {"coupling": "text"})
+    """The run manifest's ``coupling`` (``LatentCoupling.describe()`` or text)."""
+    deps: dict[str, frozenset[str]] = field(default_factory=dict)
+    """``{"sum": ..., "apm": ...}``: what each model's output depends on (the manifest's
+    ``output_depends_on``)."""
+    warnings: tuple[str, ...] = ()
+    """Settings-level warnings of the worker's Plan (``runner.setting_warnings``)."""
 
 
 @dataclass(slots=True)
@@ -121,12 +128,16 @@ class PairWorker:
         if task.pairs:
             n_new, rollout_s = self._roll(plan, task, on_batch)
         labels = run_labels(config.objective, config.regime, plan.models.predictor,
-                            plan.models.summarizer)
+                            plan.models.summarizer, config.coupling)
+        latent = plan.models.latent
         return ShardReport(
             task.shard, n_new, plan.models.cache.hits - hits, plan.models.cache.misses - misses,
             rollout_s, self.worker, self.node, models,
             {"sum": plan.models.sum_id["decoding"], "apm": plan.models.apm_id["decoding"]},
-            (str(labels[0]), str(labels[1])), len(plan.train))
+            (str(labels[0]), str(labels[1])), len(plan.train),
+            coupling=latent.describe() if latent is not None else {"coupling": "text"},
+            deps={"sum": plan.models.sum_deps, "apm": plan.models.apm_deps},
+            warnings=tuple(plan.warnings))
 
     def _roll(self, plan: Any, task: ShardTask,
               on_batch: Callable[[int, float], None] | None) -> tuple[int, float]:
