@@ -9,6 +9,7 @@ import base64
 import hashlib
 import json
 import os
+import random
 import re
 import shutil
 import subprocess
@@ -19,6 +20,7 @@ from PIL import Image
 
 from vheval.report import write_report
 
+from .conftest import make_records
 from .test_html import hostile_run
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
@@ -46,7 +48,9 @@ def _chromium(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
 @pytest.fixture
 def page(make_run, tmp_path: Path) -> Path:
     hostile = hostile_run(make_run, observation="obs/o.png", png=True)
-    other = make_run("plain", apm="gold", seed=3)
+    # the same episodes as the hostile run: a report refuses to pool different episode sets
+    other = make_run("plain", apm="gold", seed=3,
+                     records=make_records(("env1", "env2"), (0,), 4, random.Random(3)))
     write_report([hostile, other], tmp_path / "out", formats=["html"])
     return tmp_path / "out" / "report.html"
 
@@ -134,8 +138,11 @@ def test_clicking_a_header_sorts(make_run, tmp_path: Path) -> None:
 
 
 _CONTROL_PROBE = """(function () {
-  var rlo = document.querySelector('span.ctl[title="U+202E RLO"]');
-  document.body.setAttribute("data-after-rlo", rlo ? rlo.nextSibling.textContent.slice(0, 4) : "");
+  var after = Array.prototype.map.call(
+    document.querySelectorAll('span.ctl[title="U+202E RLO"]'),
+    function (r) { return r.nextSibling ? r.nextSibling.textContent.slice(0, 4) : ""; });
+  // the payload's RLO (the page shows it in several places, run labels first)
+  document.body.setAttribute("data-after-rlo", after.indexOf("evil") >= 0 ? "evil" : after.join("|"));
   var raw = /[\\u0000-\\u0008\\u000b-\\u001f\\u007f-\\u009f\\u202a-\\u202e\\u2066-\\u2069]/;
   document.body.setAttribute("data-raw", raw.test(document.body.textContent) ? "1" : "0");
   var long = document.querySelector("details.long");

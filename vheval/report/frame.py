@@ -199,6 +199,10 @@ def read_scores(path: str | Path) -> pd.DataFrame:
     rows = obj.get("rows")
     if not isinstance(rows, list):
         raise DataError("expected a 'rows' list", path=path)
+    if not rows:
+        raise DataError("the 'rows' list is empty: a scored run has at least one row",
+                        path=path, hint="rerun the run (`vheval run` with the same settings) to "
+                        "rescore it")
     run = str(path.parent.name if path.name == "scores.json" else path)
     out: dict[str, list[Any]] = {c: [] for c in COLUMNS}
     for i, row in enumerate(rows):
