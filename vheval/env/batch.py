@@ -79,16 +79,20 @@ def _parse_graph_bytes(raw: bytes, where: Path) -> EnvGraph:
         raise type(exc)(f"{where}: {exc.message}") from None
 
 
-def load_graph_file(path: str | Path) -> EnvGraph:
-    """Load a bare graph or an init_and_final_graphs file (``init_graph``) as an EnvGraph."""
-    p = Path(path)
+def _read_graph_bytes(p: Path) -> bytes:
+    """The bytes of graph file ``p`` (DataError naming it when it is a folder or unreadable)."""
     if p.is_dir():
         raise DataError("graph path is a directory, not a JSON file", path=p)
     try:
-        raw = p.read_bytes()
+        return p.read_bytes()
     except OSError as exc:
         raise DataError(f"cannot read graph file: {exc.strerror}", path=p) from None
-    return _parse_graph_bytes(raw, p)
+
+
+def load_graph_file(path: str | Path) -> EnvGraph:
+    """Load a bare graph or an init_and_final_graphs file (``init_graph``) as an EnvGraph."""
+    p = Path(path)
+    return _parse_graph_bytes(_read_graph_bytes(p), p)
 
 
 class _GraphCache:
@@ -100,12 +104,7 @@ class _GraphCache:
 
     def get(self, path: str) -> EnvGraph:
         p = Path(path)
-        if p.is_dir():
-            raise DataError("graph path is a directory, not a JSON file", path=p)
-        try:
-            raw = p.read_bytes()
-        except OSError as exc:
-            raise DataError(f"cannot read graph file: {exc.strerror}", path=p) from None
+        raw = _read_graph_bytes(p)
         key = hashlib.blake2b(raw, digest_size=16).digest()
         g = self._by_digest.get(key)
         if g is None:
