@@ -370,8 +370,7 @@ def train_apm(
     result = run_loop(model, step_fn, settings.loop, out=settings.out, fingerprint=fingerprint,
                       evaluate=evaluate if (val or val_programs) else None, progress=progress,
                       description=f"train apm {settings.arch} {settings.objective}")
-    final = {k: v for k, v in (result.validation[-1] if result.validation else {}).items()
-             if k != "step"}
+    final = result.final_validation
     model.save_pretrained(settings.out, safe_serialization=True)
     tokenizer.save_pretrained(settings.out)
     card = {

@@ -26,6 +26,7 @@ from vheval.errors import ConfigError
 
 from .card import versions, write_card
 from .data import apm_examples, caption_examples, data_hash, split_episodes
+from .through_apm import PROJECTION_MODULE
 
 if TYPE_CHECKING:
     from vheval.data.episode import Episode
@@ -35,7 +36,6 @@ if TYPE_CHECKING:
 __all__ = ["SUM_OUTPUTS", "train_apm_on_sum"]
 
 SUM_OUTPUTS = "sum_outputs.json"
-_PROJ_MODULE = "vheval_latent_projection"
 
 
 def _sum_label(spec: str) -> str:
@@ -199,7 +199,7 @@ def _train_latent(settings: ApmTrainSettings, captioner: Any, caps: Sequence[Any
 
     params = list(model.parameters())
     if not own:
-        model.add_module(_PROJ_MODULE, proj)
+        model.add_module(PROJECTION_MODULE, proj)
         params = list(model.parameters())
     extra = {**extra, "projection": {"kind": "identity" if not list(proj.parameters())
                                      else "linear", "from": "sum" if own else "trained here"}}
@@ -211,10 +211,9 @@ def _train_latent(settings: ApmTrainSettings, captioner: Any, caps: Sequence[Any
                           parameters=params,
                           description=f"train apm {settings.arch} il on {extra['trained_on_sum']['label']} (latent)")
     finally:
-        if hasattr(model, _PROJ_MODULE):
-            delattr(model, _PROJ_MODULE)
-    final = {k: v for k, v in (result.validation[-1] if result.validation else {}).items()
-             if k != "step"}
+        if hasattr(model, PROJECTION_MODULE):
+            delattr(model, PROJECTION_MODULE)
+    final = result.final_validation
     model.save_pretrained(settings.out, safe_serialization=True)
     tokenizer.save_pretrained(settings.out)
     if not own:
@@ -232,7 +231,8 @@ def _train_latent(settings: ApmTrainSettings, captioner: Any, caps: Sequence[Any
                  "summaries": f"sum:{extra['trained_on_sum']['label']}", "mode": "program",
                  "train_episodes": [e.id for e in splits.train],
                  "val_episodes": [e.id for e in splits.val],
-                 "novel_episodes_excluded": len(splits.novel)},
+                 "novel_episodes_excluded": len(splits.novel) + len(splits.test_novel),
+                 "split": splits.record()},
         "decoding": {"grammar": grammar is not None, "scene_objects": "graph",
                      "arities": arities_from_programs(targets),
                      "navigation_verbs": sorted(navigation_verbs_from_programs(targets))

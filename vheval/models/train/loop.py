@@ -166,6 +166,12 @@ class LoopResult:
     elapsed_s: float
     """Wall time of this invocation."""
 
+    @property
+    def final_validation(self) -> dict[str, float]:
+        """The last validation's metrics (without its step), empty when none ran."""
+        return {k: v for k, v in (self.validation[-1] if self.validation else {}).items()
+                if k != "step"}
+
 
 def seed_everything(seed: int) -> None:
     """Seed Python, NumPy and torch."""

@@ -284,8 +284,7 @@ def train_sum(
     result = run_loop(model, step_fn, settings.loop, out=settings.out, fingerprint=fingerprint,
                       evaluate=evaluate if val else None, progress=progress,
                       description=f"train sum {settings.arch}")
-    final = {k: v for k, v in (result.validation[-1] if result.validation else {}).items()
-             if k != "step"}
+    final = result.final_validation
     model.save_pretrained(settings.out, safe_serialization=True)
     tokenizer.save_pretrained(settings.out)
     processor.save_pretrained(settings.out)

@@ -58,7 +58,9 @@ __all__ = [
 #: measured on the demo (docs/design/training.md, "SUM trained through a frozen APM")
 THROUGH_DEFAULTS = {"il": {"steps": 200, "lr": 1e-3, "batch_size": 8},
                     "reinforce": {"steps": 100, "lr": 5e-4, "batch_size": 8}}
-_PROJ_MODULE = "vheval_latent_projection"
+#: the name a trained projection is registered under on the model being trained, so that the
+#: loop's checkpoint-last saves and resumes it (removed before the final save)
+PROJECTION_MODULE = "vheval_latent_projection"
 
 
 @dataclass(frozen=True, slots=True)
@@ -385,7 +387,7 @@ def train_sum_through_apm(settings: ThroughApmSettings, *,
     params = [p for p in model.parameters()]
     if settings.objective == "il":
         if pair.projection is not None:
-            model.add_module(_PROJ_MODULE, pair.projection)  # saved in checkpoint-last (resume)
+            model.add_module(PROJECTION_MODULE, pair.projection)  # saved in checkpoint-last (resume)
         params = list(model.parameters())
         step_fn = _il_step(settings, pair, train_px, train_ex, train_reqs)
     else:
@@ -405,10 +407,9 @@ def train_sum_through_apm(settings: ThroughApmSettings, *,
                           f"{apm_label(settings.apm)} ({settings.objective}, "
                           f"{settings.coupling})")
     finally:
-        if hasattr(model, _PROJ_MODULE):
-            delattr(model, _PROJ_MODULE)
-    final = {k: v for k, v in (result.validation[-1] if result.validation else {}).items()
-             if k != "step"}
+        if hasattr(model, PROJECTION_MODULE):
+            delattr(model, PROJECTION_MODULE)
+    final = result.final_validation
     model.save_pretrained(settings.out, safe_serialization=True)
     tok.save_pretrained(settings.out)
     pair.captioner.processor.save_pretrained(settings.out)
@@ -429,7 +430,7 @@ def train_sum_through_apm(settings: ThroughApmSettings, *,
         "data": {"benchmark": settings.benchmark, "hash": data_hash(train_caps),
                  "n_train": len(train_caps), "n_val": len(val_caps), "view": settings.view,
                  "train_episodes": [e.id for e in splits.train],
-                 "val_episodes": [e.id for e in splits.val],
+                 "val_episodes": [e.id for e in splits.val], "split": splits.record(),
                  "render": {"size": list(settings.image_size), "geometry": True}},
         "curve": result.curve, "validation": result.validation, "final_validation": final,
         "resumed_from_step": result.resumed_from,
