@@ -71,10 +71,14 @@ def _distinct(benchmark: str, data: object, limit: int, size: str, device: str,
     tok = train_family_tokenizer("wordpiece", [e.description for e in episodes], vocab_size=2000)
     dev = resolve_device(device)
     model = model_from_spec(spec, ids=special_ids_of(tok)).to(dev)
-    from vheval.bench.models import _processor
+    from vheval.bench.models import _exact_length, _processor
+    from vheval.models.types import Decoding
 
+    # every caption exactly 20 tokens in both loops (about the oracle summaries' mean, 19 in
+    # the bench's BLIP tokenizer): random weights would otherwise stop anywhere
+    cap = _exact_length(model, min(20, SUM_DECODING.max_new_tokens))
     captioner = HFCaptioner("blip", Checkpoint(spec.repo, Path("."), True, "sha256:random"),
-                            model, _processor(spec), tok, dev, SUM_DECODING)
+                            model, _processor(spec), tok, dev, Decoding(max_new_tokens=cap))
     return {"benchmark": benchmark, "model": spec.repo,
             **distinct_observation_bench(observations_of(episodes), captioner,
                                          naive_items=naive_items)}

@@ -48,7 +48,12 @@ BatchSizeOpt = Annotated[int | None, typer.Option(help="Episodes per model call.
                                                   show_default="16")]
 NumBeamsOpt = Annotated[int | None, typer.Option(
     help="Beam width (1 = the adapter's default decoding).", show_default="1")]
-DeviceOpt = Annotated[str | None, typer.Option(help="cpu | cuda.", show_default="cpu")]
+DeviceOpt = Annotated[str | None, typer.Option(
+    help="auto | cpu | cuda (auto: cuda when torch sees one; the manifest records which).",
+    show_default="cpu")]
+DtypeOpt = Annotated[str | None, typer.Option(
+    help="float32 | bfloat16 | float16 (reduced precision on a GPU only).",
+    show_default="float32")]
 LimitOpt = Annotated[int | None, typer.Option(help="Only the first N selected episodes.",
                                               show_default="no limit")]
 OutputOpt = Annotated[Path | None, typer.Option(help="Run directory.",
@@ -110,6 +115,7 @@ def run(
     batch_size: BatchSizeOpt = None,
     num_beams: NumBeamsOpt = None,
     device: DeviceOpt = None,
+    dtype: DtypeOpt = None,
     limit: LimitOpt = None,
     output: OutputOpt = None,
     config: ConfigOpt = None,
@@ -138,7 +144,7 @@ def run(
     flags: dict[str, Any] = {
         "data": data, "benchmark": benchmark, "benchmarks": benchmarks, "envs": envs,
         "split": split, "eval_set": eval_set, "sum": sum_, "apm": apm, "mode": mode, "view": view, "seeds": seeds,
-        "batch_size": batch_size, "num_beams": num_beams, "device": device, "limit": limit,
+        "batch_size": batch_size, "num_beams": num_beams, "device": device, "dtype": dtype, "limit": limit,
         "output": output, "observations": observations, "metrics": metrics,
         "max_steps": max_steps, "semantics": semantics, "threads": threads,
         "objective": objective, "regime": regime,

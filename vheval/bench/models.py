@@ -7,15 +7,17 @@ vocabulary and sequence lengths are what cost time. Inputs are the demo benchmar
 observations at the run size 384x288). Tokenizers of each model's family are trained on the
 demo corpus (small vocabularies; the output layer keeps the config's vocabulary size).
 
-Random weights rarely emit the end token, so every output would run to the limit: generation
-is capped at the mean length of the benchmark's gold programs (APM) or oracle summaries (SUM)
-in the model's own tokenizer, stated in every row (``max_new_tokens``).
+Random weights do not emit the end token where a trained model would (random BART emits it
+first, random T5 never): every output is made exactly as long as the mean of the benchmark's
+gold programs (APM) or oracle summaries (SUM, at most 40) in the model's own tokenizer
+(``min_new_tokens`` = ``max_new_tokens``, stated in every row as ``max_new_tokens``), so both
+loops do the same work per item.
 
 Per model: the naive loop a user writes (tokenizer / image processor and ``generate`` per
 episode, batch 1) over the same inputs (or only the first ``naive_items``: then the two rates
 are over different inputs and only indicative), then vheval's adapter
-(``inference_mode``, KV cache, dedup, length buckets) at each batch size over ``items``
-inputs; greedy decoding, so outputs must be equal (``outputs_equal`` compares the naive
+(``inference_mode``, KV cache, dedup; APM inputs sorted by length into buckets of the batch
+size, outputs in input order) at each batch size over ``items`` inputs; greedy decoding, so outputs must be equal (``outputs_equal`` compares the naive
 items). ``peak_rss_mb`` is the process's peak so far (it only grows: models run in order).
 """
 
@@ -85,27 +87,17 @@ def _peak_rss_mb() -> float:
 
 
 def resolve_device(device: str) -> str:
-    """``auto`` -> ``cuda`` when present, else ``cpu``."""
-    import torch
+    """``auto`` -> ``cuda`` when present, else ``cpu`` (:func:`vheval.models.devices.resolve_device`)."""
+    from vheval.models.devices import resolve_device as resolve
 
-    if device == "auto":
-        return "cuda" if torch.cuda.is_available() else "cpu"
-    if device not in ("cpu", "cuda"):
-        raise ConfigError(f"device must be auto, cpu or cuda, got {device!r}")
-    if device == "cuda" and not torch.cuda.is_available():
-        raise ConfigError("--device cuda but CUDA is not available", hint="use --device auto")
-    return device
+    return resolve(device)
 
 
 def _dtype(name: str, device: str) -> Any:
-    import torch
+    from vheval.models.devices import check_dtype, torch_dtype
 
-    table = {"float32": torch.float32, "bfloat16": torch.bfloat16, "float16": torch.float16}
-    if name not in table:
-        raise ConfigError(f"dtype must be float32, bfloat16 or float16, got {name!r}")
-    if name != "float32" and device == "cpu":
-        raise ConfigError(f"--dtype {name} is for GPUs", hint="use float32 on CPU")
-    return table[name]
+    check_dtype(name, device)
+    return torch_dtype(name)
 
 
 def _demo_inputs() -> tuple[list[Any], list[str], list[str], list[Any]]:
@@ -141,6 +133,17 @@ def _build(spec: Any, corpus: list[str], device: str, dtype: Any,
     return model.to(device=device, dtype=dtype).eval(), tokenizer
 
 
+def _exact_length(model: Any, cap: int) -> int:
+    """Make every output exactly ``cap`` new tokens long (``min_new_tokens`` in the model's
+    generation config, which both loops' ``generate`` reads) and return ``cap``.
+
+    A random-weight decoder with tied embeddings mostly repeats its input token, and BART's
+    decoder starts from the end token: without this, random BART emits ``</s>`` first and
+    both loops time the encoder plus one step (every output empty)."""
+    model.generation_config.min_new_tokens = cap
+    return cap
+
+
 def _timed(fn: Callable[[], list[Any]]) -> tuple[list[Any], float]:
     t0 = time.perf_counter()
     out = fn()
@@ -158,7 +161,7 @@ def _apm_rows(spec: Any, reqs: list[Any], gold: list[str], corpus: list[str], *,
     from vheval.models.types import Decoding
 
     model, tokenizer = _build(spec, corpus, device, dtype, tiny)
-    cap = _mean_tokens(tokenizer, gold, 256)
+    cap = _exact_length(model, _mean_tokens(tokenizer, gold, 256))
     texts = [apm_input(r) for r in reqs[:items]]
 
     def naive() -> list[str]:
@@ -177,11 +180,9 @@ def _apm_rows(spec: Any, reqs: list[Any], gold: list[str], corpus: list[str], *,
     rows = []
     for b in batches:
         def batched(b: int = b) -> list[str]:
-            out: list[str] = []
+            adapter.bucket = b  # all inputs at once: sorted by length into buckets of b
             with torch.inference_mode():
-                for s in range(0, len(reqs[:items]), b):
-                    out.extend(adapter.predict(reqs[s : min(s + b, items)]))
-            return out
+                return adapter.predict(reqs[:items])
 
         got, t = _timed(batched)
         rate = len(got) / t
@@ -204,7 +205,7 @@ def _sum_rows(spec: Any, obs: list[Any], summaries: list[str], corpus: list[str]
 
     model, tokenizer = _build(spec, corpus, device, dtype, tiny)
     processor = _processor(spec)
-    cap = _mean_tokens(tokenizer, summaries, 40)
+    cap = _exact_length(model, _mean_tokens(tokenizer, summaries, 40))
     distinct = _distinct(obs)[:items]
 
     def naive() -> list[str]:

@@ -18,8 +18,9 @@ from .checkpoint import Checkpoint
 from .threads import apply_threads
 from .types import Decoding
 
-__all__ = ["backend", "check_device", "checkpoint_decoding", "file_generation", "generate",
-           "generation_kwargs", "load_pretrained", "processor_settings", "quiet", "refused_pickle"]
+__all__ = ["backend", "cast_model", "check_device", "checkpoint_decoding", "file_generation",
+           "generate", "generation_kwargs", "load_pretrained", "placement", "processor_settings",
+           "quiet", "refused_pickle"]
 
 
 def backend(name: str) -> Any:
@@ -86,6 +87,26 @@ def load_pretrained(
             hint="check that the folder was written by save_pretrained for this architecture",
         ) from exc
     return model.to(device).eval()
+
+
+def cast_model(model: Any, dtype: str) -> str:
+    """Cast ``model``'s floating-point weights to ``dtype`` in place; returns ``dtype``."""
+    from .devices import torch_dtype
+
+    model.to(dtype=torch_dtype(dtype))
+    return dtype
+
+
+def placement(device: str, dtype: str) -> dict[str, str]:
+    """``describe()`` entries for where a model runs: absent for the CPU / float32 default (so
+    the cache keys of CPU runs stay what they were), else ``device`` and / or ``dtype``, so
+    GPU or half-precision outputs never share cache entries with CPU float32 ones."""
+    out: dict[str, str] = {}
+    if device != "cpu":
+        out["device"] = device
+    if dtype != "float32":
+        out["dtype"] = dtype
+    return out
 
 
 def refused_pickle(ckpt: Checkpoint, exc: BaseException) -> AdapterError:

@@ -67,6 +67,11 @@ class HFSeq2Seq:
     """A :class:`vheval.models.train.grammar.ProgramGrammar` from the checkpoint's training card
     (``vheval train apm``): decoding is then constrained to well-formed steps over the
     request's scene objects. None: unconstrained."""
+    dtype: str = "float32"
+    """The weights' precision (:meth:`set_dtype`; ``--dtype``)."""
+    bucket: int = BUCKET
+    """Distinct inputs generated together at most: more are sorted by input length and
+    generated in buckets of this size (less padding); outputs come back in input order."""
 
     @property
     def output_depends_on(self) -> frozenset[str]:
@@ -81,6 +86,7 @@ class HFSeq2Seq:
             "args": {"checkpoint": self.checkpoint.source, "warm_start": self.warm_start,
                      "template": TEMPLATE_VERSION},
             "checkpoint_digest": self.checkpoint.digest, "decoding": self.decoding.to_dict()}
+        out.update(_hf.placement(self.device, self.dtype))
         generation = _hf.file_generation(self.model)
         if generation:
             # what the checkpoint's generation config adds (forced BOS, no-repeat n-grams...);
@@ -92,13 +98,18 @@ class HFSeq2Seq:
                                           "reached_rule": self.grammar.navigation is not None}
         return out
 
+    def set_dtype(self, dtype: str) -> None:
+        """Cast the weights to ``dtype`` (a :data:`vheval.models.devices.DTYPES` name)."""
+        self.dtype = _hf.cast_model(self.model, dtype)
+
     def fit(self, episodes: Sequence[Episode]) -> None:
         """No-op: neural APMs are trained with ``vheval train apm``."""
 
     def predict(self, requests: Sequence[ActionRequest]) -> list[str]:
-        """Programs for ``requests``: each distinct (input, scene) generated once; more than
-        :data:`BUCKET` distinct inputs are sorted by length and generated in buckets of that
-        size (less padding); the KV cache is on (``generate``'s default)."""
+        """Programs for ``requests``, in their order: each distinct (input, scene) generated
+        once; more than :attr:`bucket` distinct inputs are sorted by token length and
+        generated in buckets of that size (less padding); the KV cache is on
+        (``generate``'s default)."""
         if not requests:
             return []
         texts = [apm_input(r) for r in requests]
@@ -108,11 +119,12 @@ class HFSeq2Seq:
         for i, key in enumerate(keys):
             first.setdefault(key, i)
         unique = list(first.values())
-        order = unique if len(unique) <= BUCKET else sorted(
-            unique, key=lambda i: len(self.tokenizer(texts[i])["input_ids"]))
+        size = max(1, self.bucket)
+        order = unique if len(unique) <= size else length_order(
+            unique, self.tokenizer([texts[i] for i in unique])["input_ids"])
         decoded: dict[int, str] = {}
-        for b in range(0, len(order), BUCKET):
-            rows = order[b : b + BUCKET]
+        for b in range(0, len(order), size):
+            rows = order[b : b + size]
             for i, text in zip(rows, self._generate([texts[i] for i in rows],
                                                     None if masks is None
                                                     else [masks[i] for i in rows]),
@@ -184,6 +196,12 @@ class HFSeq2Seq:
 
         return [None if r.graph is None else self.grammar.object_mask(scene_classes(r.graph))
                 for r in requests]
+
+
+def length_order(rows: Sequence[int], ids: Sequence[Sequence[int]]) -> list[int]:
+    """``rows`` sorted by their token count ``len(ids[k])`` (stable: ties keep input order)."""
+    return [row for _, row in sorted(zip((len(x) for x in ids), rows, strict=True),
+                                     key=lambda pair: pair[0])]
 
 
 def _model_type(ckpt: Checkpoint) -> str:

@@ -53,12 +53,15 @@ class HFCaptioner:
     """A captioner sees the image and nothing else (no prompt text)."""
     last_distinct: int = 0
     """Distinct images in the last :meth:`summarize` call (reported by the benchmark)."""
+    dtype: str = "float32"
+    """The weights' precision (:meth:`set_dtype`; ``--dtype``)."""
 
     def describe(self) -> dict[str, Any]:
         out: dict[str, Any] = {"name": self.name, "args": {"checkpoint": self.checkpoint.source},
                                "checkpoint_digest": self.checkpoint.digest,
                                "decoding": self.decoding.to_dict(),
                                "processor": _hf.processor_settings(self.processor)}
+        out.update(_hf.placement(self.device, self.dtype))
         generation = _hf.file_generation(self.model)
         if generation:
             out["decoding"]["from_checkpoint"] = generation
@@ -96,6 +99,10 @@ class HFCaptioner:
         slot = {keys[i]: j for j, i in enumerate(rows)}
         index = [slot[k] for k in keys]
         return [out[j] for j in index], pixels[index]
+
+    def set_dtype(self, dtype: str) -> None:
+        """Cast the weights to ``dtype`` (a :data:`vheval.models.devices.DTYPES` name)."""
+        self.dtype = _hf.cast_model(self.model, dtype)
 
     def _dtype(self) -> Any:
         return next(self.model.parameters()).dtype

@@ -24,12 +24,12 @@ __all__ = ["DEFAULT_METRICS", "VIEWS", "Mode", "RunConfig", "SplitChoice"]
 
 Mode = Literal["open", "closed"]
 SplitChoice = Literal["in-distribution", "novel", "all"]
-Device = Literal["cpu", "cuda"]
+Device = Literal["auto", "cpu", "cuda"]
 EvalSet = Literal["held-out", "test", "validation", "all"]
 
 MODES: tuple[str, ...] = ("open", "closed")
 SPLITS: tuple[str, ...] = ("in-distribution", "novel", "all")
-DEVICES: tuple[str, ...] = ("cpu", "cuda")
+DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
 EVAL_SETS: tuple[str, ...] = ("held-out", "test", "validation", "all")
 VIEWS: tuple[str, ...] = ("auto", "first-person", "front-person")
 DEFAULT_METRICS: tuple[str, ...] = (
@@ -87,7 +87,13 @@ class RunConfig:
     num_beams: int = 1
     """Beam width for the neural adapters (1 = greedy)."""
     device: Device = "cpu"
-    """Torch device for neural adapters."""
+    """Torch device for neural adapters. ``auto`` is resolved here, to ``cuda`` when torch sees
+    one, else ``cpu`` (:func:`vheval.models.devices.resolve_device`), so the identity and the
+    manifest hold the device that ran. The default stays ``cpu``: published CPU results then
+    reproduce bit for bit on any machine."""
+    dtype: str = "float32"
+    """Weights' precision for neural adapters: ``float32``, or ``bfloat16`` / ``float16`` on a
+    GPU only (refused on CPU: slower there and different outputs)."""
     limit: int | None = None
     """Run only the first N selected episodes (quick checks)."""
     output: Path | None = None
@@ -142,6 +148,16 @@ class RunConfig:
         _check_choice("split", self.split, SPLITS)
         _check_choice("mode", self.mode, MODES)
         _check_choice("device", self.device, DEVICES)
+        if self.device == "auto":
+            from vheval.models.devices import resolve_device
+
+            object.__setattr__(self, "device", resolve_device("auto"))
+        from vheval.models.devices import check_dtype
+
+        check_dtype(self.dtype, self.device)
+        if self.dtype != "float32" and self.coupling == "latent":
+            raise ConfigError(f"--dtype {self.dtype} with --coupling latent is not supported",
+                              hint="use --dtype float32 with the latent coupling")
         _check_choice("eval_set", self.eval_set, EVAL_SETS)
         _check_choice("view", self.view, VIEWS)
         _check_choice("id_mode", self.id_mode, ("class", "node"))
@@ -247,6 +263,8 @@ class RunConfig:
                 continue  # added later: the default keeps every earlier run's hash
             if key == "coupling" and value == "text":
                 continue  # the default: text-coupled run hashes stay what they were
+            if key == "dtype" and value == "float32":
+                continue  # added later: float32 run hashes stay what they were
             out[key] = _jsonable(value)
         return out
 

@@ -125,6 +125,14 @@ def _apply_beams(model: Any, num_beams: int) -> None:
         model.decoding = Decoding.beam(num_beams, max_new_tokens=current.max_new_tokens)
 
 
+def _apply_dtype(model: Any, dtype: str) -> None:
+    """``--dtype``: cast a neural adapter's weights (``set_dtype``); adapters without weights
+    (oracle, retrieval, gold, precomputed) compute the same either way (a setting warning
+    says so)."""
+    if dtype != "float32" and hasattr(model, "set_dtype"):
+        model.set_dtype(dtype)
+
+
 def prepare(config: RunConfig, *, cache: OutputCache | None = None,
             selection: Selection | None = None) -> Plan:
     """Load and check everything (benchmark, selection, models, observations, cache).
@@ -153,6 +161,8 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None,
                                 trust_remote_code=config.trust_remote_code)
     _apply_beams(summarizer, config.num_beams)
     _apply_beams(predictor, config.num_beams)
+    _apply_dtype(summarizer, config.dtype)
+    _apply_dtype(predictor, config.dtype)
     fit_hash = _fit(predictor, train, episodes)
     geometry: dict[str, dict[str, Any] | None] = {}
     source: ObservationSource
@@ -178,6 +188,13 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None,
 def setting_warnings(config: RunConfig, models: Models) -> list[str]:
     """Warnings about a combination of settings that runs but may not measure what is meant."""
     out: list[str] = []
+    if config.dtype != "float32":
+        unused = [str(getattr(m, "name", type(m).__name__))
+                  for m in (models.summarizer, models.predictor)
+                  if not hasattr(m, "set_dtype")]
+        if unused:
+            out.append(f"--dtype {config.dtype} is not used by {', '.join(map(repr, unused))} "
+                       "(no neural weights)")
     if config.observations is not None and "image" not in models.sum_deps:
         out.append(f"--observations is not read: the {models.summarizer.name!r} SUM does not "
                    "look at images (only the run directory's thumbnails come from it)")
