@@ -41,12 +41,13 @@ def bench_models(
         print(json.dumps(out if extra is None else {"rows": out, "distinct": extra}, indent=2))
         return
     table = Table(title=f"vheval bench models --size {size}")
-    for col in ("role", "model", "batch", "items/s", "naive/s", "speedup", "equal", "peak MB",
-                "max_new_tokens"):
+    for col in ("role", "model", "batch", "items/s", "naive/s", "speedup", "cpu speedup",
+                "equal", "peak MB", "max_new_tokens"):
         table.add_column(col)
     for r in rows:
         table.add_row(r.role, r.model, str(r.batch), f"{r.items_per_s:.2f}",
-                      f"{r.naive_items_per_s:.2f}", f"{r.speedup:.2f}x", str(r.outputs_equal),
+                      f"{r.naive_items_per_s:.2f}", f"{r.speedup:.2f}x", f"{r.cpu_speedup:.2f}x",
+                      str(r.outputs_equal),
                       f"{r.peak_rss_mb:.0f}", str(r.max_new_tokens))
     console.print(table)
     if extra is not None:

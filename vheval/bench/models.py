@@ -59,6 +59,9 @@ class ModelBenchRow:
     device: str
     dtype: str
     threads: int
+    cpu_speedup: float = 0.0
+    """``speedup`` over process CPU seconds instead of wall seconds: with one thread each side
+    it is far less sensitive to the other processes of a shared machine."""
 
     def to_json(self) -> dict[str, Any]:
         """JSON-able form."""
@@ -144,6 +147,13 @@ def _exact_length(model: Any, cap: int) -> int:
     return cap
 
 
+def _timed_cpu(fn: Callable[[], list[Any]]) -> tuple[list[Any], float, float]:
+    """``(outputs, wall seconds, process CPU seconds)``."""
+    c0 = time.process_time()
+    out, wall = _timed(fn)
+    return out, wall, time.process_time() - c0
+
+
 def _timed(fn: Callable[[], list[Any]]) -> tuple[list[Any], float]:
     t0 = time.perf_counter()
     out = fn()
@@ -173,7 +183,7 @@ def _apm_rows(spec: Any, reqs: list[Any], gold: list[str], corpus: list[str], *,
             out.append(tokenizer.decode(ids[0], skip_special_tokens=True).strip())
         return out
 
-    base, t_naive = _timed(naive)
+    base, t_naive, c_naive = _timed_cpu(naive)
     naive_rate = len(base) / t_naive
     adapter = HFSeq2Seq(spec.arch, Checkpoint(spec.repo, Path("."), True, "sha256:random"),
                         model, tokenizer, device, Decoding(max_new_tokens=cap))
@@ -184,13 +194,14 @@ def _apm_rows(spec: Any, reqs: list[Any], gold: list[str], corpus: list[str], *,
             with torch.inference_mode():
                 return adapter.predict(reqs[:items])
 
-        got, t = _timed(batched)
+        got, t, c = _timed_cpu(batched)
         rate = len(got) / t
+        cpu_ratio = (len(got) / max(c, 1e-9)) / (len(base) / max(c_naive, 1e-9))
         rows.append(ModelBenchRow("apm", spec.arch, spec.size, spec.repo, b, len(got),
                                   round(rate, 3), round(naive_rate, 3),
                                   round(rate / naive_rate, 2), got[: len(base)] == base,
                                   _peak_rss_mb(), cap, device, str(dtype).split(".")[-1],
-                                  threads))
+                                  threads, round(cpu_ratio, 2)))
     return rows
 
 
@@ -218,7 +229,7 @@ def _sum_rows(spec: Any, obs: list[Any], summaries: list[str], corpus: list[str]
             out.append(tokenizer.decode(ids[0], skip_special_tokens=True).strip())
         return out
 
-    base, t_naive = _timed(naive)
+    base, t_naive, c_naive = _timed_cpu(naive)
     naive_rate = len(base) / t_naive
     adapter = HFCaptioner(spec.arch, Checkpoint(spec.repo, Path("."), True, "sha256:random"),
                           model, processor, tokenizer, device, Decoding(max_new_tokens=cap))
@@ -231,13 +242,14 @@ def _sum_rows(spec: Any, obs: list[Any], summaries: list[str], corpus: list[str]
                     out.extend(adapter.summarize(distinct[s : s + b]))
             return out
 
-        got, t = _timed(batched)
+        got, t, c = _timed_cpu(batched)
         rate = len(got) / t
+        cpu_ratio = (len(got) / max(c, 1e-9)) / (len(base) / max(c_naive, 1e-9))
         rows.append(ModelBenchRow("sum", spec.arch, spec.size, spec.repo, b, len(got),
                                   round(rate, 3), round(naive_rate, 3),
                                   round(rate / naive_rate, 2), got[: len(base)] == base,
                                   _peak_rss_mb(), cap, device, str(dtype).split(".")[-1],
-                                  threads))
+                                  threads, round(cpu_ratio, 2)))
     return rows
 
 

@@ -122,10 +122,15 @@ def _bert_like(tf: Any, arch: str, cfg: dict[str, Any], common: dict[str, int],
 
 
 def save_spec_checkpoint(spec: RepoSpec, out_dir: str | Path, *, texts: Iterable[str],
-                         vocab_size: int = 600, seed: int = 0) -> Path:
+                         vocab_size: int = 600, seed: int = 0, tiny: bool = True,
+                         min_new_tokens: int | None = None) -> Path:
     """A tiny checkpoint with the repo's files: ``config.json``, ``generation_config.json``,
     ``model.safetensors``, the family's tokenizer files with the repo's ``tokenizer_config``
-    options, ``special_tokens_map.json`` and (SUM) ``preprocessor_config.json``."""
+    options, ``special_tokens_map.json`` and (SUM) ``preprocessor_config.json``.
+
+    ``tiny=False`` keeps the config's real sizes and output vocabulary (``vocab_size`` is then
+    only the tokenizer's); ``min_new_tokens`` goes into ``generation_config.json`` (random
+    weights stop anywhere: a timing run fixes their least output length)."""
     import torch
     from transformers import AutoTokenizer
 
@@ -142,8 +147,11 @@ def save_spec_checkpoint(spec: RepoSpec, out_dir: str | Path, *, texts: Iterable
     tokenizer = AutoTokenizer.from_pretrained(str(out), local_files_only=True)
     quiet()
     torch.manual_seed(seed)
-    model = model_from_spec(spec, vocab_size=len(tokenizer), ids=special_ids_of(tokenizer),
-                            tiny=True, plain_encoder=spec.arch in ("bert", "roberta"))
+    model = model_from_spec(spec, vocab_size=len(tokenizer) if tiny else None,
+                            ids=special_ids_of(tokenizer), tiny=tiny,
+                            plain_encoder=spec.arch in ("bert", "roberta"))
+    if min_new_tokens is not None:
+        model.generation_config.min_new_tokens = min_new_tokens
     model.save_pretrained(out, safe_serialization=True)
     if spec.processor is not None:
         (out / "preprocessor_config.json").write_text(json.dumps(spec.processor, indent=2) + "\n")
