@@ -358,6 +358,7 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
             session.update(ended_at=now_iso(), new_records=len(new),
                            status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
                            error=None if isinstance(exc, KeyboardInterrupt) else repr(exc)[:500])
+            manifest.update(status=session["status"])  # not left saying "running"
             rd.write_manifest(manifest)
             raise
         rd.write_scores(scores)
