@@ -71,3 +71,20 @@ def test_a_run_shows_its_scoring_phase_on_a_terminal(tmp_path: Path,
     run(RunConfig(sum="oracle", apm="retrieval", output=tmp_path / "run", limit=2,
                   metrics=("Bleu_1", "ROUGE_L"), cache=False))
     assert "scoring 2 records (text metrics, execution): done in" in buf.getvalue()
+
+
+def test_rate_and_eta_show_when_one_batch_takes_minutes() -> None:
+    """Base-size models advance the bar once per batch, minutes apart: the bar still shows
+    episodes/s and an ETA from the run so far (rich's 30 s window showed neither)."""
+    from rich.progress import Progress
+
+    now = [0.0]
+    bar = Progress(progress._RateColumn(), progress._EtaColumn(), get_time=lambda: now[0],
+                   disable=True)
+    task_id = bar.add_task("episodes", total=24)
+    task = bar.tasks[0]
+    assert str(progress._RateColumn().render(task)) == "-- ep/s"
+    now[0] = 400.0
+    bar.advance(task_id, 16)
+    assert str(progress._RateColumn().render(task)) == "0.04 ep/s"
+    assert str(progress._EtaColumn().render(task)) == "0:03:20"  # 8 left at 16/400 s

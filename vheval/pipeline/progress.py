@@ -20,7 +20,6 @@ from rich.progress import (
     Task,
     TextColumn,
     TimeElapsedColumn,
-    TimeRemainingColumn,
 )
 from rich.table import Table
 from rich.text import Text
@@ -62,12 +61,36 @@ def announce(message: str, *, enabled: bool = True, console: Console | None = No
         con.print(message, highlight=False, markup=False)
 
 
+def _rate(task: Task) -> float | None:
+    """Episodes per second over the run so far: completed / elapsed. (rich's own ``speed``
+    averages over the last 30 s of advances and needs two of them in that window: with
+    base-size models a batch takes longer than that, and it never showed a rate or an ETA.)"""
+    elapsed = task.elapsed
+    if not task.completed or not elapsed:
+        return None
+    return task.completed / elapsed
+
+
 class _RateColumn(ProgressColumn):
     """Episodes per second over the run so far."""
 
     def render(self, task: Task) -> Text:
-        speed = task.finished_speed or task.speed
-        return Text("-- ep/s" if speed is None else f"{speed:.1f} ep/s", style="cyan")
+        speed = _rate(task)
+        if speed is None:
+            return Text("-- ep/s", style="cyan")
+        return Text(f"{speed:.2f} ep/s" if speed < 10 else f"{speed:.1f} ep/s", style="cyan")
+
+
+class _EtaColumn(ProgressColumn):
+    """Time left at the rate so far."""
+
+    def render(self, task: Task) -> Text:
+        speed = _rate(task)
+        if speed is None or task.total is None:
+            return Text("-:--:--", style="progress.remaining")
+        left = max(0.0, task.total - task.completed) / speed
+        hours, rest = divmod(int(round(left)), 3600)
+        return Text(f"{hours}:{rest // 60:02d}:{rest % 60:02d}", style="progress.remaining")
 
 
 class RunProgress:
@@ -80,7 +103,7 @@ class RunProgress:
         if self.enabled:
             self._progress = Progress(
                 TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                _RateColumn(), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(),
+                _RateColumn(), TimeElapsedColumn(), TextColumn("eta"), _EtaColumn(),
                 console=Console(stderr=True), transient=False,
             )
             self._task = self._progress.add_task(description, total=total)
