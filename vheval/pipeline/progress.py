@@ -89,7 +89,7 @@ class _EtaColumn(ProgressColumn):
         if speed is None or task.total is None:
             return Text("-:--:--", style="progress.remaining")
         left = max(0.0, task.total - task.completed) / speed
-        hours, rest = divmod(int(round(left)), 3600)
+        hours, rest = divmod(round(left), 3600)
         return Text(f"{hours}:{rest // 60:02d}:{rest % 60:02d}", style="progress.remaining")
 
 
