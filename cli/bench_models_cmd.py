@@ -19,7 +19,7 @@ def bench_models(
     naive_items: Annotated[int | None, typer.Option(
         help="Inputs for the naive loop (default: the same --items).")] = None,
     device: Annotated[str, typer.Option(help="auto | cpu | cuda (auto: cuda when present).")] = "auto",
-    dtype: Annotated[str, typer.Option(help="float32 | bfloat16 | float16 (GPU only).")] = "float32",
+    dtype: Annotated[str, typer.Option(help="float32 | bfloat16 | float16 (float16: GPU only).")] = "float32",
     threads: Annotated[int, typer.Option(help="Torch CPU threads (1 measured fastest).")] = 1,
     benchmark: Annotated[str | None, typer.Option(
         help="Also time SUM episodes/s on this benchmark's episodes (e.g. vh7): each distinct "

@@ -52,7 +52,7 @@ DeviceOpt = Annotated[str | None, typer.Option(
     help="auto | cpu | cuda (auto: cuda when torch sees one; the manifest records which).",
     show_default="cpu")]
 DtypeOpt = Annotated[str | None, typer.Option(
-    help="float32 | bfloat16 | float16 (reduced precision on a GPU only).",
+    help="float32 | bfloat16 | float16 (float16 on a GPU only; reduced precision changes outputs).",
     show_default="float32")]
 LimitOpt = Annotated[int | None, typer.Option(help="Only the first N selected episodes.",
                                               show_default="no limit")]

@@ -1,5 +1,5 @@
 """Threads and precision on CPU at base size: BART-base (random weights, real config), greedy,
-one batch of 8 demo inputs, exactly 32 new tokens; 1 vs 2 threads and float32 vs bfloat16,
+one batch of 8 demo inputs, exactly 32 new tokens; 1 vs 2 threads and float32 vs bfloat16 vs float16,
 interleaved ``--repeats`` times; medians of wall and process-CPU seconds.
 
     python scripts/measure_cpu_settings.py [--repeats 3]
@@ -19,6 +19,7 @@ import time
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--skip-two", action="store_true", help="leave out 2 threads")
     args = parser.parse_args()
     import torch
 
@@ -34,7 +35,9 @@ def main() -> None:
     model.generation_config.min_new_tokens = 32
     enc = tok([apm_input(r) for r in reqs[:8]], padding=True, return_tensors="pt",
               return_token_type_ids=False)
-    settings = [(1, torch.float32), (2, torch.float32), (1, torch.bfloat16)]
+    settings = [(1, torch.float32), (2, torch.float32), (1, torch.bfloat16), (1, torch.float16)]
+    if args.skip_two:
+        settings.remove((2, torch.float32))
     times: dict[str, list[tuple[float, float]]] = {}
     for _ in range(args.repeats):
         for threads, dtype in settings:

@@ -50,6 +50,8 @@ def test_auto_is_cpu_without_one_and_hashes_as_cpu() -> None:
         devices.resolve_device("cuda")
     with pytest.raises(ConfigError, match="is for GPUs"):
         RunConfig(device="auto", dtype="float16")
+    bf16 = RunConfig(device="auto", dtype="bfloat16", sum="oracle", apm="retrieval")
+    assert bf16.identity()["dtype"] == "bfloat16"  # allowed on CPU (measured faster here)
     with pytest.raises(ConfigError, match="dtype must be one of"):
         RunConfig(dtype="int8")
     with pytest.raises(ConfigError, match="device must be one of"):
@@ -64,12 +66,12 @@ def test_half_precision_with_the_latent_coupling_is_refused() -> None:
         RunConfig(device="cuda", dtype="float16", coupling="latent")
 
 
-def test_cli_refuses_reduced_precision_on_cpu_with_exit_2(tmp_path: Path) -> None:
+def test_cli_refuses_float16_on_cpu_with_exit_2(tmp_path: Path) -> None:
     from typer.testing import CliRunner
     from vheval_cli.app import app
 
     result = CliRunner().invoke(app, ["run", "--sum", "oracle", "--apm", "retrieval",
-                                      "--device", "cpu", "--dtype", "bfloat16", "--limit", "1",
+                                      "--device", "cpu", "--dtype", "float16", "--limit", "1",
                                       "--output", str(tmp_path / "r"), "--no-progress"])
     assert result.exit_code == 2, result.output
     assert "is for GPUs" in result.output and "float32" in result.output

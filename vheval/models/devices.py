@@ -5,10 +5,12 @@
 baselines need no device). The resolved name is what the run's identity and manifest hold, so
 a run directory never mixes CPU and GPU outputs.
 
-Reduced precision (``bfloat16`` / ``float16``) is for GPUs only and refused on CPU: measured
-here, BART-base greedy on 1 CPU thread is slower in bfloat16 than in float32 (see
-docs/design/models.md, "Inference"), and half precision changes the outputs, so it is never a
-silent default. torch is imported inside the functions.
+Reduced precision changes the outputs, so it is never a default; asked for, it is recorded
+(identity, manifest, cache key). On CPU, ``bfloat16`` is allowed (measured here, BART-base
+greedy on one thread of this AMX/AVX512-BF16 Xeon: about half the CPU time of float32; on a
+CPU without bf16 units it is emulated and slower) and ``float16`` is refused (see
+:data:`CPU_REFUSED` and docs/design/models.md, "Threads and precision"). torch is imported
+inside the functions.
 """
 
 from __future__ import annotations
@@ -18,12 +20,17 @@ from typing import Any
 
 from vheval.errors import ConfigError
 
-__all__ = ["DEVICES", "DTYPES", "check_dtype", "cuda_available", "resolve_device", "torch_dtype"]
+__all__ = ["CPU_REFUSED", "DEVICES", "DTYPES", "check_dtype", "cuda_available", "resolve_device", "torch_dtype"]
 
 #: what ``--device`` accepts
 DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
 #: what ``--dtype`` accepts (float32 first: the default)
 DTYPES: tuple[str, ...] = ("float32", "bfloat16", "float16")
+#: dtypes refused on CPU, with the reason (measured: scripts/measure_cpu_settings.py)
+CPU_REFUSED: dict[str, str] = {
+    "float16": "float16 matrix products on CPU are not faster than float32 here and change "
+               "the outputs",
+}
 
 
 def cuda_available() -> bool:
@@ -52,19 +59,18 @@ def resolve_device(device: str) -> str:
 
 
 def check_dtype(dtype: str, device: str) -> None:
-    """Refuse an unknown dtype, or reduced precision on CPU (slower there, and it changes
-    outputs: ask for it on a GPU only).
+    """Refuse an unknown dtype, or one of :data:`CPU_REFUSED` on CPU.
 
     Raises:
         ConfigError: the reason and the fix.
     """
     if dtype not in DTYPES:
         raise ConfigError(f"dtype must be one of {', '.join(DTYPES)}, got {dtype!r}")
-    if dtype != "float32" and device == "cpu":
+    if device == "cpu" and dtype in CPU_REFUSED:
         raise ConfigError(
-            f"--dtype {dtype} is for GPUs: on CPU it is slower than float32 (measured) and "
-            "changes the outputs",
-            hint="use --dtype float32 on CPU, or --device cuda / auto on a machine with a GPU")
+            f"--dtype {dtype} is for GPUs: {CPU_REFUSED[dtype]} (measured)",
+            hint="use --dtype float32 (or bfloat16) on CPU, or --device cuda / auto on a "
+            "machine with a GPU")
 
 
 def torch_dtype(dtype: str) -> Any:

@@ -92,8 +92,9 @@ class RunConfig:
     manifest hold the device that ran. The default stays ``cpu``: published CPU results then
     reproduce bit for bit on any machine."""
     dtype: str = "float32"
-    """Weights' precision for neural adapters: ``float32``, or ``bfloat16`` / ``float16`` on a
-    GPU only (refused on CPU: slower there and different outputs)."""
+    """Weights' precision for neural adapters: ``float32``, ``bfloat16`` or ``float16`` (GPU only:
+    refused on CPU, :data:`vheval.models.devices.CPU_REFUSED`). Reduced precision changes the
+    outputs; it is part of the identity and the cache key."""
     limit: int | None = None
     """Run only the first N selected episodes (quick checks)."""
     output: Path | None = None
