@@ -31,8 +31,15 @@ def test_ctrl_c_then_rerun_resumes(tmp_path: Path) -> None:
     env = {**os.environ, "VHEVAL_CACHE": str(tmp_path / "cache")}
     out = tmp_path / "run"
     records = out / "records.jsonl"
-    proc = subprocess.Popen(_cmd(out), env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT)
+    # a pytest-xdist worker ignores SIGINT and a child inherits an ignored signal: handle it
+    # while starting the child (exec resets a handled signal to the default), so the child's
+    # Python installs its KeyboardInterrupt handler as in a terminal
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        proc = subprocess.Popen(_cmd(out), env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.STDOUT)
+    finally:
+        signal.signal(signal.SIGINT, previous)
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and proc.poll() is None:
         if records.exists() and records.read_bytes().count(b"\n") >= 3:
