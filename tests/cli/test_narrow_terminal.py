@@ -48,7 +48,7 @@ def test_doctor_table_on_a_wide_terminal_folds_instead_of_cutting() -> None:
 @pytest.mark.parametrize("width", [80, 140])
 def test_compare_intervals_and_metrics_are_whole(width: int) -> None:
     runs = sorted(RUNS.iterdir())
-    base = next(r for r in runs if "bart_seed_0" in r.name and r.name.startswith("demo-blip_b"))
+    base = next(r for r in runs if "seed_0" in r.name and r.name.startswith("demo-blip_b"))
     cur = next(r for r in runs if "retrieval" in r.name and r.name.startswith("demo-blip_b"))
     result = compare_runs(base, cur, metrics=["exec_rate",
                                               "execution.failure_stage:execution"])

@@ -92,6 +92,14 @@ def test_identity_ignores_output_and_cache_but_not_models() -> None:
     assert base.auto_name() == RunConfig().auto_name()  # deterministic: a rerun resumes
 
 
+
+def test_trials_of_two_configurations_have_distinct_readable_names() -> None:
+    il = RunConfig(apm="bart=ckpt/apm-bart-il/seed-0").auto_name()
+    rl = RunConfig(apm="bart=ckpt/apm-bart-reinforce/seed-0").auto_name()
+    assert "apm_bart_il_seed_0" in il and "apm_bart_reinforce_seed_0" in rl
+    long = RunConfig(apm="t5=/x/" + "a" * 60 + "-end").auto_name()
+    assert "t5_aaa" in long and "_end" in long  # both ends of a long name survive
+
 def test_bad_toml_value_names_the_file(tmp_path: Path) -> None:
     toml = tmp_path / "run.toml"
     toml.write_text('mode = "sideways"\n')

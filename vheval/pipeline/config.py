@@ -386,7 +386,20 @@ def _jsonable(value: Any) -> Any:
     return value
 
 
+_TRIAL_DIR = re.compile(r"seed-\d+")
+
+
 def _slug(spec: str) -> str:
+    """A readable name part for a model spec: ``bart=ckpt/apm-il/seed-0`` -> ``bart_apm_il_seed_0``.
+
+    A trial folder (``seed-N``) keeps its parent's name, so the trials of two configurations
+    (imitation and REINFORCE) do not share a name; a long slug keeps its two ends.
+    """
     name, _, path = spec.partition("=")
-    text = name if not path else f"{name}_{Path(path).name}"
-    return re.sub(r"[^A-Za-z0-9_.]+", "_", text).strip("_")[:40]
+    leaf = Path(path)
+    if _TRIAL_DIR.fullmatch(leaf.name) and leaf.parent.name:
+        text = f"{name}_{leaf.parent.name}_{leaf.name}"
+    else:
+        text = name if not path else f"{name}_{leaf.name}"
+    slug = re.sub(r"[^A-Za-z0-9_.]+", "_", text).strip("_")
+    return slug if len(slug) <= 40 else f"{slug[:19]}_{slug[-20:]}"
