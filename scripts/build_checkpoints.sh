@@ -28,10 +28,10 @@ mkdir -p "$OUT"
 # APM imitation (400 steps, tiny BART from scratch, oracle summaries, program targets)
 "$VHEVAL" train apm --arch bart --objective il --seed 0 --no-progress --out "$OUT/apm-bart-il"
 # APM REINFORCE from the imitation checkpoint (exec reward, beam-mean baseline, k=4, 150 steps,
-# plus the imitation loss with weight 2: keeps IL's success and more of its input-dependence while
-# raising executability, measured in docs/design/training.md)
+# plus the imitation loss with weight 1: the recipe scripts/select_reinforce.sh selects on the
+# validation partition by its fixed rule, docs/design/training.md "Selection on validation")
 "$VHEVAL" train apm --arch bart --objective reinforce --init "$OUT/apm-bart-il" \
-  --reward exec --baseline beam-mean --samples 4 --il-weight 2 --seed 0 --no-progress --out "$OUT/apm-bart-reinforce"
+  --reward exec --baseline beam-mean --samples 4 --il-weight 1 --seed 0 --no-progress --out "$OUT/apm-bart-reinforce"
 # trials 1 and 2 of both APMs (REINFORCE trial N starts from imitation trial N)
 mkdir -p "$OUT/apm-bart-il-trials" "$OUT/apm-bart-reinforce-trials"
 ln -s ../apm-bart-il "$OUT/apm-bart-il-trials/seed-0"
@@ -39,7 +39,7 @@ ln -s ../apm-bart-reinforce "$OUT/apm-bart-reinforce-trials/seed-0"
 "$VHEVAL" train apm --arch bart --objective il --seeds 1,2 --no-progress \
   --out "$OUT/apm-bart-il-trials"
 "$VHEVAL" train apm --arch bart --objective reinforce --init "$OUT/apm-bart-il-trials" \
-  --reward exec --baseline beam-mean --samples 4 --il-weight 2 --seeds 1,2 --no-progress \
+  --reward exec --baseline beam-mean --samples 4 --il-weight 1 --seeds 1,2 --no-progress \
   --out "$OUT/apm-bart-reinforce-trials"
 # SUM captioner (tiny BLIP, observations rendered like `vheval run`: 384x288 + geometry)
 "$VHEVAL" train sum --arch blip --seed 0 --no-progress --out "$OUT/sum-blip"

@@ -6,8 +6,8 @@
 # that the tables report is never read here. Rule, fixed before looking: the highest validation
 # success (val + novel), then executability, then distinct programs; ties keep the earlier
 # candidate in the list below. 8-16 minutes per candidate on a 2-core machine shared with other
-# sessions (load 9-13); w2 is the bundled recipe, so $OUT/w2 may be a link to
-# checkpoints/apm-bart-reinforce (its training run is the same, bit for bit).
+# sessions (load 9-13), 2.5-4 min at load 6-11; w1 is the selected, bundled recipe, so $OUT/w1
+# may be a link to checkpoints/apm-bart-reinforce (its training run is the same, bit for bit).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 VHEVAL="${VHEVAL:-.venv/bin/vheval}"
