@@ -1,14 +1,13 @@
-"""The step context (the spec's C, O and D on one graph) and the reference's set order."""
+"""The step context (the spec's C, O and D on one graph); its reads go through the
+reference's own edge sets (:mod:`vheval.env.refsets`) where the reference reads them."""
 
 from __future__ import annotations
 
-from collections.abc import Iterable
-from functools import lru_cache
-
 from vheval.env.graph import EnvGraph
+from vheval.env.refsets import RefSets
 from vheval.env.semantics import Semantics
 
-__all__ = ["Failure", "StepContext", "set_order"]
+__all__ = ["Failure", "StepContext"]
 
 
 class Failure(Exception):
@@ -20,42 +19,16 @@ class Failure(Exception):
         self.message = message
 
 
-@lru_cache(maxsize=4096)
-def _table_size(n: int) -> int:
-    """CPython's set table size after inserting n distinct ints (fill*5 >= mask*3 resizes to
-    the smallest power of two above used*4)."""
-    size = 8
-    for k in range(1, n + 1):
-        if k * 5 >= (size - 1) * 3:
-            new = 8
-            while new <= k * 4:
-                new <<= 1
-            size = new
-    return size
-
-
-def set_order(ids: Iterable[int]) -> list[int]:
-    """Order ids as iterating a CPython set of them does (the reference's tie-break).
-
-    Sort by (id mod T, id), T the hash-table size for n elements: 8 for n <= 4, 32 for 5-18,
-    128 for 19-76, 512 for 77-306 (EXECUTOR_SEMANTICS.md section 5).
-    """
-    ids = list(ids)
-    if len(ids) < 2:
-        return ids
-    t = _table_size(len(ids))
-    return sorted(ids, key=lambda i: (i % t, i))
-
-
 class StepContext:
     """Execution context of a step, named as the spec names things: the ``graph``, the acting
     character ``char`` (C), the step's first object ``obj`` (O) and second object ``dest``
     (D, -1 for one-object verbs), the profile ``sem`` and the run's reference ``messages``."""
 
-    __slots__ = ("char", "dest", "graph", "messages", "obj", "sem")
+    __slots__ = ("char", "dest", "graph", "messages", "obj", "ref", "sem")
 
     def __init__(self, g: EnvGraph, sem: Semantics) -> None:
         self.graph = g
+        self.ref = RefSets(g, deep_copy=sem.sets_deep_copied, reads_all=sem.sets_read_each_step)
         self.char = min(g.characters) if sem.character_lowest_id and g.characters else g.character
         self.sem = sem
         self.obj = -1
@@ -73,56 +46,87 @@ class StepContext:
         return self.graph.nodes[nid].is_room
 
     def room(self, nid: int) -> int | None:
-        """room(N) as the profile defines it."""
+        """room(N) as the profile defines it (the reference's ``_get_room_node``, reading the
+        INSIDE sets in their CPython order)."""
         g = self.graph
-        if g.nodes[nid].is_room:
+        nodes = g.nodes
+        if nodes[nid].is_room:
             return nid
-        inside = set_order(g.out(nid, "INSIDE"))
-        if not self.sem.room_climbs or len(inside) > 1:
+        q = self.ref.query
+        inside = q(nid, "INSIDE")
+        if not self.sem.room_climbs:
             for r in inside:
-                if g.nodes[r].is_room:
+                if nodes[r].is_room:
+                    return r
+            return None
+        if len(inside) > 1:
+            for r in q(nid, "INSIDE"):
+                if nodes[r].is_room:
                     return r
             return None
         seen = {nid}
         while inside:
-            n = inside[0]
-            if g.nodes[n].is_room:
+            n = next(iter(inside))
+            if nodes[n].is_room:
                 return n
-            if n in seen:
+            if n in seen:  # the reference loops forever on an INSIDE cycle
                 return None
             seen.add(n)
-            inside = set_order(g.out(n, "INSIDE"))
+            inside = q(n, "INSIDE")
         return None
 
     def close(self, nid: int) -> bool:
-        g, c = self.graph, self.char
-        cc = g.out(c, "CLOSE")
-        if nid in cc:
+        """``_is_character_close_to``: C CLOSE N, or (the loose rule, in the order of C's CLOSE
+        set) some K with C CLOSE K and K CLOSE N or N ON K."""
+        g, c, ref = self.graph, self.char, self.ref
+        ref.touch(c, "CLOSE")
+        if nid in g.out(c, "CLOSE"):
             return True
-        via = g.inc(nid, "CLOSE") | g.out(nid, "ON")
-        return not cc.isdisjoint(via)
+        for k in list(ref.query(c, "CLOSE")):
+            ref.touch(k, "CLOSE")
+            if nid in g.out(k, "CLOSE"):
+                return True
+            ref.touch(nid, "ON")
+            if k in g.out(nid, "ON"):
+                return True
+        return False
 
     def facing(self, nid: int) -> bool:
-        g, c = self.graph, self.char
-        cf = g.out(c, "FACING")
-        if nid in cf:
+        """``_is_character_face_to``."""
+        g, c, ref = self.graph, self.char, self.ref
+        ref.touch(c, "FACING")
+        if nid in g.out(c, "FACING"):
             return True
-        return not cf.isdisjoint(g.inc(nid, "FACING"))
+        for k in list(ref.query(c, "FACING")):
+            ref.touch(k, "FACING")
+            if nid in g.out(k, "FACING"):
+                return True
+        return False
 
     def holding(self, nid: int) -> bool:
-        g, c = self.graph, self.char
-        return nid in g.out(c, "HOLDS_RH") or nid in g.out(c, "HOLDS_LH")
+        """``_find_holding_hand`` is not None."""
+        g, c, ref = self.graph, self.char, self.ref
+        ref.touch(c, "HOLDS_RH")
+        if nid in g.out(c, "HOLDS_RH"):
+            return True
+        ref.touch(c, "HOLDS_LH")
+        return nid in g.out(c, "HOLDS_LH")
 
     def free_hand(self) -> str | None:
-        g, c = self.graph, self.char
+        """``_find_free_hand``."""
+        g, c, ref = self.graph, self.char, self.ref
+        ref.touch(c, "HOLDS_RH")
         if not g.out(c, "HOLDS_RH"):
             return "HOLDS_RH"
+        ref.touch(c, "HOLDS_LH")
         if not g.out(c, "HOLDS_LH"):
             return "HOLDS_LH"
         return None
 
     def enclosed(self, nid: int) -> bool:
+        """``_is_inside``: N is INSIDE a CLOSED non-room."""
         g = self.graph
+        self.ref.touch(nid, "INSIDE")
         return any(not g.nodes[k].is_room and "CLOSED" in g.states(k)
                    for k in g.out(nid, "INSIDE"))
 
@@ -131,8 +135,9 @@ class StepContext:
         return "SITTING" in s or "LYING" in s
 
     def held(self) -> list[int]:
-        g, c = self.graph, self.char
-        return list(g.out(c, "HOLDS_LH")) + list(g.out(c, "HOLDS_RH"))
+        """``_find_nodes_from(C, [HOLDS_LH, HOLDS_RH])``, in set order."""
+        q, c = self.ref.query, self.char
+        return list(q(c, "HOLDS_LH")) + list(q(c, "HOLDS_RH"))
 
     def props(self, nid: int) -> frozenset[str]:
         return self.graph.nodes[nid].properties

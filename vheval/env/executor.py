@@ -114,7 +114,12 @@ def _putobjback(ctx: StepContext) -> None:
             ctx.messages.append(fail.message)
             return
         raise fail
+    ctx.ref.change_state()
     put_into(ctx, ctx.obj, dest, rel)
+
+
+_OWN_CHANGE_STATE = frozenset({"grab", "drop"})
+"""Effects that read the state before the step's ``change_state`` (they call it themselves)."""
 
 
 def run_step(ctx: StepContext, step: Step, index: int) -> tuple[list[int], str | None]:
@@ -151,6 +156,8 @@ def run_step(ctx: StepContext, step: Step, index: int) -> tuple[list[int], str |
             if spec.effect == "putobjback":
                 _putobjback(ctx)
             else:
+                if spec.effect not in _OWN_CHANGE_STATE:
+                    ctx.ref.change_state()
                 EFFECTS[spec.effect](ctx, spec)
     except Failure as f:
         ctx.messages.append(f.message)
@@ -242,6 +249,7 @@ def execute(
         try:
             for i, step in enumerate(prog.steps):
                 before = len(g._journal or ())
+                ctx.ref.step_start()
                 try:
                     ids, note = run_step(ctx, step, i)
                 except Failure as f:
@@ -329,6 +337,7 @@ class Simulator:
         self.id_mode = check_id_mode(id_mode)
         self._ctx = StepContext(self.graph, self.semantics)
         self._marks: list[int] = []
+        self._done: list[tuple[int, Step]] = []
         self._grounding: dict[tuple[str, int | None], int] = {}
         self.history: list[StepResult] = []
         self.actions: list[str] = []
@@ -365,16 +374,19 @@ class Simulator:
         i = len(self.history)
         mark = self.graph.begin()
         self._ctx.messages = []
+        self._ctx.ref.step_start()
         try:
             ids, note = run_step(self._ctx, step, i)
         except Failure as f:
             self.graph.rollback(mark)
+            self._ctx.ref.resync()
             res = StepResult(i, step_text(step, i), False, f.category,
                              self._ctx.messages[-1] if self._ctx.messages else f.message)
         else:
             res = StepResult(i, step_text(step, i), True, None, note,
                              self.graph.journal_since(mark), tuple(ids))
             self._marks.append(mark)
+            self._done.append((i, step))
             self.actions.append(step.action)
         self.history.append(res)
         return res
@@ -384,8 +396,23 @@ class Simulator:
         if not self._marks:
             return False
         self.graph.rollback(self._marks.pop())
+        self._done.pop()
         self.actions.pop()
+        self._replay()
         return True
+
+    def _replay(self) -> None:
+        """Rebuild the reference's edge sets after an undo (the reference cannot undo: its sets
+        are those of a run of the kept steps), by running the kept steps again."""
+        g = self.graph
+        g.rollback(0)
+        self._marks = []
+        self._ctx = StepContext(g, self.semantics)
+        for i, step in self._done:
+            self._marks.append(g.begin())
+            self._ctx.messages = []
+            self._ctx.ref.step_start()
+            run_step(self._ctx, step, i)
 
     def graph_dict(self) -> dict[str, Any]:
         """The current state as graph JSON."""

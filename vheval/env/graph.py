@@ -107,6 +107,8 @@ class EnvGraph:
     """
 
     __slots__ = (
+        "_base_edges",
+        "_base_index",
         "_body_parts",
         "_edges",
         "_in",
@@ -132,6 +134,8 @@ class EnvGraph:
         self._memory: dict[Any, Any] = {}
         self._journal: list[Change] | None = None
         self._body_parts: tuple[int, ...] | None = None
+        self._base_edges: tuple[tuple[int, str, int], ...] = ()
+        self._base_index: dict[tuple[int, str], tuple[int, ...]] | None = None
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -248,6 +252,7 @@ class EnvGraph:
                 hint="keep one node with class_name 'character'")
         g.characters = chars
         g.character = chars[0] if chars else -1
+        g._base_edges = tuple(edges)
         return g
 
     def to_dict(self) -> dict[str, Any]:
@@ -276,6 +281,8 @@ class EnvGraph:
         g._memory = dict(self._memory)
         g._journal = None
         g._body_parts = self._body_parts
+        g._base_edges = self._base_edges
+        g._base_index = self._base_index
         return g
 
     # ------------------------------------------------------------------ queries
@@ -285,6 +292,21 @@ class EnvGraph:
             self._body_parts = tuple(nid for nid, n in self.nodes.items()
                                      if "BODY_PART" in n.properties)
         return self._body_parts
+
+    def base_targets(self, nid: int, rel: str) -> tuple[int, ...]:
+        """Targets of ``nid -rel->`` in the loaded graph, in file order (the reference's base
+        graph; static, indexed on first use)."""
+        idx = self._base_index
+        if idx is None:
+            lists: dict[tuple[int, str], list[int]] = {}
+            for f, r, t in self._base_edges:
+                got = lists.get((f, r))
+                if got is None:
+                    lists[f, r] = [t]
+                else:
+                    got.append(t)
+            idx = self._base_index = {k: tuple(v) for k, v in lists.items()}
+        return idx.get((nid, rel), ())
 
     def has_node(self, nid: int) -> bool:
         """True when ``nid`` is a node."""
@@ -388,6 +410,15 @@ class EnvGraph:
         if self._journal is None:
             self._journal = []
         return len(self._journal)
+
+    def journal_length(self) -> int:
+        """Entries in the open journal (0 when none is open)."""
+        return len(self._journal) if self._journal is not None else 0
+
+    def journal_entries(self, start: int) -> list[Change]:
+        """The open journal's entries from ``start`` (a live slice copy; [] when none)."""
+        j = self._journal
+        return j[start:] if j is not None and len(j) > start else []
 
     def journal_since(self, mark: int) -> tuple[Change, ...]:
         """The changes recorded after ``mark``."""

@@ -4,23 +4,26 @@ PUTON/PUTOFF (clothes) and POUR, plus the put checks PUTOBJBACK reuses."""
 from __future__ import annotations
 
 from vheval.env.actions import ActionSpec
-from vheval.env.context import Failure, StepContext, set_order
+from vheval.env.context import Failure, StepContext
 
 __all__ = ["drop", "grab", "pour", "put", "put_check", "put_into", "putoff", "puton"]
 
 
 def grab(ctx: StepContext, spec: ActionSpec) -> None:
+    """GRAB: the origin is the first non-room target of O's ON, INSIDE, then CLOSE set, in the
+    order the reference's own set iterates (``_find_first_node_from``)."""
     g, c, o = ctx.graph, ctx.char, ctx.obj
-    hand = ctx.free_hand() or "HOLDS_RH"
+    hand = "HOLDS_RH" if not g.out(c, "HOLDS_RH") else "HOLDS_LH"
+    cr = ctx.room(c)
     origin: tuple[int, str] | None = None
     for rel in ("ON", "INSIDE", "CLOSE"):
-        for t in set_order(g.out(o, rel)):
+        for t in ctx.ref.query(o, rel):
             if not g.nodes[t].is_room:
                 origin = (t, rel)
                 break
         if origin is not None:
             break
-    cr = ctx.room(c)
+    ctx.ref.change_state()
     rels: tuple[str, ...] = ("ON", "INSIDE", "CLOSE")
     if ctx.sem.regrab_refused:
         rels += ("HOLDS_LH", "HOLDS_RH")
@@ -49,6 +52,7 @@ def put(ctx: StepContext, spec: ActionSpec) -> None:
 
 def drop(ctx: StepContext, spec: ActionSpec) -> None:
     cr = ctx.room(ctx.char)
+    ctx.ref.change_state()
     ctx.delete_holds(ctx.obj)
     if cr is not None:
         ctx.graph.add_edge(ctx.obj, "INSIDE", cr)

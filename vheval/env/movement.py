@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections import deque
 from typing import Any
 
-from vheval.env.context import Failure, StepContext, set_order
+from vheval.env.context import Failure, StepContext
 from vheval.env.graph import EnvGraph
 
 __all__ = ["find_effect", "only_find_case", "walk_check", "walk_effect"]
@@ -17,7 +17,7 @@ def _walkable_graph(ctx: StepContext) -> dict[int, list[tuple[int, int]]]:
     adj: dict[int, list[tuple[int, int]]] = {}
     for cls in ("door", "doorjamb"):
         for d in g.ids_of_class(cls):
-            rooms = set_order(g.out(d, "BETWEEN"))
+            rooms = list(ctx.ref.query(d, "BETWEEN"))
             if len(rooms) > 1:
                 adj.setdefault(rooms[0], []).append((rooms[1], d))
                 adj.setdefault(rooms[1], []).append((rooms[0], d))
@@ -83,6 +83,10 @@ def walk_check(ctx: StepContext, n: int) -> int:
     cr = ctx.room(ctx.char)
     if cr is None:
         raise Failure("precondition:no_room", f"{ctx.label(ctx.char)} is not inside any room")
+    ctx.room(n)  # check_walk reads room(N) again
+    if ctx.cls(n) in ("door", "doorjamb"):
+        ctx.ref.touch(n, "BETWEEN")
+        ctx.ref.touch(cr, "BETWEEN")
     if ctx.sem.doors:
         _door_check(ctx, n, nr, cr)
     if nr is None:
@@ -91,22 +95,23 @@ def walk_check(ctx: StepContext, n: int) -> int:
 
 
 def walk_effect(ctx: StepContext, n: int, nr: int) -> None:
-    """WALK's effects in the reference's order."""
-    g, c = ctx.graph, ctx.char
-    held = ctx.held()
+    """WALK's effects in the reference's order (its reads included: they shape the sets)."""
+    g, c, ref = ctx.graph, ctx.char, ctx.ref
     cr = ctx.room(c)
+    held = ctx.held()
+    ref.change_state()
     ctx.delete_edges(c, ("INSIDE", "CLOSE", "FACING"))
     if ctx.sem.walk_current:
         g.add_edge(c, "INSIDE", nr)
         if nr != n:
-            for k in list(g.out(n, "INSIDE")):
+            for k in list(ref.query(n, "INSIDE")):
                 if not g.nodes[k].is_room:
                     ctx.close_both(c, k)
             for b in _body_parts(g):
                 ctx.close_both(c, b)
             ctx.close_both(c, n)
     else:
-        for k in list(g.out(n, "INSIDE")):
+        for k in list(ref.query(n, "INSIDE")):
             if not g.nodes[k].is_room:
                 ctx.close_both(c, k)
         for b in _body_parts(g):
@@ -121,12 +126,16 @@ def walk_effect(ctx: StepContext, n: int, nr: int) -> None:
             g.add_edge(h, "INSIDE", cr)
     if ctx.sem.walk_current:
         if "CAN_OPEN" in ctx.props(n):
-            for k in list(g.inc(n, "INSIDE")):
+            ref.query_relation("INSIDE")  # ObjectInsideNode reads every node's INSIDE set
+            inside = g.inc(n, "INSIDE")
+            for k in [k for k in g.nodes if k in inside]:
                 ctx.close_both(c, k)
-        for s in list(g.out(n, "ON")):
+        for s in list(ref.query(n, "ON")):
             ctx.close_both(c, s)
     elif "SURFACES" in ctx.props(n):
-        for k in list(g.inc(n, "ON")):
+        ref.query_relation("ON")  # ObjectOnNode reads every node's ON set
+        on = g.inc(n, "ON")
+        for k in [k for k in g.nodes if k in on]:
             ctx.close_both(c, k)
 
 
@@ -137,6 +146,7 @@ def _body_parts(g: EnvGraph) -> tuple[int, ...]:
 def find_effect(ctx: StepContext, n: int) -> None:
     """The only-find effect: stop facing, become mutually CLOSE."""
     g, c = ctx.graph, ctx.char
+    ctx.ref.change_state()
     for f in list(g.out(c, "FACING")):
         g.remove_edge(c, "FACING", f)
     ctx.close_both(c, n)
@@ -144,5 +154,6 @@ def find_effect(ctx: StepContext, n: int) -> None:
 
 def only_find_case(ctx: StepContext, n: int) -> bool:
     """FIND does not walk: worn object, body part, already close, or seated."""
+    ctx.ref.touch(n, "ON")
     return (ctx.graph.has_edge(n, "ON", ctx.char) or "BODY_PART" in ctx.props(n) or ctx.close(n)
             or ctx.seated())

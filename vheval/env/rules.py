@@ -3,7 +3,8 @@
 Families (each its own module): :mod:`~vheval.env.movement` (WALK/RUN/FIND),
 :mod:`~vheval.env.manipulation` (GRAB, PUT*, DROP, PUTON/PUTOFF, POUR),
 :mod:`~vheval.env.posture` (state swaps, cleaning, SIT/LIE/STANDUP, TURNTO); the checks are
-:mod:`~vheval.env.preconditions`; the step context and set order :mod:`~vheval.env.context`.
+:mod:`~vheval.env.preconditions`; the step context :mod:`~vheval.env.context`; the reference's set order
+:mod:`~vheval.env.refsets`.
 """
 
 from __future__ import annotations
@@ -12,12 +13,12 @@ from collections.abc import Callable
 
 from vheval.env import manipulation, posture
 from vheval.env.actions import ActionSpec
-from vheval.env.context import Failure, StepContext, set_order
+from vheval.env.context import Failure, StepContext
 from vheval.env.movement import find_effect, only_find_case, walk_check, walk_effect
 from vheval.env.preconditions import PREDICATES, run_checks
 
 __all__ = ["EFFECTS", "PREDICATES", "Failure", "StepContext", "find_effect", "only_find_case",
-           "run_checks", "set_order", "walk_check", "walk_effect"]
+           "run_checks", "walk_check", "walk_effect"]
 
 Effect = Callable[[StepContext, ActionSpec], None]
 

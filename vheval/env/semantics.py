@@ -43,15 +43,22 @@ class Semantics:
     character_lowest_id: bool = False
     """H8: with several ``character`` nodes, the acting one is the lowest id (2019: the first in
     file order)."""
+    sets_deep_copied: bool = False
+    """Set order: each step's ``change_state`` deep-copies the stored edge sets (current code);
+    False: states share them (2019's shallow copy)."""
+    sets_read_each_step: bool = False
+    """Set order: ``execute`` reads every edge before each step (2019's ``to_dict`` snapshot
+    with ``w_graph_list=True``, as ``check_programs`` ran it)."""
 
 
 PROFILES: Final[Mapping[str, Semantics]] = MappingProxyType({
     "vh-dataset": Semantics("vh-dataset", binding=True, walk_current=False,
                             regrab_refused=False, doors=True, room_climbs=False,
-                            putobjback_lenient=False),
+                            putobjback_lenient=False, sets_read_each_step=True),
     "vh-current": Semantics("vh-current", binding=False, walk_current=True,
                             regrab_refused=True, doors=False, room_climbs=True,
-                            putobjback_lenient=True, character_lowest_id=True),
+                            putobjback_lenient=True, character_lowest_id=True,
+                            sets_deep_copied=True),
 })
 """The named profiles."""
 
