@@ -108,8 +108,8 @@ def _noisy(rng: random.Random, lines: list[str]) -> list[str]:
 
 def generate(texts: Sequence[str], graphs: Mapping[str, EnvGraph],
              equivalence: Mapping[str, Sequence[str]] | None, *, n_per_kind: int,
-             seed: int = 0) -> Iterator[tuple[str, str, str]]:
-    """``(kind, graph name, program text)`` for ``n_per_kind`` programs of each kind."""
+             seed: int = 0, kinds: Sequence[str] = KINDS) -> Iterator[tuple[str, str, str]]:
+    """``(kind, graph name, program text)`` for ``n_per_kind`` programs of each of ``kinds``."""
     rng = random.Random(seed)
     names = sorted(graphs)
     pool: dict[str, list[list[str]]] = {}
@@ -120,7 +120,7 @@ def generate(texts: Sequence[str], graphs: Mapping[str, EnvGraph],
             pool[name] = [p for p in got if p]
         return pool[name]
 
-    for kind in KINDS:
+    for kind in kinds:
         made = 0
         while made < n_per_kind:
             name = rng.choice(names)

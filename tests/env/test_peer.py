@@ -25,6 +25,8 @@ from vheval.env import EnvGraph, execute
 pytestmark = pytest.mark.peer
 
 N_PER_KIND = 150  # 900 programs: about 10-20 s on a shared 2-core machine
+N_GRAB_DROP = 2000  # the set-order kind alone: before the sets were replayed, 37 of these
+# 2000 disagreed (1.9%); about 40-80 s on a shared 2-core machine
 
 
 @pytest.fixture(scope="module")
@@ -53,14 +55,15 @@ def test_node_id_form_of_every_record_agrees_with_peer(the_peer: Peer,
 
 
 def _compare(the_peer: Peer, scenes: dict[str, dict[str, Any]], texts: list[str],
-             equivalence: dict[str, list[str]], seed: int
+             equivalence: dict[str, list[str]], seed: int, *, n_per_kind: int = N_PER_KIND,
+             kinds: tuple[str, ...] = KINDS
              ) -> tuple[Counter[tuple[str, bool]], list[tuple[str, str, str, Any, Any]]]:
     graphs = {k: EnvGraph.from_dict(v) for k, v in scenes.items()}
     peer_graphs = {k: the_peer.load_graph(v) for k, v in scenes.items()}
     stats: Counter[tuple[str, bool]] = Counter()
     bad = []
-    for kind, name, text in generate(texts, graphs, equivalence, n_per_kind=N_PER_KIND,
-                                     seed=seed):
+    for kind, name, text in generate(texts, graphs, equivalence, n_per_kind=n_per_kind,
+                                     seed=seed, kinds=kinds):
         pv = the_peer.run(text, peer_graphs[name])
         ours = execute(text, graphs[name], semantics="vh-current", id_mode="node")
         theirs = (pv.executable, pv.first_failed_step, pv.n_steps)
@@ -81,10 +84,21 @@ def test_generated_programs_agree_with_peer(the_peer: Peer, scenes: dict[str, di
         assert stats[kind, True] + stats[kind, False] == N_PER_KIND
     assert sum(v for (k, ok), v in stats.items() if ok) > 100
     assert sum(v for (k, ok), v in stats.items() if not ok) > 100
-    # every kind agrees exactly, except the known set-order gap (the xfail below): programs
-    # that drop objects between rooms may disagree, about 1 in 300 of them
-    assert [b[:2] + b[3:] for b in bad if b[0] != "grab_drop"] == []
-    assert sum(1 for b in bad if b[0] == "grab_drop") <= N_PER_KIND // 100
+    assert [b[:2] + b[3:] for b in bad] == []  # every kind agrees exactly
+
+
+@pytest.mark.slow
+def test_grab_drop_programs_agree_with_peer_exactly(the_peer: Peer,
+                                                   scenes: dict[str, dict[str, Any]],
+                                                   equivalence: dict[str, list[str]]) -> None:
+    """Objects carried between rooms, dropped (then inside two rooms), walked to and watched:
+    the verdict turns on which room the reference's INSIDE set yields first, and on GRAB's
+    origin. The stored sets are replayed (vheval.env.refsets), so every verdict agrees."""
+    stats, bad = _compare(the_peer, scenes, [], equivalence, seed=11,
+                          n_per_kind=N_GRAB_DROP, kinds=("grab_drop",))
+    assert stats["grab_drop", True] + stats["grab_drop", False] == N_GRAB_DROP
+    assert stats["grab_drop", True] > 100 and stats["grab_drop", False] > 100
+    assert [b[1:] for b in bad] == []
 
 
 _SET_ORDER_CASE = ("[WALK] <phone> (47)\n[GRAB] <phone> (47)\n[WALK] <floor> (272)\n"
@@ -92,8 +106,6 @@ _SET_ORDER_CASE = ("[WALK] <phone> (47)\n[GRAB] <phone> (47)\n[WALK] <floor> (27
                    "[WATCH] <drawing> ({d})")
 
 
-@pytest.mark.xfail(strict=True, reason="set order of a dropped object's two rooms is modelled, "
-                   "not reproduced (docs/design/interpreter.md, Determinism)")
 @pytest.mark.parametrize("drawing", [118, 296])
 def test_room_of_an_object_inside_two_rooms_follows_cpython_set_order(
         the_peer: Peer, scenes: dict[str, dict[str, Any]], drawing: int) -> None:
@@ -102,3 +114,5 @@ def test_room_of_an_object_inside_two_rooms_follows_cpython_set_order(
     pv = the_peer.run(text, the_peer.load_graph(raw))
     ours = execute(text, EnvGraph.from_dict(raw), semantics="vh-current")
     assert (ours.executable, ours.first_failed_step) == (pv.executable, pv.first_failed_step)
+    # the two drawings are in different rooms: one of the two programs fails at WATCH
+    assert pv.executable is (drawing == 296)

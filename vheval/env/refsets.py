@@ -117,7 +117,7 @@ class RefSets:
         if self.deep_copy:
             sets = self._sets
             for k, s in sets.items():
-                sets[k] = set(tuple(s))
+                sets[k] = set(tuple(s))  # noqa: C414 - set(s) copies the table, deepcopy does not
 
     def step_start(self) -> None:
         """Before each step (``vh-dataset``: ``execute``'s ``to_dict`` snapshot)."""

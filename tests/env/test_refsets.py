@@ -1,0 +1,131 @@
+"""The replayed edge sets iterate exactly as the reference's bookkeeping does.
+
+The oracle below keeps the reference's three structures literally (the base graph's targets as
+a dict in file order, the stored added-target sets, the removed-target sets), mutates them the
+way ``EnvironmentState.add_edge`` / ``delete_edge`` / ``get_node_ids_from`` do and deep-copies
+them with ``copy.deepcopy``; :class:`RefSets` only sees the graph's journal and the reads.
+"""
+
+from __future__ import annotations
+
+import copy
+import random
+from typing import Any
+
+import pytest
+
+from vheval.env.graph import EnvGraph
+from vheval.env.refsets import RefSets
+
+Key = tuple[int, str]
+
+
+class Oracle:
+    """The reference's ``EnvironmentState`` edge bookkeeping, kept literally."""
+
+    def __init__(self, edges: list[tuple[int, str, int]]) -> None:
+        self.base: dict[Key, dict[int, None]] = {}
+        for f, r, t in edges:
+            self.base.setdefault((f, r), {})[t] = None
+        self.new: dict[Key, set[int]] = {}
+        self.removed: dict[Key, set[int]] = {}
+
+    def add(self, f: int, r: str, t: int) -> None:
+        if (f, r) in self.removed and t in self.removed[f, r]:
+            self.removed[f, r].remove(t)
+            return
+        if t not in self.base.get((f, r), {}):
+            self.new.setdefault((f, r), set()).add(t)
+
+    def delete(self, f: int, r: str, t: int) -> None:
+        if t in self.base.get((f, r), {}):
+            self.removed.setdefault((f, r), set()).add(t)
+        elif (f, r) in self.new:
+            self.new[f, r].discard(t)
+
+    def read(self, f: int, r: str) -> list[int]:
+        s = self.new.get((f, r), set())
+        s.update(self.base.get((f, r), {}).keys())
+        s.difference_update(self.removed.get((f, r), set()))
+        return list(s)
+
+    def deepcopy(self) -> None:
+        self.new = copy.deepcopy(self.new)
+        self.removed = copy.deepcopy(self.removed)
+
+
+def _graph(rng: random.Random, n_nodes: int) -> tuple[dict[str, Any], list[tuple[int, str, int]]]:
+    nodes = [{"id": 1, "class_name": "character", "category": "Characters"}]
+    nodes += [{"id": i, "class_name": f"thing{i}", "category": "Props"}
+              for i in range(2, n_nodes + 2)]
+    ids = [n["id"] for n in nodes]
+    edges = []
+    seen = set()
+    for _ in range(n_nodes * 3):
+        e = (rng.choice(ids[:6]), rng.choice(("INSIDE", "CLOSE")), rng.choice(ids))
+        if e not in seen:
+            seen.add(e)
+            edges.append(e)
+    return ({"nodes": nodes, "edges": [{"from_id": f, "relation_type": r, "to_id": t}
+                                       for f, r, t in edges]}, edges)
+
+
+@pytest.mark.parametrize("deep_copy", [True, False])
+@pytest.mark.parametrize("seed", range(6))
+def test_reads_iterate_as_the_reference_sets_do(seed: int, deep_copy: bool) -> None:
+    rng = random.Random(seed)
+    raw, edges = _graph(rng, rng.choice((40, 150, 400)))
+    g = EnvGraph.from_dict(raw)
+    g.begin()
+    ref = RefSets(g, deep_copy=deep_copy, reads_all=False)
+    oracle = Oracle(edges)
+    ids = list(g.nodes)
+    froms = ids[:6]
+    reads = 0
+    for _ in range(3000):
+        f, r, t = rng.choice(froms), rng.choice(("INSIDE", "CLOSE")), rng.choice(ids)
+        x = rng.random()
+        if x < 0.4:  # the graph changes only when the edge is absent / present, like vheval
+            if not g.has_edge(f, r, t):
+                g.add_edge(f, r, t)
+                oracle.add(f, r, t)
+        elif x < 0.75:
+            if g.has_edge(f, r, t):
+                g.remove_edge(f, r, t)
+                oracle.delete(f, r, t)
+        elif x < 0.97:
+            assert list(ref.query(f, r)) == oracle.read(f, r)
+            reads += 1
+        else:
+            ref.change_state()
+            if deep_copy:
+                oracle.deepcopy()
+    assert reads > 500
+
+
+def test_order_depends_on_history_not_only_on_members() -> None:
+    """The same two members iterate differently after a history of removed base targets: what
+    the former (id mod T, id) model could not see (issue 11's case had 18 ids in 128 slots)."""
+    nodes = [{"id": 1, "class_name": "character", "category": "Characters"}]
+    nodes += [{"id": i, "class_name": "room", "category": "Rooms"} for i in (2, 8)]
+    nodes += [{"id": i, "class_name": "box", "category": "Props"} for i in range(40, 60)]
+    edges = [{"from_id": 40, "relation_type": "INSIDE", "to_id": i} for i in range(41, 60)]
+    g = EnvGraph.from_dict({"nodes": nodes, "edges": edges})
+    g.begin()
+    ref = RefSets(g, deep_copy=True, reads_all=False)
+    for i in range(41, 60):
+        g.remove_edge(40, "INSIDE", i)
+    g.add_edge(40, "INSIDE", 2)
+    g.add_edge(40, "INSIDE", 8)
+    got = list(ref.query(40, "INSIDE"))
+    oracle = Oracle([(40, "INSIDE", i) for i in range(41, 60)])
+    for i in range(41, 60):
+        oracle.delete(40, "INSIDE", i)
+    oracle.add(40, "INSIDE", 2)
+    oracle.add(40, "INSIDE", 8)
+    assert got == oracle.read(40, "INSIDE")
+    assert sorted(got) == [2, 8]
+    fresh: set[int] = set()
+    fresh.add(2)
+    fresh.add(8)
+    assert got != list(fresh)  # the members alone (an 8-slot table) iterate the other way
