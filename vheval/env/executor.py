@@ -118,6 +118,8 @@ def _putobjback(ctx: StepContext) -> None:
     put_into(ctx, ctx.obj, dest, rel)
 
 
+_CHECKED_TWICE = frozenset({"OPEN", "CLOSE"})
+
 _OWN_CHANGE_STATE = frozenset({"grab", "drop"})
 """Effects that read the state before the step's ``change_state`` (they call it themselves)."""
 
@@ -153,6 +155,8 @@ def run_step(ctx: StepContext, step: Step, index: int) -> tuple[list[int], str |
             fail = run_checks(ctx, spec, spec.checks)
             if fail is not None:
                 raise fail
+            if ctx.sem.open_checked_twice and verb in _CHECKED_TWICE:
+                run_checks(ctx, spec, spec.checks)  # the same reads again (same outcome)
             if spec.effect == "putobjback":
                 _putobjback(ctx)
             else:

@@ -25,7 +25,7 @@ def clean(ctx: StepContext, spec: ActionSpec) -> None:
 
 def sit(ctx: StepContext, spec: ActionSpec) -> None:
     g, c, o = ctx.graph, ctx.char, ctx.obj
-    faced = list(g.out(o, "FACING"))
+    faced = list(ctx.ref.query(o, "FACING"))  # RelationFrom(O, FACING), in its set order
     g.add_edge(c, "ON", o)
     for f in faced:
         g.add_edge(c, "FACING", f)

@@ -119,6 +119,7 @@ def movable(ctx: StepContext, n: int, arg: Any) -> bool:
 def _eatable(ctx: StepContext, n: int, arg: Any) -> bool | str:
     if "EATABLE" in ctx.props(n):
         return True
+    ctx.ref.query_relation("ON")  # _find_nodes_to reads every node's ON set
     on = ctx.graph.inc(n, "ON")
     if not on:
         return False
@@ -134,7 +135,10 @@ _LIE_LIMITS = {"couch": 2, "bathtub": 2, "bed": 3, "loveseat": 2, "sofa": 2, "be
 
 def _has_room_for(ctx: StepContext, n: int, arg: Any) -> bool:
     limits = _SIT_LIMITS if arg == "SIT" else _LIE_LIMITS
-    return len(ctx.graph.inc(n, "ON")) < limits.get(ctx.cls(n), 1)
+    ok = len(ctx.graph.inc(n, "ON")) < limits.get(ctx.cls(n), 1)
+    if ok:  # CountRelations read every node's ON set (it stops early only when it fails)
+        ctx.ref.query_relation("ON")
+    return ok
 
 
 def _same_room(ctx: StepContext, n: int, arg: Any) -> bool | str:

@@ -46,6 +46,9 @@ class Semantics:
     sets_deep_copied: bool = False
     """Set order: each step's ``change_state`` deep-copies the stored edge sets (current code);
     False: states share them (2019's shallow copy)."""
+    open_checked_twice: bool = False
+    """Set order: OPEN/CLOSE run their checks (reads) twice when they pass (current code's
+    ``if not check ... elif check``)."""
     sets_read_each_step: bool = False
     """Set order: ``execute`` reads every edge before each step (2019's ``to_dict`` snapshot
     with ``w_graph_list=True``, as ``check_programs`` ran it)."""
@@ -58,7 +61,7 @@ PROFILES: Final[Mapping[str, Semantics]] = MappingProxyType({
     "vh-current": Semantics("vh-current", binding=False, walk_current=True,
                             regrab_refused=True, doors=False, room_climbs=True,
                             putobjback_lenient=True, character_lowest_id=True,
-                            sets_deep_copied=True),
+                            sets_deep_copied=True, open_checked_twice=True),
 })
 """The named profiles."""
 
