@@ -129,3 +129,25 @@ def test_order_depends_on_history_not_only_on_members() -> None:
     fresh.add(2)
     fresh.add(8)
     assert got != list(fresh)  # the members alone (an 8-slot table) iterate the other way
+
+
+@pytest.mark.parametrize("drawing", [118, 296])
+def test_simulator_undo_keeps_the_reference_set_order(scene_graphs: dict[int, dict[str, Any]],
+                                                      drawing: int) -> None:
+    """Issue 11's case step by step, with a detour undone on the way: the verdicts are those
+    of the whole program (the undo replays the kept steps, so the sets are theirs)."""
+    from vheval.env import Simulator, execute
+
+    lines = ["[WALK] <phone> (47)", "[GRAB] <phone> (47)", "[WALK] <floor> (272)",
+             "[DROP] <phone> (47)", "[WALK] <phone> (47)", f"[TURNTO] <drawing> ({drawing})",
+             f"[WATCH] <drawing> ({drawing})"]
+    whole = execute("\n".join(lines), scene_graphs[3], semantics="vh-current")
+    sim = Simulator(scene_graphs[3], semantics="vh-current")
+    oks = []
+    for k, line in enumerate(lines):
+        if k == 4:
+            assert sim.step("[WALK] <bathroom> (265)").ok
+            assert sim.undo()
+        oks.append(sim.step(line).ok)
+    assert oks == [s.ok for s in whole.steps] + [False] * (len(lines) - len(whole.steps))
+    assert oks[-1] is whole.executable

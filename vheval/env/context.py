@@ -82,12 +82,16 @@ class StepContext:
         ref.touch(c, "CLOSE")
         if nid in g.out(c, "CLOSE"):
             return True
-        for k in list(ref.query(c, "CLOSE")):
-            ref.touch(k, "CLOSE")
-            if nid in g.out(k, "CLOSE"):
+        order = list(ref.query(c, "CLOSE"))
+        touch = ref.touch_synced  # reads only from here on
+        on = g.out(nid, "ON")
+        out = g.out
+        for k in order:
+            touch(k, "CLOSE")
+            if nid in out(k, "CLOSE"):
                 return True
-            ref.touch(nid, "ON")
-            if k in g.out(nid, "ON"):
+            touch(nid, "ON")
+            if k in on:
                 return True
         return False
 
@@ -98,7 +102,7 @@ class StepContext:
         if nid in g.out(c, "FACING"):
             return True
         for k in list(ref.query(c, "FACING")):
-            ref.touch(k, "FACING")
+            ref.touch_synced(k, "FACING")
             if nid in g.out(k, "FACING"):
                 return True
         return False

@@ -293,9 +293,9 @@ class EnvGraph:
                                      if "BODY_PART" in n.properties)
         return self._body_parts
 
-    def base_targets(self, nid: int, rel: str) -> tuple[int, ...]:
-        """Targets of ``nid -rel->`` in the loaded graph, in file order (the reference's base
-        graph; static, indexed on first use)."""
+    def base_index(self) -> dict[tuple[int, str], tuple[int, ...]]:
+        """``(from, relation) -> targets`` of the loaded graph in file order (the reference's
+        base graph; static, built on first use; do not mutate)."""
         idx = self._base_index
         if idx is None:
             lists: dict[tuple[int, str], list[int]] = {}
@@ -306,7 +306,11 @@ class EnvGraph:
                 else:
                     got.append(t)
             idx = self._base_index = {k: tuple(v) for k, v in lists.items()}
-        return idx.get((nid, rel), ())
+        return idx
+
+    def base_targets(self, nid: int, rel: str) -> tuple[int, ...]:
+        """Targets of ``nid -rel->`` in the loaded graph, in file order."""
+        return self.base_index().get((nid, rel), ())
 
     def has_node(self, nid: int) -> bool:
         """True when ``nid`` is a node."""
@@ -411,14 +415,11 @@ class EnvGraph:
             self._journal = []
         return len(self._journal)
 
-    def journal_length(self) -> int:
-        """Entries in the open journal (0 when none is open)."""
-        return len(self._journal) if self._journal is not None else 0
-
-    def journal_entries(self, start: int) -> list[Change]:
-        """The open journal's entries from ``start`` (a live slice copy; [] when none)."""
-        j = self._journal
-        return j[start:] if j is not None and len(j) > start else []
+    def open_journal(self) -> list[Change]:
+        """The open journal itself (read only; it stays the same list until :meth:`end`)."""
+        if self._journal is None:
+            raise RuntimeError("no journal is open (call begin() first)")
+        return self._journal
 
     def journal_since(self, mark: int) -> tuple[Change, ...]:
         """The changes recorded after ``mark``."""

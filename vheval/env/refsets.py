@@ -10,28 +10,39 @@ copies every stored set (rebuilt from its iteration order) at each step's ``chan
 (``to_dict``) before each step. :class:`RefSets` keeps those stored sets as real sets, fed from
 the graph's undo journal (every add and removal, in order) and from :meth:`RefSets.query`, which
 the predicates and effects call where the reference calls ``get_nodes_from``. Iteration order is
-then CPython's own, history (collisions, dummies, resizes) included. EXECUTOR_SEMANTICS.md
-section 5; docs/design/interpreter.md, Determinism.
+then CPython's own, history (collisions, dummies, resizes) included. The removed set is the
+base targets now absent, so it is derived, not stored. EXECUTOR_SEMANTICS.md section 5;
+docs/design/interpreter.md, Determinism.
 """
 
 from __future__ import annotations
+
+from typing import Any
 
 from vheval.env.graph import EnvGraph
 
 __all__ = ["RefSets"]
 
 Key = tuple[int, str]
+_EMPTY: frozenset[int] = frozenset()
+_NONE: set[int] = set()  # the read of a key with no target (callers never mutate a read)
 
 
 class RefSets:
-    """The stored sets of one run, replayed from the graph's journal (see module doc)."""
+    """The stored sets of one run, replayed from the graph's open journal (see module doc)."""
 
-    __slots__ = ("_graph", "_pos", "_sets", "deep_copy", "reads_all")
+    __slots__ = ("_base", "_graph", "_journal", "_pos", "_sets", "_settled", "deep_copy",
+                 "reads_all")
 
     def __init__(self, graph: EnvGraph, *, deep_copy: bool, reads_all: bool) -> None:
         self._graph = graph
+        self._base = graph.base_index()
+        self._journal: list[Any] = graph.open_journal()
+        self._pos = len(self._journal)
         self._sets: dict[Key, set[int]] = {}
-        self._pos = graph.journal_length()
+        self._settled: set[Key] = set()
+        """Stored sets a read leaves unchanged: read since their last change, with no removed
+        base target (re-inserting a removed target can grow the table), so a read is skipped."""
         self.deep_copy = deep_copy
         """vh-current: every stored set is deep-copied at each step's ``change_state``."""
         self.reads_all = reads_all
@@ -42,73 +53,96 @@ class RefSets:
 
         An added base edge only leaves the removed set, a removed base edge only enters it
         (neither touches the stored set); any other edge is added to / discarded from it."""
-        g = self._graph
-        changes = g.journal_entries(self._pos)
-        if not changes:
+        j = self._journal
+        pos = self._pos
+        if len(j) <= pos:
             return
-        self._pos += len(changes)
-        sets = self._sets
-        for op in changes:
-            kind = op[0]
+        self._pos = len(j)
+        base_get = self._base.get
+        sets_get = self._sets.get
+        unsettle = self._settled.discard
+        for kind, f, r, t in j[pos:]:
             if kind == "+":
-                f, r, t = op[1], op[2], op[3]
-                if t not in g.base_targets(f, r):
-                    s = sets.get((f, r))
-                    if s is None:
-                        sets[f, r] = {t}
-                    else:
-                        s.add(t)
+                key = (f, r)
+                unsettle(key)
+                if t in base_get(key, ()):
+                    continue
+                s = sets_get(key)
+                if s is None:
+                    self._sets[key] = {t}
+                else:
+                    s.add(t)
             elif kind == "-":
-                f, r, t = op[1], op[2], op[3]
-                if t not in g.base_targets(f, r):
-                    s = sets.get((f, r))
-                    if s is not None:
-                        s.discard(t)
+                key = (f, r)
+                unsettle(key)
+                s = sets_get(key)
+                if s is not None and t not in base_get(key, ()):
+                    s.discard(t)
 
     def resync(self) -> None:
-        """Follow a journal that was rolled back to a mark (no stored-set change happened)."""
-        self._pos = min(self._pos, self._graph.journal_length())
+        """Follow a journal rolled back to a mark (a failed step changed no stored set)."""
+        self._pos = min(self._pos, len(self._journal))
+
+    def _read(self, s: set[int], f: int, rel: str) -> set[int]:
+        """``update(base)``, ``difference_update(removed)`` on the stored (or a fresh) set."""
+        key = (f, rel)
+        if key in self._settled:
+            return s
+        base = self._base.get(key, ())
+        if base:
+            s.update(base)
+            cur = self._graph.out(f, rel)
+            removed = {b for b in base if b not in cur}
+            s.difference_update(removed)
+        else:
+            removed = _EMPTY
+            s.difference_update(removed)  # still resizes a table with too many dummies
+        if not removed and key in self._sets:
+            self._settled.add(key)
+        return s
 
     def query(self, f: int, rel: str) -> set[int]:
         """The reference's ``get_nodes_from(f, rel)``: the set it iterates (do not mutate).
 
         Mutates the stored set the way the reference does (a fresh set when none is stored)."""
         self.sync()
-        g = self._graph
-        base = g.base_targets(f, rel)
         s = self._sets.get((f, rel))
-        if s is None:
-            if not base:
-                return set()
-            s = set()
-        s.update(base)
-        if base:
-            cur = g.out(f, rel)
-            s.difference_update({b for b in base if b not in cur})
-        else:
-            s.difference_update(_EMPTY)
-        return s
+        if s is not None:
+            return self._read(s, f, rel)
+        base = self._base.get((f, rel), ())
+        if len(base) < 2:  # a fresh set of at most one member: its order is trivial
+            if base and base[0] in self._graph.out(f, rel):
+                return {base[0]}
+            return _NONE
+        return self._read(set(), f, rel)
 
     def touch(self, f: int, rel: str) -> None:
         """A ``get_nodes_from`` whose order is not used (membership is read from the graph):
         only a stored set changes, so keys without one cost a lookup."""
         self.sync()
-        if (f, rel) in self._sets:
-            self.query(f, rel)
+        s = self._sets.get((f, rel))
+        if s is not None:
+            self._read(s, f, rel)
+
+    def touch_synced(self, f: int, rel: str) -> None:
+        """:meth:`touch` for a caller that synced and changed nothing since (hot loops)."""
+        s = self._sets.get((f, rel))
+        if s is not None:
+            self._read(s, f, rel)
 
     def query_relation(self, rel: str) -> None:
         """Every node's ``get_nodes_from(n, rel)`` (``AnyNode`` enumerations): only the stored
         sets change."""
         self.sync()
-        for (f, r) in list(self._sets):
+        for (f, r), s in self._sets.items():
             if r == rel:
-                self.query(f, r)
+                self._read(s, f, r)
 
     def query_all(self) -> None:
         """``to_dict``: every stored set is read."""
         self.sync()
-        for (f, r) in list(self._sets):
-            self.query(f, r)
+        for (f, r), s in self._sets.items():
+            self._read(s, f, r)
 
     def change_state(self) -> None:
         """The step's ``change_state`` (``vh-current``: ``copy.deepcopy`` rebuilds each stored
@@ -117,12 +151,12 @@ class RefSets:
         if self.deep_copy:
             sets = self._sets
             for k, s in sets.items():
-                sets[k] = set(tuple(s))  # noqa: C414 - set(s) copies the table, deepcopy does not
+                if s:
+                    sets[k] = set(tuple(s))  # noqa: C414 - set(s) copies the table, deepcopy does not
+                else:
+                    sets[k] = set()
 
     def step_start(self) -> None:
         """Before each step (``vh-dataset``: ``execute``'s ``to_dict`` snapshot)."""
         if self.reads_all:
             self.query_all()
-
-
-_EMPTY: frozenset[int] = frozenset()
