@@ -89,14 +89,12 @@ class RefSets:
         if key in self._settled:
             return s
         base = self._base.get(key, ())
+        removed: set[int] | frozenset[int] = _EMPTY
         if base:
             s.update(base)
             cur = self._graph.out(f, rel)
             removed = {b for b in base if b not in cur}
-            s.difference_update(removed)
-        else:
-            removed = _EMPTY
-            s.difference_update(removed)  # still resizes a table with too many dummies
+        s.difference_update(removed)  # even when empty: it resizes away too many dummies
         if not removed and key in self._sets:
             self._settled.add(key)
         return s
