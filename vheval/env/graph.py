@@ -134,7 +134,7 @@ class EnvGraph:
         self._memory: dict[Any, Any] = {}
         self._journal: list[Change] | None = None
         self._body_parts: tuple[int, ...] | None = None
-        self._base_edges: tuple[tuple[int, str, int], ...] = ()
+        self._base_edges: tuple[tuple[int, str, int], ...] | None = None
         self._base_index: dict[tuple[int, str], tuple[int, ...]] | None = None
 
     # ------------------------------------------------------------------ loading
@@ -298,6 +298,9 @@ class EnvGraph:
         base graph; static, built on first use; do not mutate)."""
         idx = self._base_index
         if idx is None:
+            if self._base_edges is None:  # a constructor that skipped _build: set order unknown
+                raise RuntimeError("EnvGraph has no file-order base edges (_base_edges); "
+                                   "build it with EnvGraph.from_dict")
             lists: dict[tuple[int, str], list[int]] = {}
             for f, r, t in self._base_edges:
                 got = lists.get((f, r))
