@@ -107,6 +107,8 @@ class EnvGraph:
     """
 
     __slots__ = (
+        "_base_edges",
+        "_base_index",
         "_body_parts",
         "_edges",
         "_in",
@@ -132,6 +134,8 @@ class EnvGraph:
         self._memory: dict[Any, Any] = {}
         self._journal: list[Change] | None = None
         self._body_parts: tuple[int, ...] | None = None
+        self._base_edges: tuple[tuple[int, str, int], ...] | None = None
+        self._base_index: dict[tuple[int, str], tuple[int, ...]] | None = None
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -248,6 +252,7 @@ class EnvGraph:
                 hint="keep one node with class_name 'character'")
         g.characters = chars
         g.character = chars[0] if chars else -1
+        g._base_edges = tuple(edges)
         return g
 
     def to_dict(self) -> dict[str, Any]:
@@ -276,6 +281,8 @@ class EnvGraph:
         g._memory = dict(self._memory)
         g._journal = None
         g._body_parts = self._body_parts
+        g._base_edges = self._base_edges
+        g._base_index = self._base_index
         return g
 
     # ------------------------------------------------------------------ queries
@@ -285,6 +292,28 @@ class EnvGraph:
             self._body_parts = tuple(nid for nid, n in self.nodes.items()
                                      if "BODY_PART" in n.properties)
         return self._body_parts
+
+    def base_index(self) -> dict[tuple[int, str], tuple[int, ...]]:
+        """``(from, relation) -> targets`` of the loaded graph in file order (the reference's
+        base graph; static, built on first use; do not mutate)."""
+        idx = self._base_index
+        if idx is None:
+            if self._base_edges is None:  # a constructor that skipped _build: set order unknown
+                raise RuntimeError("EnvGraph has no file-order base edges (_base_edges); "
+                                   "build it with EnvGraph.from_dict")
+            lists: dict[tuple[int, str], list[int]] = {}
+            for f, r, t in self._base_edges:
+                got = lists.get((f, r))
+                if got is None:
+                    lists[f, r] = [t]
+                else:
+                    got.append(t)
+            idx = self._base_index = {k: tuple(v) for k, v in lists.items()}
+        return idx
+
+    def base_targets(self, nid: int, rel: str) -> tuple[int, ...]:
+        """Targets of ``nid -rel->`` in the loaded graph, in file order."""
+        return self.base_index().get((nid, rel), ())
 
     def has_node(self, nid: int) -> bool:
         """True when ``nid`` is a node."""
@@ -388,6 +417,12 @@ class EnvGraph:
         if self._journal is None:
             self._journal = []
         return len(self._journal)
+
+    def open_journal(self) -> list[Change]:
+        """The open journal itself (read only; it stays the same list until :meth:`end`)."""
+        if self._journal is None:
+            raise RuntimeError("no journal is open (call begin() first)")
+        return self._journal
 
     def journal_since(self, mark: int) -> tuple[Change, ...]:
         """The changes recorded after ``mark``."""
