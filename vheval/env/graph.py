@@ -9,8 +9,10 @@ and each step's changes form a small delta (the per-step history) instead of a g
 from __future__ import annotations
 
 import gc
+from bisect import bisect_left, bisect_right
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
+from operator import itemgetter
 from typing import Any
 
 from vheval.errors import GraphError
@@ -98,6 +100,64 @@ def _upper_names(values: Any, allowed: frozenset[str], what: str, where: str) ->
     return out
 
 
+_EDGE_FIELDS = itemgetter("from_id", "relation_type", "to_id")
+_FROM = itemgetter(0)
+_REL = itemgetter(1)
+_TO = itemgetter(2)
+
+
+def _edge_triples(edges_json: list[Any], nodes: Mapping[int, Node]
+                  ) -> dict[tuple[int, str, int], None]:
+    """The edges as (from, relation, to) triples, deduplicated, in file order.
+
+    The common case (every edge an object with integer ends that are nodes and a known
+    relation) is checked with C-level passes over the whole list; anything else goes through
+    :func:`_checked_triples`, which names the first bad edge.
+    """
+    try:
+        edges = dict.fromkeys(map(_EDGE_FIELDS, edges_json))
+    except (KeyError, TypeError):
+        return _checked_triples(edges_json, nodes)
+    froms = set(map(_FROM, edges))
+    tos = set(map(_TO, edges))
+    if (set(map(_REL, edges)) <= RELATIONS and set(map(type, froms)) <= _INT
+            and set(map(type, tos)) <= _INT and froms.issubset(nodes) and tos.issubset(nodes)):
+        return edges
+    return _checked_triples(edges_json, nodes)
+
+
+_INT = frozenset({int})
+
+
+def _checked_triples(edges_json: list[Any], nodes: Mapping[int, Node]
+                     ) -> dict[tuple[int, str, int], None]:
+    """:func:`_edge_triples` edge by edge: ids through ``int()``, relations upper-cased, and a
+    :class:`GraphError` naming the first edge that is not valid."""
+    edges: dict[tuple[int, str, int], None] = {}
+    for pos, ej in enumerate(edges_json):
+        try:
+            f, rel, t = ej["from_id"], ej["relation_type"], ej["to_id"]
+            if type(f) is not int or type(t) is not int:
+                f, t = int(f), int(t)
+            if rel not in RELATIONS:
+                rel = str(rel).upper()
+        except (KeyError, TypeError, ValueError):
+            raise GraphError(
+                f"edge #{pos} {ej!r}: needs integer 'from_id', 'to_id' and a 'relation_type'"
+            ) from None
+        if rel not in RELATIONS:
+            raise GraphError(
+                f"edge #{pos} {f} -{ej['relation_type']}-> {t}: unknown relation "
+                f"{ej['relation_type']!r}; expected one of {', '.join(sorted(RELATIONS))}"
+            )
+        if t not in nodes:
+            raise GraphError(f"edge #{pos} {f} -{rel}-> {t}: to_id {t} is not a node")
+        if f not in nodes:
+            raise GraphError(f"edge #{pos} {f} -{rel}-> {t}: from_id {f} is not a node")
+        edges.setdefault((f, rel, t), None)
+    return edges
+
+
 class EnvGraph:
     """Indexed, journaled environment state.
 
@@ -108,6 +168,8 @@ class EnvGraph:
 
     __slots__ = (
         "_body_parts",
+        "_by_from",
+        "_by_to",
         "_edges",
         "_in",
         "_journal",
@@ -129,6 +191,8 @@ class EnvGraph:
         self._out: dict[int, dict[str, set[int]]] = {}
         self._in: dict[int, dict[str, set[int]]] = {}
         self._edges: dict[tuple[int, str, int], None] = {}
+        self._by_from: list[tuple[int, str, int]] = []
+        self._by_to: list[tuple[int, str, int]] = []
         self._memory: dict[Any, Any] = {}
         self._journal: list[Change] | None = None
         self._body_parts: tuple[int, ...] | None = None
@@ -200,44 +264,7 @@ class EnvGraph:
             g._states[nid] = sset
         for nid in order:
             g.by_class.setdefault(g.nodes[nid].class_name, []).append(nid)
-            g._out[nid] = {}
-            g._in[nid] = {}
-        nodes = g.nodes
-        edges, out_idx, in_idx = g._edges, g._out, g._in
-        for pos, ej in enumerate(edges_json):
-            try:
-                f, rel, t = ej["from_id"], ej["relation_type"], ej["to_id"]
-                if type(f) is not int or type(t) is not int:
-                    f, t = int(f), int(t)
-                if rel not in RELATIONS:
-                    rel = str(rel).upper()
-            except (KeyError, TypeError, ValueError):
-                raise GraphError(
-                    f"edge #{pos} {ej!r}: needs integer 'from_id', 'to_id' and a 'relation_type'"
-                ) from None
-            if rel not in RELATIONS:
-                raise GraphError(
-                    f"edge #{pos} {f} -{ej['relation_type']}-> {t}: unknown relation "
-                    f"{ej['relation_type']!r}; expected one of {', '.join(sorted(RELATIONS))}"
-                )
-            if t not in nodes:
-                raise GraphError(f"edge #{pos} {f} -{rel}-> {t}: to_id {t} is not a node")
-            if f not in nodes:
-                raise GraphError(f"edge #{pos} {f} -{rel}-> {t}: from_id {f} is not a node")
-            key = (f, rel, t)
-            if key in edges:
-                continue
-            edges[key] = None
-            o = out_idx[f].get(rel)
-            if o is None:
-                out_idx[f][rel] = {t}
-            else:
-                o.add(t)
-            i = in_idx[t].get(rel)
-            if i is None:
-                in_idx[t][rel] = {f}
-            else:
-                i.add(f)
+        g._set_edges(_edge_triples(edges_json, g.nodes))
         chars = tuple(nid for nid in order if g.nodes[nid].class_name == "character")
         if not chars and require_character:
             raise GraphError("the graph has no node with class_name 'character'")
@@ -249,6 +276,39 @@ class EnvGraph:
         g.characters = chars
         g.character = chars[0] if chars else -1
         return g
+
+    def _set_edges(self, edges: dict[tuple[int, str, int], None]) -> None:
+        """Install the file's deduplicated edges; the per-node adjacency is built lazily.
+
+        Each node's sets are built on its first query or mutation from ``_by_from``/``_by_to``
+        (the edges sorted by node id with a stable sort, so file order within a node): the
+        same insertions in the same order as an eager build, hence the same sets, iteration
+        order included. Graph files list ~5000 edges and a batch touches a fraction of nodes.
+        """
+        self._edges = edges
+        self._by_from = sorted(edges, key=_FROM)
+        self._by_to = sorted(edges, key=_TO)
+        self._out = {}
+        self._in = {}
+
+    def _index(self, nid: int, index: dict[int, dict[str, set[int]]],
+               by: list[tuple[int, str, int]], mine: itemgetter[Any], other: itemgetter[Any]
+               ) -> dict[str, set[int]]:
+        """Build one node's adjacency (relation -> set of the other ends) into ``index``."""
+        if nid not in self.nodes:
+            raise KeyError(nid)
+        lo = bisect_left(by, nid, key=mine)
+        hi = bisect_right(by, nid, lo=lo, key=mine)
+        d: dict[str, set[int]] = {}
+        for e in by[lo:hi]:
+            rel = e[1]
+            s = d.get(rel)
+            if s is None:
+                d[rel] = {other(e)}
+            else:
+                s.add(other(e))
+        index[nid] = d
+        return d
 
     def to_dict(self) -> dict[str, Any]:
         """The graph JSON (nodes in file order, edges in insertion order)."""
@@ -273,6 +333,8 @@ class EnvGraph:
         g._out = {k: {r: set(s) for r, s in v.items()} for k, v in self._out.items()}
         g._in = {k: {r: set(s) for r, s in v.items()} for k, v in self._in.items()}
         g._edges = dict(self._edges)
+        g._by_from = self._by_from  # the file's edges (static): a node not indexed yet is
+        g._by_to = self._by_to      # unchanged since loading, in self and in the copy
         g._memory = dict(self._memory)
         g._journal = None
         g._body_parts = self._body_parts
@@ -296,11 +358,27 @@ class EnvGraph:
 
     def out(self, nid: int, rel: str) -> set[int]:
         """Targets of ``nid -rel->`` (a live set: do not mutate)."""
-        return self._out[nid].get(rel, _EMPTY)
+        d = self._out.get(nid)
+        if d is None:
+            d = self._index(nid, self._out, self._by_from, _FROM, _TO)
+        return d.get(rel, _EMPTY)
 
     def inc(self, nid: int, rel: str) -> set[int]:
         """Sources of ``-rel-> nid`` (a live set: do not mutate)."""
-        return self._in[nid].get(rel, _EMPTY)
+        d = self._in.get(nid)
+        if d is None:
+            d = self._index(nid, self._in, self._by_to, _TO, _FROM)
+        return d.get(rel, _EMPTY)
+
+    def index_all(self) -> EnvGraph:
+        """Build the adjacency of every node now (it is otherwise built per node on first use);
+        returns self. Timings that must include indexing call it (``vheval bench``)."""
+        for nid in self.nodes:
+            if nid not in self._out:
+                self._index(nid, self._out, self._by_from, _FROM, _TO)
+            if nid not in self._in:
+                self._index(nid, self._in, self._by_to, _TO, _FROM)
+        return self
 
     def has_edge(self, f: int, rel: str, t: int) -> bool:
         """True when the directed edge exists."""
@@ -335,9 +413,23 @@ class EnvGraph:
         key = (f, rel, t)
         if key in self._edges:
             return False
+        out = self._out.get(f)
+        if out is None:
+            out = self._index(f, self._out, self._by_from, _FROM, _TO)
+        inc = self._in.get(t)
+        if inc is None:
+            inc = self._index(t, self._in, self._by_to, _TO, _FROM)
         self._edges[key] = None
-        self._out[f].setdefault(rel, set()).add(t)
-        self._in[t].setdefault(rel, set()).add(f)
+        s = out.get(rel)
+        if s is None:
+            out[rel] = {t}
+        else:
+            s.add(t)
+        s = inc.get(rel)
+        if s is None:
+            inc[rel] = {f}
+        else:
+            s.add(f)
         return True
 
     def _remove(self, f: int, rel: str, t: int) -> bool:
@@ -345,8 +437,8 @@ class EnvGraph:
         if key not in self._edges:
             return False
         del self._edges[key]
-        self._out[f][rel].discard(t)
-        self._in[t][rel].discard(f)
+        self.out(f, rel).discard(t)  # the edge exists, so both sets do once indexed
+        self.inc(t, rel).discard(f)
         return True
 
     def add_edge(self, f: int, rel: str, t: int) -> None:
