@@ -18,9 +18,7 @@ JSON is read and written with orjson. Measured gains: docs/design/interpreter.md
 from __future__ import annotations
 
 import gc
-import hashlib
 import traceback
-from collections import OrderedDict
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -61,11 +59,39 @@ class BatchSummary:
     """Input lines that could not be run (blank lines included)."""
 
 
+def _init_graph_only(raw: bytes) -> Any:
+    """The parsed JSON of an ``init_and_final_graphs`` file without its ``final_graph``, or None.
+
+    Such a file is ``{"init_graph": {...}, "final_graph": {...}}``; the executor reads only
+    ``init_graph``, and parsing the second half costs as much as the first. The text before
+    the top-level ``"final_graph"`` key, closed with ``}``, is valid JSON only when that key is
+    a member of the top-level object (a cut inside a string or a nested object leaves it
+    unbalanced), so a parse that succeeds holds the same ``init_graph`` as the whole file.
+    None (the caller parses the whole file) when the file has no such key, a later
+    ``"init_graph"``, no closing ``}``, or the cut does not parse.
+    """
+    k = raw.find(b'"final_graph"')
+    if k < 0 or raw.find(b'"init_graph"', k) >= 0 or not raw.rstrip().endswith(b"}"):
+        return None
+    head = raw[:k].rstrip()
+    if not head.endswith(b","):
+        return None
+    try:
+        data = orjson.loads(head[:-1] + b"}")
+    except orjson.JSONDecodeError:
+        return None
+    if isinstance(data, dict) and "nodes" not in data and "init_graph" in data:
+        return data["init_graph"]
+    return None
+
+
 def _parse_graph_bytes(raw: bytes, where: Path) -> EnvGraph:
     was_enabled = gc.isenabled()
     gc.disable()  # tens of thousands of small containers: collection passes would dominate
     try:
-        data = orjson.loads(raw)
+        data = _init_graph_only(raw)
+        if data is None:
+            data = orjson.loads(raw)
     except orjson.JSONDecodeError as exc:
         raise DataError(f"graph file is not JSON: {exc}", path=where) from None
     finally:
@@ -96,25 +122,28 @@ def load_graph_file(path: str | Path) -> EnvGraph:
 
 
 class _GraphCache:
-    """Parsed graphs keyed by file content (a copy under another name is parsed once)."""
+    """Parsed graphs keyed by file content (a copy under another name is parsed once).
+
+    An entry matches when its file's bytes equal the new file's bytes (a length check, then a
+    memcmp that stops at the first difference): exact, and cheaper than hashing the ~750 KB of
+    a graph file (blake2b cost ~10% of a load: docs/design/interpreter.md)."""
 
     def __init__(self) -> None:
-        self._by_digest: OrderedDict[bytes, EnvGraph] = OrderedDict()
+        self._entries: list[tuple[bytes, EnvGraph]] = []
         self.loads = 0
 
     def get(self, path: str) -> EnvGraph:
         p = Path(path)
         raw = _read_graph_bytes(p)
-        key = hashlib.blake2b(raw, digest_size=16).digest()
-        g = self._by_digest.get(key)
-        if g is None:
-            g = _parse_graph_bytes(raw, p)
-            self.loads += 1
-            self._by_digest[key] = g
-            if len(self._by_digest) > _CACHE_SIZE:
-                self._by_digest.popitem(last=False)
-        else:
-            self._by_digest.move_to_end(key)
+        for pos, (content, g) in enumerate(self._entries):
+            if len(content) == len(raw) and content == raw:
+                self._entries.append(self._entries.pop(pos))  # most recently used last
+                return g
+        g = _parse_graph_bytes(raw, p)
+        self.loads += 1
+        self._entries.append((raw, g))
+        if len(self._entries) > _CACHE_SIZE:
+            del self._entries[0]
         return g
 
 

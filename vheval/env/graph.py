@@ -100,6 +100,8 @@ def _upper_names(values: Any, allowed: frozenset[str], what: str, where: str) ->
     return out
 
 
+_CORE_KEYS = frozenset({"id", "class_name", "category", "properties", "states"})
+"""Node keys held in :class:`Node`'s own fields (the others go to ``extra``)."""
 _EDGE_FIELDS = itemgetter("from_id", "relation_type", "to_id")
 _FROM = itemgetter(0)
 _REL = itemgetter(1)
@@ -230,27 +232,31 @@ class EnvGraph:
         order: list[int] = []
         prop_sets: dict[tuple[str, ...], frozenset[str]] = {}
         state_sets: dict[tuple[str, ...], frozenset[str]] = {}
+        nodes, node_states = g.nodes, g._states
         for pos, nj in enumerate(nodes_json):
-            if not isinstance(nj, Mapping):
+            if type(nj) is not dict and not isinstance(nj, Mapping):
                 raise GraphError(f"node #{pos}: expected an object, got {type(nj).__name__}")
             if "id" not in nj or "class_name" not in nj:
                 raise GraphError(f"node #{pos}: missing 'id' or 'class_name'")
-            try:
-                nid = int(nj["id"])
-            except (TypeError, ValueError):
-                raise GraphError(f"node #{pos}: id {nj['id']!r} is not an integer") from None
-            where = f"node {nid} ({nj['class_name']})"
-            props = _upper_names(nj.get("properties"), PROPERTIES, "properties", where)
-            states = _upper_names(nj.get("states"), STATES, "states", where)
-            extra = tuple(
-                (k, v) for k, v in nj.items()
-                if k not in ("id", "class_name", "category", "properties", "states")
-            )
-            if nid in g.nodes:
-                first = g.nodes[nid]
+            nid = nj["id"]
+            if type(nid) is not int:
+                try:
+                    nid = int(nid)
+                except (TypeError, ValueError):
+                    raise GraphError(f"node #{pos}: id {nj['id']!r} is not an integer") from None
+            cname = nj["class_name"]
+            props = nj.get("properties")
+            if type(props) is not list or not PROPERTIES.issuperset(props):
+                props = _upper_names(props, PROPERTIES, "properties", f"node {nid} ({cname})")
+            states = nj.get("states")
+            if type(states) is not list or not STATES.issuperset(states):
+                states = _upper_names(states, STATES, "states", f"node {nid} ({cname})")
+            extra = tuple(kv for kv in nj.items() if kv[0] not in _CORE_KEYS)
+            if nid in nodes:
+                first = nodes[nid]
                 raise GraphError(
                     f"duplicate node id {nid}: node #{order.index(nid)} "
-                    f"({first.class_name}) and node #{pos} ({nj['class_name']})",
+                    f"({first.class_name}) and node #{pos} ({cname})",
                     hint="every node id must appear once; remove or renumber one of them")
             order.append(nid)
             pkey, skey = tuple(props), tuple(states)
@@ -260,8 +266,9 @@ class EnvGraph:
             sset = state_sets.get(skey)
             if sset is None:
                 sset = state_sets[skey] = frozenset(skey)
-            g.nodes[nid] = Node(nid, str(nj["class_name"]), nj.get("category"), pset, pkey, extra)
-            g._states[nid] = sset
+            nodes[nid] = Node(nid, cname if type(cname) is str else str(cname),
+                              nj.get("category"), pset, pkey, extra)
+            node_states[nid] = sset
         for nid in order:
             g.by_class.setdefault(g.nodes[nid].class_name, []).append(nid)
         g._set_edges(_edge_triples(edges_json, g.nodes))
