@@ -103,7 +103,7 @@ def bench_interpreter(
                         f"({r['semantics']}, parse included)")
     rows = [("median ms / program (best of repeats)", "median_ms_per_program"),
             ("ms / step", "ms_per_step"), ("total ms, all programs", "total_ms"),
-            ("median graph load ms (JSON + index)", "median_graph_load_ms")]
+            ("median graph load ms (JSON + full index)", "median_graph_load_ms")]
 
     def cell(v: Any) -> str:
         return "" if v is None else f"{v:.4g}"
@@ -111,6 +111,9 @@ def bench_interpreter(
     for label, key in rows:
         table.add_row(label, cell(r.get(f"vheval_{key}")), cell(r.get(f"peer_{key}")),
                       cell(r.get(f"ratio_{key}")))
+    if r.get("vheval_median_graph_load_lazy_ms") is not None:
+        table.add_row("median graph load ms as execute does it (lazy index)",
+                      cell(r["vheval_median_graph_load_lazy_ms"]), "", "")
     if "vheval_command_s" in r:
         table.add_row(f"whole command s ({r['command_lines']} lines)", cell(r["vheval_command_s"]),
                       cell(r["peer_command_s"]), cell(r["ratio_command"]))

@@ -24,10 +24,8 @@ from collections import OrderedDict
 from pathlib import Path
 from typing import Any
 
-import orjson
-
+from vheval.env.batch import parse_graph_bytes
 from vheval.env.executor import execute
-from vheval.env.graph import EnvGraph
 
 __all__ = ["peer_loop", "run_benchmark"]
 
@@ -116,6 +114,7 @@ def run_benchmark(root: Path, *, repeats: int = 3, limit: int | None = None,
     ours_ms: list[float] = []
     peer_ms: list[float] = []
     ours_load: list[float] = []
+    ours_lazy: list[float] = []
     peer_load: list[float] = []
     n_steps = 0
     requests: list[dict[str, Any]] = []
@@ -128,15 +127,15 @@ def run_benchmark(root: Path, *, repeats: int = 3, limit: int | None = None,
             gpath = gdir / f"g{n_case}.json"
             gpath.write_bytes(case.raw)
             t0 = time.perf_counter()
-            data = orjson.loads(case.raw)
-            g = EnvGraph.from_dict(data["init_graph"])
+            g = parse_graph_bytes(case.raw, gpath)  # what `vheval execute` does per graph file
+            ours_lazy.append(_ms(time.perf_counter() - t0))
+            g.index_all()  # ... plus every node's adjacency, which execute builds on first use
             ours_load.append(_ms(time.perf_counter() - t0))
             pg = None
             if peer is not None:
                 t0 = time.perf_counter()
                 pg = peer.load_graph(json.loads(case.raw)["init_graph"])
                 peer_load.append(_ms(time.perf_counter() - t0))
-            del data
             for _, rec in case.records["vh-current"]:
                 text = to_node_id_form(rec["program_text"])
                 requests.append({"id": f"{n_case}:{len(requests)}", "program_text": text,
@@ -170,6 +169,8 @@ def run_benchmark(root: Path, *, repeats: int = 3, limit: int | None = None,
 
         side("vheval", ours_ms, ours_load)
         side("peer", peer_ms, peer_load)
+        out["vheval_median_graph_load_lazy_ms"] = (statistics.median(ours_lazy) if ours_lazy
+                                                   else None)
         for key in ("median_ms_per_program", "total_ms", "ms_per_step", "median_graph_load_ms"):
             out[f"ratio_{key}"] = _ratio(out[f"peer_{key}"], out[f"vheval_{key}"] or 0.0)
         if whole_command and requests:

@@ -35,7 +35,7 @@ from vheval.errors import DataError, VhevalError
 from vheval.fileio import atomic_output, check_output_path
 
 __all__ = ["WINDOW", "BatchSummary", "execute_jsonl", "execute_request", "load_equivalence",
-           "load_graph_file", "read_program_file"]
+           "load_graph_file", "parse_graph_bytes", "read_program_file"]
 
 _OUTPUT_KEYS = ("executable", "first_failed_step", "error_category", "error", "n_steps",
                 "exec_rate", "success", "gcr")
@@ -95,7 +95,9 @@ def _init_graph_only(raw: bytes) -> Any:
     return None
 
 
-def _parse_graph_bytes(raw: bytes, where: Path) -> EnvGraph:
+def parse_graph_bytes(raw: bytes, where: Path) -> EnvGraph:
+    """The EnvGraph of a graph file's bytes (an init_and_final file: its ``init_graph``);
+    DataError naming ``where`` when it is not JSON or not a graph."""
     was_enabled = gc.isenabled()
     gc.disable()  # tens of thousands of small containers: collection passes would dominate
     try:
@@ -128,7 +130,7 @@ def _read_graph_bytes(p: Path) -> bytes:
 def load_graph_file(path: str | Path) -> EnvGraph:
     """Load a bare graph or an init_and_final_graphs file (``init_graph``) as an EnvGraph."""
     p = Path(path)
-    return _parse_graph_bytes(_read_graph_bytes(p), p)
+    return parse_graph_bytes(_read_graph_bytes(p), p)
 
 
 class _GraphCache:
@@ -149,7 +151,7 @@ class _GraphCache:
             if len(content) == len(raw) and content == raw:
                 self._entries.append(self._entries.pop(pos))  # most recently used last
                 return g
-        g = _parse_graph_bytes(raw, p)
+        g = parse_graph_bytes(raw, p)
         self.loads += 1
         self._entries.append((raw, g))
         if len(self._entries) > _CACHE_SIZE:

@@ -123,7 +123,6 @@ def run_step(ctx: StepContext, step: Step, index: int) -> tuple[list[int], str |
     Partial effects never happen: every check runs before the first mutation.
     """
     verb = step.action
-    line = step_text(step, index)
     ctx.obj = ctx.dest = -1
     n_before = len(ctx.messages)
     try:
@@ -154,11 +153,13 @@ def run_step(ctx: StepContext, step: Step, index: int) -> tuple[list[int], str |
                 EFFECTS[spec.effect](ctx, spec)
     except Failure as f:
         ctx.messages.append(f.message)
+        line = step_text(step, index)
         for i in range(n_before, len(ctx.messages)):
             ctx.messages[i] = f"{ctx.messages[i]} when executing \"{line}\""
         raise
     note = None
     if len(ctx.messages) > n_before:
+        line = step_text(step, index)
         for i in range(n_before, len(ctx.messages)):
             ctx.messages[i] = f"{ctx.messages[i]} when executing \"{line}\""
         note = ",".join(ctx.messages[n_before:])

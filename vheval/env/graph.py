@@ -441,22 +441,33 @@ class EnvGraph:
 
     def _remove(self, f: int, rel: str, t: int) -> bool:
         key = (f, rel, t)
-        if key not in self._edges:
+        edges = self._edges
+        if key not in edges:
             return False
-        del self._edges[key]
-        self.out(f, rel).discard(t)  # the edge exists, so both sets do once indexed
-        self.inc(t, rel).discard(f)
+        out = self._out.get(f)
+        if out is None:
+            out = self._index(f, self._out, self._by_from, _FROM, _TO)
+        inc = self._in.get(t)
+        if inc is None:
+            inc = self._index(t, self._in, self._by_to, _TO, _FROM)
+        del edges[key]
+        out[rel].discard(t)  # the edge existed, so both sets do
+        inc[rel].discard(f)
         return True
 
     def add_edge(self, f: int, rel: str, t: int) -> None:
         """Add a directed edge (no-op when present)."""
-        if self._add(f, rel, t) and self._journal is not None:
-            self._journal.append(("+", f, rel, t))
+        if self._add(f, rel, t):
+            j = self._journal
+            if j is not None:
+                j.append(("+", f, rel, t))
 
     def remove_edge(self, f: int, rel: str, t: int) -> None:
         """Remove a directed edge (no-op when absent)."""
-        if self._remove(f, rel, t) and self._journal is not None:
-            self._journal.append(("-", f, rel, t))
+        if self._remove(f, rel, t):
+            j = self._journal
+            if j is not None:
+                j.append(("-", f, rel, t))
 
     def set_states(self, nid: int, new: Iterable[str]) -> None:
         """Replace a node's state set."""
@@ -497,20 +508,20 @@ class EnvGraph:
         j = self._journal
         if j is None:
             return
+        add, remove, states, memory = self._add, self._remove, self._states, self._memory
         while len(j) > mark:
             op = j.pop()
             kind = op[0]
             if kind == "+":
-                self._remove(op[1], op[2], op[3])
+                remove(op[1], op[2], op[3])
             elif kind == "-":
-                self._add(op[1], op[2], op[3])
+                add(op[1], op[2], op[3])
             elif kind == "s":
-                self._states[op[1]] = op[2]
+                states[op[1]] = op[2]
+            elif op[2] is None:
+                memory.pop(op[1], None)
             else:
-                if op[2] is None:
-                    self._memory.pop(op[1], None)
-                else:
-                    self._memory[op[1]] = op[2]
+                memory[op[1]] = op[2]
 
     def end(self) -> None:
         """Stop journaling (keeps the current state)."""

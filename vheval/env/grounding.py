@@ -138,8 +138,8 @@ def ground_program(
                 if ref.script_id is not None:
                     pre.setdefault((ref.name, ref.script_id), ref.graph_id)
                 node = g.nodes.get(ref.graph_id)
-                if node is not None and not _name_matches(ref.name, node.class_name,
-                                                          equivalence):
+                if node is not None and ref.name != node.class_name and not _name_matches(
+                        ref.name, node.class_name, equivalence):
                     msg = (f"<{ref.name}> ({ref.id_text().strip('()')}) is bound to node "
                            f"{ref.graph_id} of class {node.class_name!r}")
                     if msg not in warnings:
@@ -201,6 +201,9 @@ def ground_program(
             if best_node is not None:
                 fixed[key] = best_node
     binding = assign(fixed)
+    if not keys:  # every reference already carries its node id: nothing to bind or rebuild
+        return GroundingResult(program=program, bindings=MappingProxyType(binding),
+                               hallucinated=(), warnings=tuple(warnings))
     seen: dict[int, tuple[str, int | None]] = {}
     for key, nid in binding.items():
         if key in pre:

@@ -31,6 +31,11 @@ _LENIENT_VERB = re.compile(r"\[\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\]|(?=\s|<|$))")
 _LENIENT_ARG = re.compile(r"<\s*([^<>]*?)\s*>(?:\s*\(+\s*([^()]*?)\s*\)+)?")
 _LENIENT_ID = re.compile(r"(\d*)\.(\d+)|([+-]?\d+)")
 _MAX_TEXT = 200
+_ARG = r"[ \t]*<([^<>()]+)>[ \t]*\(([0-9]{1,18})(?:\.([0-9]{1,18}))?\)"
+_PLAIN_LINE = re.compile(rf"\[(\w+)\](?:{_ARG})?(?:{_ARG})?[ \t]*")
+"""A line in the plain form ``[VERB] <name> (N)`` (or ``(N.M)``), up to two arguments, nothing
+else: the reference's shortest matches are exactly these groups, so :func:`_strict_step` reads
+it in one match (a speed path; any other line takes the general scan)."""
 
 
 class _Reject(Exception):
@@ -80,21 +85,34 @@ def _scan_args(s: str, start: int) -> list[tuple[str, str, int]]:
 
 def _read_number(text: str) -> tuple[int, int | None]:
     """(script_id, graph_id) from ``a.b`` (the harness rewrite) or a Python ``int()``."""
+    if "." not in text:  # the common ``(N)``: no dotted form possible
+        return int(text), None
     m = _DOTTED.fullmatch(text)
     if m:
         return int(m.group(1)), int(m.group(2))
     return int(text), None
 
 
-def _strict_step(stripped: str, offset: int) -> Step:
-    """Parse one stripped candidate line exactly as the reference does, or raise _Reject."""
+def _strict_step(stripped: str, lineno: int = 0) -> Step:
+    """Parse one stripped candidate line exactly as the reference does, or raise _Reject
+    (its column counted from the start of ``stripped``)."""
+    fm = _PLAIN_LINE.fullmatch(stripped)
+    if fm is not None:
+        verb = canonical_verb(fm.group(1).upper())
+        if verb is not None:
+            g = fm.groups()
+            refs = tuple(ObjectRef(g[k].lower().replace(" ", "_"), int(g[k + 1]),
+                                   None if g[k + 2] is None else int(g[k + 2]))
+                         for k in (1, 4) if g[k] is not None)
+            if len(refs) == ARITY[verb]:
+                return Step(verb, refs, lineno)
     m = _VERB.match(stripped)
     if m is None:
-        raise _Reject("parse_error", "Cannot parse action", offset + 1)
+        raise _Reject("parse_error", "Cannot parse action", 1)
     word = m.group(1).upper()
     verb = canonical_verb(word)
     if verb is None:
-        raise _Reject("unknown_action", f'Unknown action "{word}"', offset + 2)
+        raise _Reject("unknown_action", f'Unknown action "{word}"', 2)
     args: list[ObjectRef] = []
     for name, number, col in _scan_args(stripped, m.end() - 1):
         try:
@@ -104,17 +122,17 @@ def _strict_step(stripped: str, offset: int) -> Step:
             raise _Reject(
                 "parse_error",
                 f"ValueError: invalid literal for int() with base 10: {shown!r}",
-                offset + col + 1,
+                col + 1,
             ) from None
-        args.append(ObjectRef(_normalise_name(name), script_id, graph_id))
+        args.append(ObjectRef(name.lower().replace(" ", "_"), script_id, graph_id))
     expected = ARITY[verb]
     if len(args) != expected:
         raise _Reject(
             "wrong_arity",
             f'Wrong number of parameters for "{verb}". Got {len(args)}, expected {expected}',
-            offset + len(m.group(0)) + 1,
+            len(m.group(0)) + 1,
         )
-    return Step(verb, tuple(args))
+    return Step(verb, tuple(args), lineno)
 
 
 def _lenient_id(text: str | None) -> tuple[int | None, int | None]:
@@ -189,10 +207,10 @@ def _parse(text: str, *, lenient: bool) -> Program:
         n_candidates += 1
         if stopped and not lenient:
             continue
-        offset = len(raw) - len(raw.lstrip())
         try:
-            step = _strict_step(stripped, offset)
+            step = _strict_step(stripped, lineno)
         except _Reject as rej:
+            rej.column += len(raw) - len(raw.lstrip())  # columns count the line's indentation
             problems.append(
                 ParseProblem(lineno, rej.column, rej.reason, _clip(stripped), rej.category,  # type: ignore[arg-type]
                              None if stopped else index)
@@ -205,7 +223,7 @@ def _parse(text: str, *, lenient: bool) -> Program:
             continue
         if stopped and not lenient:
             continue
-        steps.append(Step(step.action, step.args, lineno))
+        steps.append(step)
     return Program(
         steps=tuple(steps),
         problems=tuple(problems),
