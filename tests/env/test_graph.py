@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -98,3 +100,66 @@ def test_journal_rollback_and_copy_are_independent() -> None:
     replay = EnvGraph.from_dict(_tiny())
     replay.apply(changes)
     assert replay.edge_set() == c.edge_set() and replay.state_set() == c.state_set()
+
+
+def _eager_index(data: dict[str, Any]) -> tuple[dict[int, dict[str, list[int]]],
+                                                dict[int, dict[str, list[int]]]]:
+    """The adjacency built the plain way (every edge in file order, duplicates skipped), as
+    lists in each set's iteration order: what the lazy per-node index must reproduce."""
+    seen: set[tuple[int, str, int]] = set()
+    out: dict[int, dict[str, set[int]]] = {n["id"]: {} for n in data["nodes"]}
+    inc: dict[int, dict[str, set[int]]] = {n["id"]: {} for n in data["nodes"]}
+    for e in data["edges"]:
+        key = (e["from_id"], e["relation_type"], e["to_id"])
+        if key in seen:
+            continue
+        seen.add(key)
+        out[key[0]].setdefault(key[1], set()).add(key[2])
+        inc[key[2]].setdefault(key[1], set()).add(key[0])
+
+    def as_lists(idx: dict[int, dict[str, set[int]]]) -> dict[int, dict[str, list[int]]]:
+        return {n: {r: list(s) for r, s in d.items()} for n, d in idx.items()}
+
+    return as_lists(out), as_lists(inc)
+
+
+def test_lazy_index_is_the_eager_index_iteration_order_included(shared_vh: Path) -> None:
+    data = json.loads((shared_vh / "example_graphs" / "TestScene1_graph.json").read_text())
+    out, inc = _eager_index(data)
+    g = EnvGraph.from_dict(data)
+    assert not g._out and not g._in  # nothing indexed before the first query
+    for nid in reversed(list(g.nodes)):  # any query order builds the same sets
+        assert {r: list(g.out(nid, r)) for r in out[nid]} == out[nid]
+        assert {r: list(g.inc(nid, r)) for r in inc[nid]} == inc[nid]
+    full = EnvGraph.from_dict(data).index_all()
+    assert {n: {r: list(s) for r, s in d.items()} for n, d in full._out.items()} == out
+
+
+def test_mutating_unindexed_nodes_and_copies_of_a_partial_index() -> None:
+    data = _tiny()
+    g = EnvGraph.from_dict(data)
+    g.add_edge(3, "ON", 2)  # neither end indexed yet: built from the file first, then changed
+    assert g.out(3, "INSIDE") == {1} and g.out(3, "ON") == {2} and g.inc(2, "ON") == {3}
+    c = g.copy()  # node 1's index not built yet in g: the copy builds it from the file edges
+    c.remove_edge(2, "INSIDE", 1)
+    assert c.inc(1, "INSIDE") == {3} and g.inc(1, "INSIDE") == {2, 3}
+    with pytest.raises(KeyError):
+        g.out(99, "ON")
+
+
+@pytest.mark.parametrize(
+    ("edge", "fragment"),
+    [({"from_id": 3, "to_id": 1}, "needs integer"),
+     ({"from_id": "x", "relation_type": "ON", "to_id": 1}, "needs integer"),
+     (["not", "an", "object"], "needs integer"),
+     ({"from_id": 3, "relation_type": ["ON"], "to_id": 1}, "needs integer")],
+)
+def test_edges_off_the_fast_path_are_named(edge: Any, fragment: str) -> None:
+    with pytest.raises(GraphError, match=rf"edge #2 .*{fragment}"):
+        EnvGraph.from_dict(_tiny(edges=_tiny()["edges"] + [edge]))
+
+
+def test_edges_off_the_fast_path_that_are_valid_load_as_before() -> None:
+    g = EnvGraph.from_dict(_tiny(edges=[{"from_id": 2.0, "relation_type": "inside", "to_id": "1"},
+                                        {"from_id": 3, "relation_type": "ON", "to_id": 1}]))
+    assert g.edge_set() == {(2, "INSIDE", 1), (3, "ON", 1)} and g.out(2, "INSIDE") == {1}

@@ -127,3 +127,25 @@ def test_megabytes_of_garbage_parse_quickly() -> None:
     for text in chunks:
         assert isinstance(parse_program(text), Program)
     assert time.perf_counter() - t < 10.0
+
+
+@pytest.mark.parametrize(
+    "line",
+    ["[WALK] <kitchen> (11)", "[walk] <Coffee Table> (1.205)", "[PUTBACK] <cup> (3)  <table> (4)",
+     "[SWITCHON]<tv>(0012)", "[LOOKAT_MEDIUM] <tv> (5)", "[SIT] < couch > (7.8)",
+     "[WALK] <kitchen> (11) <bathroom> (12)", "[PUTBACK] <cup> (3)", "[FLY] <kitchen> (1)",
+     "[WALK] <kitchen> (" + "9" * 19 + ")", "[WALK]\t<kitchen>\t(1)"],
+)
+def test_plain_line_path_reads_as_the_general_scan(line: str) -> None:
+    """The one-match path for plain lines gives what the general scan gives (a trailing word
+    the reference ignores sends the same line down the general path)."""
+    from vheval.program.parser import _PLAIN_LINE, parse_step_line
+
+    fast, general = parse_step_line(line), parse_step_line(line + " x")
+    if isinstance(fast, Step):
+        assert fast == general and fast.line == general.line == 1
+    else:
+        assert not isinstance(general, Step)
+        assert (fast.reason, fast.category, fast.column) == \
+            (general.reason, general.category, general.column)
+    assert _PLAIN_LINE.fullmatch(line + " x") is None

@@ -131,6 +131,7 @@ def ground_program(
     kept: set[int] = set()
     keys: list[tuple[str, int | None]] = []
     pre: dict[tuple[str, int | None], int] = {}  # (name, script id) already carrying a graph id
+    unbound = False  # a reference without its node id (bound by class, or via ``pre``)
     for step in program.steps:
         for ref in step.args:
             if keep_graph_ids and ref.graph_id is not None:
@@ -144,8 +145,10 @@ def ground_program(
                            f"{ref.graph_id} of class {node.class_name!r}")
                     if msg not in warnings:
                         warnings.append(msg)
-            elif (ref.name, ref.script_id) not in keys:
-                keys.append((ref.name, ref.script_id))
+            else:
+                unbound = True
+                if (ref.name, ref.script_id) not in keys:
+                    keys.append((ref.name, ref.script_id))
     keys = [k for k in keys if k not in pre]
     cands: dict[tuple[str, int | None], list[int]] = {}
     for key in keys:
@@ -201,7 +204,7 @@ def ground_program(
             if best_node is not None:
                 fixed[key] = best_node
     binding = assign(fixed)
-    if not keys:  # every reference already carries its node id: nothing to bind or rebuild
+    if not unbound:  # every reference already carries its node id: nothing to bind or rebuild
         return GroundingResult(program=program, bindings=MappingProxyType(binding),
                                hallucinated=(), warnings=tuple(warnings))
     seen: dict[int, tuple[str, int | None]] = {}
