@@ -4,7 +4,8 @@ Both sides get the same records (the ``vh-current`` verdict records, written the
 ``(node_id)`` ids), the same semantics (``vh-current``) and the same work (parse + execute), with
 the repeats alternating (peer, vheval, peer, vheval, ...) so drift on a shared machine hits both
 alike. Measured: per program (each program's best of ``repeats``, median and total), per step,
-graph load (JSON + index) and the whole command (``vheval execute`` in a subprocess against a
+graph load (as ``vheval execute`` does it, and with every node's adjacency built, the state the
+per-program timings run on) and the whole command (``vheval execute`` in a subprocess against a
 plain loop over the peer with a 16-graph LRU cache, in a subprocess, on the same JSONL input in
 a fixed shuffled order), with each command's peak RSS. Without the peer installed only vheval's
 own times are reported and every ratio is None: no constant ever stands in for a measurement.
