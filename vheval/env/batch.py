@@ -44,7 +44,8 @@ WINDOW = 4096
 """Input lines scheduled together (graph grouping happens inside a window; bounds memory)."""
 _CACHE_SIZE = 1
 """Parsed graphs kept (requests are grouped by graph within a window, so one suffices; peak
-RSS grows by a parsed graph, ~7 MiB, per extra entry: docs/design/interpreter.md)."""
+RSS grows by a parsed graph and its file bytes, ~7 MiB, per extra entry:
+docs/design/interpreter.md)."""
 
 
 @dataclass(frozen=True, slots=True)
