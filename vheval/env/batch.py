@@ -18,9 +18,7 @@ JSON is read and written with orjson. Measured gains: docs/design/interpreter.md
 from __future__ import annotations
 
 import gc
-import hashlib
 import traceback
-from collections import OrderedDict
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -37,7 +35,7 @@ from vheval.errors import DataError, VhevalError
 from vheval.fileio import atomic_output, check_output_path
 
 __all__ = ["WINDOW", "BatchSummary", "execute_jsonl", "execute_request", "load_equivalence",
-           "load_graph_file", "read_program_file"]
+           "load_graph_file", "parse_graph_bytes", "read_program_file"]
 
 _OUTPUT_KEYS = ("executable", "first_failed_step", "error_category", "error", "n_steps",
                 "exec_rate", "success", "gcr")
@@ -46,7 +44,8 @@ WINDOW = 4096
 """Input lines scheduled together (graph grouping happens inside a window; bounds memory)."""
 _CACHE_SIZE = 1
 """Parsed graphs kept (requests are grouped by graph within a window, so one suffices; peak
-RSS grows by a parsed graph, ~7 MiB, per extra entry: docs/design/interpreter.md)."""
+RSS grows by a parsed graph and its file bytes, ~7 MiB, per extra entry:
+docs/design/interpreter.md)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -61,11 +60,51 @@ class BatchSummary:
     """Input lines that could not be run (blank lines included)."""
 
 
-def _parse_graph_bytes(raw: bytes, where: Path) -> EnvGraph:
+def _last_token(raw: bytes, end: int) -> int:
+    """Index of the last byte before ``end`` that is not JSON whitespace (0 when none)."""
+    j = end - 1
+    while j > 0 and raw[j] in b" \t\r\n":
+        j -= 1
+    return max(j, 0)
+
+
+def _init_graph_only(raw: bytes) -> Any:
+    """The parsed JSON of an ``init_and_final_graphs`` file without its ``final_graph``, or None.
+
+    Such a file is ``{"init_graph": {...}, "final_graph": {...}}``; the executor reads only
+    ``init_graph``, and parsing the second half costs as much as the first. The text before
+    the last ``"final_graph"``, closed with ``}``, is valid JSON only when that occurrence is a
+    key of the top-level object (a cut inside a string or a nested object leaves it
+    unbalanced), so a parse that succeeds holds the same ``init_graph`` as the whole file.
+    None (the caller parses the whole file) when the file has no such key, a later
+    ``"init_graph"``, no closing ``}``, or the cut does not parse.
+    """
+    k = raw.rfind(b'"final_graph"')  # rfind: the key sits mid-file, and rfind is ~7x faster
+    if k < 0 or raw.rfind(b'"init_graph"', k) >= 0 or raw[_last_token(raw, len(raw))] != 0x7D:
+        return None  # no final_graph key, a later init_graph, or no closing "}"
+    j = _last_token(raw, k)
+    if raw[j] != 0x2C:  # ","
+        return None
+    head = bytearray(memoryview(raw)[: j + 1])  # one copy, its final "," turned into "}"
+    head[j] = 0x7D
+    try:
+        data = orjson.loads(head)
+    except orjson.JSONDecodeError:
+        return None
+    if isinstance(data, dict) and "nodes" not in data and "init_graph" in data:
+        return data["init_graph"]
+    return None
+
+
+def parse_graph_bytes(raw: bytes, where: Path) -> EnvGraph:
+    """The EnvGraph of a graph file's bytes (an init_and_final file: its ``init_graph``);
+    DataError naming ``where`` when it is not JSON or not a graph."""
     was_enabled = gc.isenabled()
     gc.disable()  # tens of thousands of small containers: collection passes would dominate
     try:
-        data = orjson.loads(raw)
+        data = _init_graph_only(raw)
+        if data is None:
+            data = orjson.loads(raw)
     except orjson.JSONDecodeError as exc:
         raise DataError(f"graph file is not JSON: {exc}", path=where) from None
     finally:
@@ -92,29 +131,32 @@ def _read_graph_bytes(p: Path) -> bytes:
 def load_graph_file(path: str | Path) -> EnvGraph:
     """Load a bare graph or an init_and_final_graphs file (``init_graph``) as an EnvGraph."""
     p = Path(path)
-    return _parse_graph_bytes(_read_graph_bytes(p), p)
+    return parse_graph_bytes(_read_graph_bytes(p), p)
 
 
 class _GraphCache:
-    """Parsed graphs keyed by file content (a copy under another name is parsed once)."""
+    """Parsed graphs keyed by file content (a copy under another name is parsed once).
+
+    An entry matches when its file's bytes equal the new file's bytes (a length check, then a
+    memcmp that stops at the first difference): exact, and cheaper than hashing the ~750 KB of
+    a graph file (blake2b cost ~10% of a load: docs/design/interpreter.md)."""
 
     def __init__(self) -> None:
-        self._by_digest: OrderedDict[bytes, EnvGraph] = OrderedDict()
+        self._entries: list[tuple[bytes, EnvGraph]] = []
         self.loads = 0
 
     def get(self, path: str) -> EnvGraph:
         p = Path(path)
         raw = _read_graph_bytes(p)
-        key = hashlib.blake2b(raw, digest_size=16).digest()
-        g = self._by_digest.get(key)
-        if g is None:
-            g = _parse_graph_bytes(raw, p)
-            self.loads += 1
-            self._by_digest[key] = g
-            if len(self._by_digest) > _CACHE_SIZE:
-                self._by_digest.popitem(last=False)
-        else:
-            self._by_digest.move_to_end(key)
+        for pos, (content, g) in enumerate(self._entries):
+            if len(content) == len(raw) and content == raw:
+                self._entries.append(self._entries.pop(pos))  # most recently used last
+                return g
+        g = parse_graph_bytes(raw, p)
+        self.loads += 1
+        self._entries.append((raw, g))
+        if len(self._entries) > _CACHE_SIZE:
+            del self._entries[0]
         return g
 
 
