@@ -153,3 +153,18 @@ def test_naive_pycocoevalcap_loop_prints_no_java_chatter(capfd: pytest.CaptureFi
     scores = naive_scores(cells)
     assert scores["c0"]["Bleu_1"][0] > 0
     assert "PTBTokenizer" not in capfd.readouterr().err
+
+
+def test_meteor_repeated_items_are_answered_from_memo(fake_meteor: J.MeteorProcess,
+                                                      monkeypatch: pytest.MonkeyPatch) -> None:
+    first = fake_meteor.score([("a b", ["x"]), ("a b c", ["y"])])
+    fake_meteor.close()
+    # no JVM can start now: a repeated request must come from the remembered answers
+    monkeypatch.setattr(J, "meteor_command", lambda java: ["/nonexistent/meteor"])
+    assert fake_meteor.score([("a b", ["x"]), ("a b c", ["y"])]) == first
+    assert fake_meteor.starts == 1 and not fake_meteor.alive
+    # a new combination of known items needs only the EVAL answer: the JVM is asked again
+    monkeypatch.setattr(J, "meteor_command", lambda java: FAKE)
+    total, scores = fake_meteor.score([("a b c", ["y"]), ("a b", ["x"]), ("a b", ["x"])])
+    assert scores == [0.3, 0.2, 0.2] and total == pytest.approx(0.7)
+    assert fake_meteor.starts == 2

@@ -209,6 +209,10 @@ class MeteorProcess:
         self._fresh = False
         #: how many JVMs this object has started (tests and the bench read it)
         self.starts = 0
+        #: SCORE line -> its statistics line, EVAL line -> (total, per-item scores): see
+        #: :meth:`_remember` (answers are pure functions of the request)
+        self._stats: dict[str, str] = {}
+        self._evals: dict[str, tuple[float, tuple[float, ...]]] = {}
 
     # -- lifecycle
     def _start(self) -> _Proc:
@@ -284,6 +288,12 @@ class MeteorProcess:
 
     def _score_once(self, items: Sequence[tuple[str, Sequence[str]]],
                     timeout_s: float | None) -> tuple[float, list[float]]:
+        lines = [_score_line(hyp, refs) for hyp, refs in items]
+        known = [self._stats.get(line) for line in lines]
+        if all(k is not None for k in known):
+            hit = self._evals.get("EVAL ||| " + " ||| ".join(k or "" for k in known))
+            if hit is not None:
+                return hit[0], list(hit[1])
         proc = self._ensure()
         limit = timeout_s if timeout_s is not None else self.timeout_s + 0.05 * len(items)
         if self._fresh:
@@ -298,12 +308,17 @@ class MeteorProcess:
         timer.daemon = True
         timer.start()
         try:
-            stats = [self._request(proc, _score_line(hyp, refs)) for hyp, refs in items]
-            self._send(proc, "EVAL ||| " + " ||| ".join(stats))
-            scores = [float(self._readline(proc)) for _ in items]
-            total = float(self._readline(proc))
+            stats = [k if k is not None else self._request(proc, line)
+                     for line, k in zip(lines, known, strict=True)]
+            request = "EVAL ||| " + " ||| ".join(stats)
+            answer = self._evals.get(request)
+            if answer is None:
+                self._send(proc, request)
+                scores = [float(self._readline(proc)) for _ in items]
+                answer = (float(self._readline(proc)), tuple(scores))
             self._fresh = False
-            return total, scores
+            self._remember(lines, stats, request, answer)
+            return answer[0], list(answer[1])
         except _Died:
             if timed_out.is_set():
                 self._kill()
@@ -315,6 +330,19 @@ class MeteorProcess:
             raise JavaError(f"METEOR answered out of protocol: {exc}") from None
         finally:
             timer.cancel()
+
+    def _remember(self, lines: Sequence[str], stats: Sequence[str], request: str,
+                  answer: tuple[float, tuple[float, ...]]) -> None:
+        """Keep the answers of a completed request. METEOR's ``SCORE`` statistics depend only on
+        the line sent, and ``EVAL`` only on the statistics, so a repeated item (an episode in
+        its environment's, its split's and the pooled cell; the same SUM caption behind every
+        APM of a grid) is answered from here with the very strings the JVM gave."""
+        if len(self._stats) > _MEMO_LIMIT:
+            self._stats.clear()
+        if len(self._evals) > _MEMO_LIMIT // 100:
+            self._evals.clear()
+        self._stats.update(zip(lines, stats, strict=True))
+        self._evals[request] = answer
 
     def _send(self, proc: _Proc, line: str) -> None:
         stdin = proc.popen.stdin
@@ -341,6 +369,10 @@ class MeteorProcess:
     def _why(proc: _Proc, what: str) -> str:
         tail = " | ".join(proc.stderr_tail)
         return f"{what}; java stderr: {tail}" if tail else what
+
+
+#: most remembered SCORE answers (about 100 bytes each) before the memo starts over
+_MEMO_LIMIT = 500_000
 
 
 class _Died(Exception):

@@ -216,10 +216,26 @@ class StepTrieGrammar:
 
     def _verb_names(self, pos: _Pos) -> frozenset[str]:
         nav_only = self.navigation is not None and not pos.reached and not pos.step_objects
-        if not nav_only:
-            return frozenset(self.verbs)
-        return frozenset(v for v, ar in self.verbs.items()
-                         if v in (self.navigation or ()) or max(ar) == 0)
+        key = ("verb_names", nav_only)
+        hit: frozenset[str] | None = self._cache.get(key)
+        if hit is None:
+            hit = (frozenset(v for v, ar in self.verbs.items()
+                             if v in (self.navigation or ()) or max(ar) == 0)
+                   if nav_only else frozenset(self.verbs))
+            self._cache[key] = hit
+        return hit
+
+    def _leaves(self, names: frozenset[str]) -> frozenset[str]:
+        """The trie leaves ``name\\0id`` of ``names`` with every script id (memoised: decoding
+        asks for the same few name sets at every token)."""
+        memo: dict[frozenset[str], frozenset[str]] = self._cache.setdefault("leaves", {})
+        hit = memo.get(names)
+        if hit is None:
+            hit = frozenset(f"{n}\0{i}" for n in names for i in self.ids)
+            if len(memo) > _CACHE_LIMIT:
+                memo.clear()
+            memo[names] = hit
+        return hit
 
     def _done(self, pos: _Pos) -> int:
         return pos.steps + (1 if pos.phase == "arg_or_verb" else 0)
@@ -230,8 +246,8 @@ class StepTrieGrammar:
         out: list[tuple[str, _Node, frozenset[str]]] = []
         if pos.phase in ("arg", "arg_or_verb"):
             trie = "arg0" if pos.n_args == 0 else "argN"
-            out.append((trie, self._arg_trie(trie, scene), frozenset(
-                f"{n}\0{i}" for n in self._arg_names(pos, scene) for i in self.ids)))
+            out.append((trie, self._arg_trie(trie, scene),
+                        self._leaves(self._arg_names(pos, scene))))
         done = self._done(pos)
         capped = self.max_steps is not None and done >= self.max_steps
         if pos.phase in ("verb", "arg_or_verb") and not capped:
@@ -268,14 +284,14 @@ class StepTrieGrammar:
             if pos.node is not None:
                 allowed_names = self._node_names(pos, scene)
                 for tok, child in pos.node.children.items():
-                    if child.names & allowed_names:
+                    if not child.names.isdisjoint(allowed_names):
                         nxt.setdefault(tok, []).append(self._enter(pos, pos.trie, child))
                 continue
             starts, can_end = self._starts(pos, scene)
             end = end or can_end
             for trie, root, names in starts:
                 for tok, child in root.children.items():
-                    if child.names & names:
+                    if not child.names.isdisjoint(names):
                         base = _Pos(pos.phase, pos.steps, pos.n_args, pos.arity, pos.free,
                                     pos.reached, pos.step_objects, None, trie)
                         nxt.setdefault(tok, []).append(self._enter(base, trie, child))
@@ -284,7 +300,7 @@ class StepTrieGrammar:
     def _node_names(self, pos: _Pos, scene: frozenset[str]) -> frozenset[str]:
         if pos.trie.startswith("verb"):
             return self._verb_names(pos)
-        return frozenset(f"{n}\0{i}" for n in self._arg_names(pos, scene) for i in self.ids)
+        return self._leaves(self._arg_names(pos, scene))
 
     @staticmethod
     def _enter(pos: _Pos, trie: str, child: _Node) -> _Pos:
@@ -306,7 +322,8 @@ class StepTrieGrammar:
 
     def _state(self, generated: Sequence[int], scene: frozenset[str]) -> tuple[_Pos, ...]:
         states: dict[Any, tuple[_Pos, ...]] = self._cache.setdefault("states", {})
-        key = (scene, tuple(generated))
+        generated = tuple(generated)
+        key = (scene, generated)
         hit = states.get(key)
         if hit is not None:
             out: tuple[_Pos, ...] = hit
@@ -319,7 +336,7 @@ class StepTrieGrammar:
             if tok == self.eos_id:
                 alts = (_Pos("verb", ended=True),)
             elif tok not in self.skip:
-                options, _ = self._options(alts, scene)
+                options, _ = self._options_at(tuple(generated[:-1]), scene)
                 if tok in options:  # else an off-grammar token: keep the state
                     alts = tuple(p for pos in options[tok] for p in self._expand(pos, scene))
         if len(states) > _CACHE_LIMIT:
@@ -329,9 +346,24 @@ class StepTrieGrammar:
 
     def allowed_tokens(self, generated: Sequence[int], scene: Any = None) -> tuple[set[int], bool]:
         """(token ids allowed after ``generated``, whether the end is allowed)."""
-        options, end = self._options(self._state(list(generated), self._scene(scene)),
-                                     self._scene(scene))
+        names = self._scene(scene)
+        options, end = self._options_at(tuple(generated), names)
         return set(options), end
+
+    def _options_at(self, generated: tuple[int, ...], scene: frozenset[str]
+                    ) -> tuple[dict[int, list[_Pos]], bool]:
+        """:meth:`_options` of the state after ``generated``, memoised: each decoding step
+        asks for the prefix's options (the mask) and then the next state needs them again."""
+        memo: dict[Any, tuple[dict[int, list[_Pos]], bool]] = self._cache.setdefault(
+            "options", {})
+        key = (scene, generated)
+        hit = memo.get(key)
+        if hit is None:
+            hit = self._options(self._state(generated, scene), scene)
+            if len(memo) > _CACHE_LIMIT:
+                memo.clear()
+            memo[key] = hit
+        return hit
 
     def allowed_mask(self, generated: Sequence[int], objects: Any = None) -> torch.Tensor:
         """Boolean mask (``vocab_size``) of the tokens allowed after ``generated``."""
