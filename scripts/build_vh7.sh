@@ -3,9 +3,9 @@
 # reports/vh7_grid.toml names, on vh7's TRAIN partition (validation for the cards; test untouched):
 # SUM blip (one run) and APMs bart, t5 by imitation then REINFORCE, three training seeds each
 # (DIR/seed-N: the trials), and the untrained references.
-# REINFORCE recipe: exec reward, beam-mean baseline, k = 4, --il-weight 0: what the pre-declared
-# selection rule names on the demo's validation partition (docs/design/training.md, "Redone";
-# the three il-weight candidates tie there and the rule's last tie-breaker picks --il-weight 0).
+# REINFORCE recipe: exec reward, beam-mean baseline, k = 4, --il-weight 1: what the pre-declared
+# selection rule names on the demo's validation partition with today's code
+# (docs/design/training.md, "Redone": --il-weight 0 loses on success, 1 and 2 tie, 1 is earlier).
 # Steps: every configuration alike, IL_STEPS / RL_STEPS (defaults below; the numbers used for the
 # committed reports/vh7 are in docs/design/report.md, "vh7").
 # JOBS=2 (default) trains two chains at once (SUM + t5, bart), one torch thread each.
@@ -35,7 +35,7 @@ apm_chain() {  # one architecture: imitation trials, REINFORCE trials from them,
     --out "$OUT/apm-$arch-il" "${COMMON[@]}"
   stamp "apm $arch reinforce ($RL_STEPS steps)"
   "$VHEVAL" train apm --arch "$arch" --objective reinforce --init "$OUT/apm-$arch-il" \
-    --reward exec --baseline beam-mean --samples 4 --il-weight 0 --steps "$RL_STEPS" \
+    --reward exec --baseline beam-mean --samples 4 --il-weight 1 --steps "$RL_STEPS" \
     --seeds "$SEEDS" --out "$OUT/apm-$arch-reinforce" "${COMMON[@]}"
   stamp "apm $arch untrained"
   "$PY" -m vheval.models.train.zeroshot apm --arch "$arch" --seed 0 --benchmark vh7 \
