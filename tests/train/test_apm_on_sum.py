@@ -54,9 +54,40 @@ def test_latent_coupling_uses_the_sums_projection_frozen(tmp_path: Path) -> None
     assert report.card["decoding"]["grammar"] is True
 
 
-def test_latent_reinforce_is_refused(tmp_path: Path) -> None:
+def test_latent_reinforce_trains_from_the_il_apm_and_run_decodes_with_its_grammar(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """--objective reinforce over latent inputs: rewards logged, the APM's weights move, the
+    SUM's projection stays with the SUM, and the card's grammar is the one ``vheval run``
+    rebuilds (token-trie, version 2)."""
+    import torch
+    from safetensors.torch import load_file
+
+    from vheval.models.train.apm_on_sum import train_apm_on_sum
+    from vheval.pipeline import RunConfig, run
+
+    il = train_apm_on_sum(_settings(tmp_path / "il"), sum_spec=SUM,  # type: ignore[arg-type]
+                          coupling="latent", progress=False)
+    rl = train_apm_on_sum(_settings(tmp_path / "rl", objective="reinforce", init=str(il.out),
+                                    batch_size=2, samples=2),  # type: ignore[arg-type]
+                          sum_spec=SUM, coupling="latent", progress=False)
+    card = rl.card
+    assert card["objective"] == "reinforce" and card["coupling"] == "latent"
+    assert card["init"]["checkpoint"] == str(il.out)
+    assert card["projection"]["from"] == "sum"
+    assert not (tmp_path / "rl" / "latent_projection.json").exists()
+    assert {"reward_mean", "reward_std", "baseline"} <= set(card["curve"][-1])
+    assert card["decoding"]["grammar_version"] == 2 and card["decoding"]["objects"]
+    before, after = (load_file(str(d / "model.safetensors")) for d in (il.out, rl.out))
+    assert any(not torch.equal(before[k], after[k]) for k in before)
+    monkeypatch.setenv("VHEVAL_CACHE", str(tmp_path / "cache"))
+    result = run(RunConfig(sum=SUM, apm=f"bert={rl.out}", coupling="latent", limit=2,
+                           output=tmp_path / "run", progress=False))
+    assert result.scores["rows"]
+
+
+def test_next_step_targets_over_latent_inputs_are_refused(tmp_path: Path) -> None:
     from vheval.models.train.apm_on_sum import train_apm_on_sum
 
-    with pytest.raises(ConfigError, match="not implemented"):
-        train_apm_on_sum(_settings(tmp_path / "r", objective="reinforce"),  # type: ignore[arg-type]
+    with pytest.raises(ConfigError, match="next-step"):
+        train_apm_on_sum(_settings(tmp_path / "r", mode="next_step"),  # type: ignore[arg-type]
                          sum_spec=SUM, coupling="latent", progress=False)

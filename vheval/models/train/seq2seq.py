@@ -108,7 +108,7 @@ def token_cross_entropy(logits: torch.Tensor, labels: torch.Tensor, *,
 
 def generate_sequences(
     model: Any,
-    input_ids: torch.Tensor,
+    input_ids: torch.Tensor | None,
     attention_mask: torch.Tensor,
     ids: SpecialIds,
     *,
@@ -118,11 +118,14 @@ def generate_sequences(
     max_new_tokens: int = 64,
     grammar: DecodingGrammar | None = None,
     objects: Sequence[Any] = (),
+    inputs_embeds: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Decoder sequences (``[rows, T]``, starting with the start token), ``k`` per input.
 
     ``sample`` draws ``k`` ancestral samples (full softmax, no top-k/top-p); ``beam`` returns
     the ``k`` best beams; ``greedy`` one sequence. With ``grammar`` every step is constrained.
+    ``inputs_embeds`` (with ``input_ids`` None) feeds the encoder embeddings instead of ids
+    (``--coupling latent``, :mod:`vheval.models.latent`).
     """
     import torch
     from transformers import GenerationConfig, LogitsProcessorList
@@ -131,7 +134,8 @@ def generate_sequences(
         raise ConfigError(f"unknown decoding strategy {strategy!r}")
     processors = LogitsProcessorList()
     if grammar is not None:
-        processors.append(GrammarLogitsProcessor(grammar, objects or [None] * len(input_ids)))
+        rows = len(input_ids if input_ids is not None else attention_mask)
+        processors.append(GrammarLogitsProcessor(grammar, objects or [None] * rows))
     gen = GenerationConfig(  # type: ignore[no-untyped-call]
         max_new_tokens=max_new_tokens,
         decoder_start_token_id=ids.start, eos_token_id=ids.eos, pad_token_id=ids.pad,
@@ -145,7 +149,11 @@ def generate_sequences(
         early_stopping=strategy == "beam",
     )
     with torch.no_grad():
-        out = model.generate(input_ids=input_ids, attention_mask=attention_mask,
+        source: dict[str, Any] = {"input_ids": input_ids}
+        if inputs_embeds is not None:  # the encoder once, as HFSeq2Seq.predict_embeds does
+            source = {"encoder_outputs": model.get_encoder()(
+                inputs_embeds=inputs_embeds, attention_mask=attention_mask, return_dict=True)}
+        out = model.generate(**source, attention_mask=attention_mask,
                              generation_config=gen, logits_processor=processors)
     seqs: torch.Tensor = out if isinstance(out, torch.Tensor) else out.sequences
     return seqs
@@ -162,12 +170,13 @@ def decode_programs(tokenizer: Any, sequences: torch.Tensor) -> list[str]:
 
 def sequence_logprob(
     model: Any,
-    input_ids: torch.Tensor,
+    input_ids: torch.Tensor | None,
     attention_mask: torch.Tensor,
     sequences: torch.Tensor,
     ids: SpecialIds,
     *,
     masks: torch.Tensor | None = None,
+    inputs_embeds: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """``log P(w | x)`` per row (with gradient), summed over the tokens up to the first eos.
 
@@ -177,13 +186,15 @@ def sequence_logprob(
         masks: optional ``[rows, T-1, V]`` grammar masks (:meth:`ProgramGrammar.sequence_masks`);
             scores are then under the constrained (renormalised) distribution the samples came
             from. The realised token is always allowed, so the score is finite.
+        inputs_embeds: encoder input embeddings instead of ``input_ids`` (latent coupling;
+            the gradient reaches whatever produced them).
     """
     import torch
 
     dec = sequences[:, :-1]
     tgt = sequences[:, 1:]
-    logits = model(input_ids=input_ids, attention_mask=attention_mask,
-                   decoder_input_ids=dec).logits
+    source = {"input_ids": input_ids} if inputs_embeds is None else {"inputs_embeds": inputs_embeds}
+    logits = model(**source, attention_mask=attention_mask, decoder_input_ids=dec).logits
     if masks is not None:
         allow = masks[:, : logits.shape[1], : logits.shape[2]].clone()
         allow.scatter_(2, tgt.unsqueeze(-1), True)
