@@ -13,7 +13,7 @@ from vheval_cli._common import DataOpt, JsonOpt, console
 def bench_models(
     size: Annotated[str, typer.Option(help="base | large (real configs, random weights).")] = "base",
     models: Annotated[str | None, typer.Option(
-        help="Comma-separated subset of blip,git,bart,t5,bert.")] = None,
+        help="Comma-separated subset of blip,git,bart,t5,bert,latent (latent: blip -> projection -> bert).")] = None,
     batches: Annotated[str, typer.Option(help="Batch sizes, comma-separated.")] = "1,8,32",
     items: Annotated[int, typer.Option(help="Inputs per batched measurement.")] = 32,
     naive_items: Annotated[int | None, typer.Option(

@@ -36,6 +36,8 @@ __all__ = ["ModelBenchRow", "bench_models", "distinct_observation_bench", "obser
 
 APM_MODELS = ("bart", "t5", "bert")
 SUM_MODELS = ("blip", "git")
+#: the latent SUM -> projection -> APM pipeline (:mod:`vheval.bench.latent_models`)
+LATENT_MODELS = ("latent",)
 
 
 @dataclass(frozen=True, slots=True)
@@ -278,11 +280,11 @@ def bench_models(size: str = "base", *, models: Sequence[str] | None = None,
 
     if size not in ("base", "large"):
         raise ConfigError(f"size must be base or large, got {size!r}")
-    chosen = tuple(models or (*SUM_MODELS, *APM_MODELS))
-    unknown = set(chosen) - set(SUM_MODELS + APM_MODELS)
+    chosen = tuple(models or (*SUM_MODELS, *APM_MODELS, *LATENT_MODELS))
+    unknown = set(chosen) - set(SUM_MODELS + APM_MODELS + LATENT_MODELS)
     if unknown:
         raise ConfigError(f"unknown models {sorted(unknown)}",
-                          hint=f"choose from {', '.join(SUM_MODELS + APM_MODELS)}")
+                          hint=f"choose from {', '.join(SUM_MODELS + APM_MODELS + LATENT_MODELS)}")
     dev = resolve_device(device)
     torch_dtype = _dtype(dtype, dev)
     if threads > 0:
@@ -294,6 +296,14 @@ def bench_models(size: str = "base", *, models: Sequence[str] | None = None,
     naive_n = items if naive_items is None else min(naive_items, items)
     torch.manual_seed(0)
     for name in chosen:
+        if name in LATENT_MODELS:
+            from .latent_models import latent_rows
+
+            rows += latent_rows(size, lambda arch: _spec_of(pool, arch, size), batches=batches,
+                                items=items, naive_items=naive_n, device=dev,
+                                dtype=torch_dtype, threads=int(torch.get_num_threads()),
+                                tiny=tiny)
+            continue
         spec = next((s for s in pool if s.arch == name), None)
         if spec is None:
             raise ConfigError(f"no {size} config for {name}")
@@ -307,6 +317,13 @@ def bench_models(size: str = "base", *, models: Sequence[str] | None = None,
                               naive_items=naive_n, device=dev, dtype=torch_dtype,
                               threads=n_threads, tiny=tiny)
     return rows
+
+
+def _spec_of(pool: Sequence[Any], arch: str, size: str) -> Any:
+    spec = next((s for s in pool if s.arch == arch), None)
+    if spec is None:
+        raise ConfigError(f"no {size} config for {arch}")
+    return spec
 
 
 def distinct_observation_bench(observations: Sequence[Any], captioner: Any, *,
