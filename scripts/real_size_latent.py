@@ -111,8 +111,11 @@ def _step(phase: str, apm: str, batch: int) -> dict[str, Any]:
         if objective == "il":
             step = _il_step(settings, pair, px, ex, reqs)
         else:
-            def reward(example: Any, program: str) -> float:  # random weights: vary it
-                return float(len(program) % 2)
+            calls: list[str] = []
+
+            def reward(example: Any, program: str) -> float:  # random weights: vary it, so
+                calls.append(program)  # the advantage (and the gradient) is not zero
+                return float(len(calls) % 2)
 
             step = _reinforce_step(settings, pair, px, ex, reqs, reward)
         result = step(0)
@@ -142,8 +145,11 @@ def _step(phase: str, apm: str, batch: int) -> dict[str, Any]:
             step = _latent_il_step(settings_a, apm_ad.model, apm_ad.tokenizer, proj, hidden,
                                    ex, reqs)
         else:
+            calls: list[str] = []
+
             def reward(example: Any, program: str) -> float:
-                return float(len(program) % 2)
+                calls.append(program)
+                return float(len(calls) % 2)
 
             step = _latent_reinforce_step(settings_a, apm_ad.model, apm_ad.tokenizer, proj,
                                           hidden, ex, reqs, reward, None, 64)

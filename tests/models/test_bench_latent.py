@@ -20,7 +20,12 @@ def _check(rows: list[object], model: str) -> None:
         d = r.to_json()  # type: ignore[attr-defined]
         assert KEYS <= set(d)
         assert d["items"] == 3 and d["items_per_s"] > 0 and d["naive_items_per_s"] > 0
-        assert d["speedup"] == pytest.approx(d["items_per_s"] / d["naive_items_per_s"], rel=0.02)
+        # the rates are rounded to 3 decimals, the speedup is computed before rounding: it
+        # must lie within what the rounded rates allow (tiny rates on a loaded machine)
+        rate, naive = d["items_per_s"], d["naive_items_per_s"]
+        low = (rate - 5e-4) / (naive + 5e-4)
+        high = (rate + 5e-4) / max(naive - 5e-4, 1e-9)
+        assert low - 0.005 <= d["speedup"] <= high + 0.005, d
         assert d["outputs_equal"] is True, d  # greedy: batched == naive, token for token
         assert d["peak_rss_mb"] > 0
     json.dumps([r.to_json() for r in rows])  # type: ignore[attr-defined]
