@@ -121,6 +121,10 @@ def bench_interpreter(
                       cell(r["peer_command_cpu_s"]), cell(r["ratio_command_cpu"]))
         table.add_row("whole command peak RSS MiB", cell(r["vheval_command_peak_rss_mib"]),
                       cell(r["peer_command_peak_rss_mib"]), "")
+        if r.get("vheval_jobs_command_s") is not None:
+            table.add_row(f"whole command s, vheval --jobs {r['command_jobs']}",
+                          cell(r["vheval_jobs_command_s"]), cell(r["peer_command_s"]),
+                          cell(r["ratio_jobs_command"]))
     console.print(table)
     if peer is None:
         console.print("peer executor not installed: vheval's own times only, no ratio "

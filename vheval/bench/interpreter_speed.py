@@ -179,6 +179,10 @@ def run_benchmark(root: Path, *, repeats: int = 3, limit: int | None = None,
     return out
 
 
+#: worker processes of the second vheval whole-command variant (the CI machine has 2 cores)
+COMMAND_JOBS = 2
+
+
 def _whole_command(tmp: Path, requests: list[dict[str, Any]], with_peer: bool
                    ) -> dict[str, Any]:
     lines = requests + requests
@@ -192,13 +196,17 @@ def _whole_command(tmp: Path, requests: list[dict[str, Any]], with_peer: bool
                  "from vheval.bench.interpreter_speed import peer_loop; "
                  "peer_loop(Path(sys.argv[1]), Path(sys.argv[2]))")
     peer_args = [str(inp), str(tmp / "peer.jsonl")]
-    out: dict[str, Any] = {"command_lines": len(lines)}
+    jobs_args = ours_args[:4] + [str(tmp / "ours_jobs.jsonl")] + ours_args[5:] + \
+        ["--jobs", str(COMMAND_JOBS)]
+    out: dict[str, Any] = {"command_lines": len(lines), "command_jobs": COMMAND_JOBS}
     ours: list[tuple[float, float | None, float]] = []
     theirs: list[tuple[float, float | None, float]] = []
-    for _ in range(2):  # alternate vheval, peer, vheval, peer; keep each side's best wall time
+    ours_jobs: list[tuple[float, float | None, float]] = []
+    for _ in range(2):  # alternate vheval, peer, vheval --jobs N; keep each side's best wall time
         ours.append(_child(ours_code, ours_args, tmp))
         if with_peer:
             theirs.append(_child(peer_code, peer_args, tmp))
+        ours_jobs.append(_child(ours_code, jobs_args, tmp))
     out["vheval_command_s"] = min(w for w, _, _ in ours)
     out["vheval_command_cpu_s"] = min(c for _, _, c in ours)
     out["vheval_command_peak_rss_mib"] = _max_rss(ours)
@@ -206,6 +214,11 @@ def _whole_command(tmp: Path, requests: list[dict[str, Any]], with_peer: bool
     out["peer_command_cpu_s"] = min(c for _, _, c in theirs) if theirs else None
     out["peer_command_peak_rss_mib"] = _max_rss(theirs)
     out["ratio_command"] = _ratio(out["peer_command_s"], out["vheval_command_s"])
+    # CPU of a multi-process command is its children's; wall time is what a user waits for
+    out["vheval_jobs_command_s"] = min(w for w, _, _ in ours_jobs)
+    out["ratio_jobs_command"] = _ratio(out["peer_command_s"], out["vheval_jobs_command_s"])
+    if (tmp / "ours_jobs.jsonl").read_bytes() != (tmp / "ours.jsonl").read_bytes():
+        raise RuntimeError("vheval execute --jobs gave other output than one process")
     out["ratio_command_cpu"] = _ratio(out["peer_command_cpu_s"], out["vheval_command_cpu_s"])
     if with_peer:
         agree = _agreement(tmp / "ours.jsonl", tmp / "peer.jsonl")
