@@ -152,6 +152,10 @@ class VhevalGroup(TyperGroup):
         except VhevalError as exc:
             fail(exc)
             raise typer.Exit(exc.exit_code) from None
+        except BrokenPipeError:
+            # stdout's reader went away (`vheval ... | head`): not a vheval failure; Click's
+            # main() ends such a run quietly (exit 1), as it does outside a command
+            raise
         except Exception as exc:
             if _is_click_control_flow(exc):
                 raise

@@ -129,3 +129,11 @@ def test_error_text_is_not_read_as_rich_markup() -> None:
     result = runner.invoke(_boom_app(err), ["boom"])
     assert "[bold]name[/bold]" in result.output
     assert "vheval[models]" in result.output
+
+
+
+def test_a_closed_stdout_pipe_is_not_an_internal_error() -> None:
+    """``vheval ... | head``: the reader leaves mid-output; Click's quiet exit, no bug paragraph."""
+    result = runner.invoke(_boom_app(BrokenPipeError(32, "Broken pipe")), ["boom"])
+    assert result.exit_code == 1
+    assert "internal error" not in result.output and "Traceback" not in result.output
