@@ -280,6 +280,15 @@ def _check_layout(conn: sqlite3.Connection) -> None:
         raise _Unusable(f"not this vheval's cache layout (version {version}, columns: {got})")
 
 
+#: how long opening the cache keeps retrying while another process is setting the file up
+_OPEN_TIMEOUT_S = 60.0
+
+
+def _is_lock_contention(exc: sqlite3.OperationalError) -> bool:
+    text = str(exc).lower()
+    return "database is locked" in text or "database is busy" in text
+
+
 def _connect(path: Path) -> sqlite3.Connection:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -288,12 +297,27 @@ def _connect(path: Path) -> sqlite3.Connection:
                           hint="run with --no-cache or set VHEVAL_CACHE to a folder you can "
                                "write") from None
     conn: sqlite3.Connection | None = None
+    deadline = time.monotonic() + _OPEN_TIMEOUT_S
+    pause = 0.01
     try:
-        conn = sqlite3.connect(str(path), timeout=60.0, isolation_level="DEFERRED")
-        conn.execute("PRAGMA busy_timeout = 60000")
-        conn.execute("PRAGMA journal_mode = WAL")
-        conn.execute("PRAGMA synchronous = NORMAL")
-        _check_layout(conn)
+        while True:
+            conn = sqlite3.connect(str(path), timeout=60.0, isolation_level="DEFERRED")
+            try:
+                conn.execute("PRAGMA busy_timeout = 60000")
+                conn.execute("PRAGMA journal_mode = WAL")
+                conn.execute("PRAGMA synchronous = NORMAL")
+                _check_layout(conn)
+                break
+            except sqlite3.OperationalError as exc:
+                # Two processes opening a fresh file at once: switching it to WAL can answer
+                # "database is locked" without waiting on the busy handler (SQLite gives up on
+                # that lock at once); the other opener finishes in milliseconds, so try again.
+                if not _is_lock_contention(exc) or time.monotonic() > deadline:
+                    raise
+                conn.close()
+                conn = None
+                time.sleep(pause)
+                pause = min(pause * 2, 0.5)
     except _Unusable:
         if conn is not None:
             conn.close()
