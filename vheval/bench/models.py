@@ -186,7 +186,6 @@ def _apm_rows(spec: Any, reqs: list[Any], gold: list[str], corpus: list[str], *,
         return out
 
     base, t_naive, c_naive = _timed_cpu(naive)
-    naive_rate = len(base) / t_naive
     adapter = HFSeq2Seq(spec.arch, Checkpoint(spec.repo, Path("."), True, "sha256:random"),
                         model, tokenizer, device, Decoding(max_new_tokens=cap))
     rows = []
@@ -197,14 +196,21 @@ def _apm_rows(spec: Any, reqs: list[Any], gold: list[str], corpus: list[str], *,
                 return adapter.predict(reqs[:items])
 
         got, t, c = _timed_cpu(batched)
-        rate = len(got) / t
-        cpu_ratio = (len(got) / max(c, 1e-9)) / (len(base) / max(c_naive, 1e-9))
-        rows.append(ModelBenchRow("apm", spec.arch, spec.size, spec.repo, b, len(got),
-                                  round(rate, 3), round(naive_rate, 3),
-                                  round(rate / naive_rate, 2), got[: len(base)] == base,
-                                  _peak_rss_mb(), cap, device, str(dtype).split(".")[-1],
-                                  threads, round(cpu_ratio, 2)))
+        rows.append(_row("apm", spec, b, got, t, c, base, t_naive, c_naive, cap, device,
+                         dtype, threads))
     return rows
+
+
+def _row(role: str, spec: Any, batch: int, got: list[str], t: float, c: float,
+         base: list[str], t_naive: float, c_naive: float, cap: int, device: str, dtype: Any,
+         threads: int) -> ModelBenchRow:
+    """One measured row: batched against naive, in items per wall second and per CPU second."""
+    rate, naive_rate = len(got) / t, len(base) / t_naive
+    cpu_ratio = (len(got) / max(c, 1e-9)) / (len(base) / max(c_naive, 1e-9))
+    return ModelBenchRow(role, spec.arch, spec.size, spec.repo, batch, len(got), round(rate, 3),
+                         round(naive_rate, 3), round(rate / naive_rate, 2),
+                         got[: len(base)] == base, _peak_rss_mb(), cap, device,
+                         str(dtype).split(".")[-1], threads, round(cpu_ratio, 2))
 
 
 def _sum_rows(spec: Any, obs: list[Any], summaries: list[str], corpus: list[str], *,
@@ -232,7 +238,6 @@ def _sum_rows(spec: Any, obs: list[Any], summaries: list[str], corpus: list[str]
         return out
 
     base, t_naive, c_naive = _timed_cpu(naive)
-    naive_rate = len(base) / t_naive
     adapter = HFCaptioner(spec.arch, Checkpoint(spec.repo, Path("."), True, "sha256:random"),
                           model, processor, tokenizer, device, Decoding(max_new_tokens=cap))
     rows = []
@@ -245,13 +250,8 @@ def _sum_rows(spec: Any, obs: list[Any], summaries: list[str], corpus: list[str]
             return out
 
         got, t, c = _timed_cpu(batched)
-        rate = len(got) / t
-        cpu_ratio = (len(got) / max(c, 1e-9)) / (len(base) / max(c_naive, 1e-9))
-        rows.append(ModelBenchRow("sum", spec.arch, spec.size, spec.repo, b, len(got),
-                                  round(rate, 3), round(naive_rate, 3),
-                                  round(rate / naive_rate, 2), got[: len(base)] == base,
-                                  _peak_rss_mb(), cap, device, str(dtype).split(".")[-1],
-                                  threads, round(cpu_ratio, 2)))
+        rows.append(_row("sum", spec, b, got, t, c, base, t_naive, c_naive, cap, device,
+                         dtype, threads))
     return rows
 
 
