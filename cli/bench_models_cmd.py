@@ -15,16 +15,16 @@ def bench_models(
     models: Annotated[str | None, typer.Option(
         help="Comma-separated subset of blip,git,bart,t5,bert,latent (latent: blip -> projection -> bert).")] = None,
     batches: Annotated[str, typer.Option(help="Batch sizes, comma-separated.")] = "1,8,32",
-    items: Annotated[int, typer.Option(help="Inputs per batched measurement.")] = 32,
+    items: Annotated[int, typer.Option(min=1, help="Inputs per batched measurement.")] = 32,
     naive_items: Annotated[int | None, typer.Option(
-        help="Inputs for the naive loop (default: the same --items).")] = None,
+        min=1, help="Inputs for the naive loop (default: the same --items).")] = None,
     device: Annotated[str, typer.Option(help="auto | cpu | cuda (auto: cuda when present).")] = "auto",
     dtype: Annotated[str, typer.Option(help="float32 | bfloat16 | float16 (float16: GPU only).")] = "float32",
-    threads: Annotated[int, typer.Option(help="Torch CPU threads (1 measured fastest).")] = 1,
+    threads: Annotated[int, typer.Option(min=1, help="Torch CPU threads (1 measured fastest).")] = 1,
     benchmark: Annotated[str | None, typer.Option(
         help="Also time SUM episodes/s on this benchmark's episodes (e.g. vh7): each distinct "
         "observation once vs the naive per-episode loop.")] = None,
-    limit: Annotated[int, typer.Option(help="Episodes of --benchmark.")] = 200,
+    limit: Annotated[int, typer.Option(min=1, help="Episodes of --benchmark.")] = 200,
     data: DataOpt = None,
     as_json: JsonOpt = False,
 ) -> None:
@@ -32,7 +32,7 @@ def bench_models(
     from vheval.bench.models import bench_models as run
 
     rows = run(size, models=models.split(",") if models else None,
-               batches=tuple(int(b) for b in batches.split(",")), items=items,
+               batches=_batch_sizes(batches), items=items,
                naive_items=naive_items, device=device, dtype=dtype, threads=threads)
     extra = (_distinct(benchmark, data, limit, size, device, naive_items or 4)
              if benchmark else None)
@@ -89,3 +89,17 @@ def register(app: typer.Typer, *, data: typer.Typer, bench: typer.Typer, setup: 
              train: typer.Typer) -> None:
     """Add ``bench models``."""
     bench.command("models")(bench_models)
+
+
+def _batch_sizes(text: str) -> tuple[int, ...]:
+    """``--batches`` as positive integers; anything else is a usage error (exit 2)."""
+    from vheval.errors import ConfigError
+
+    try:
+        sizes = tuple(int(b) for b in text.split(","))
+    except ValueError:
+        sizes = ()
+    if not sizes or min(sizes) < 1:
+        raise ConfigError(f"--batches {text!r} is not a comma-separated list of positive integers",
+                          hint="e.g. --batches 1,8,32")
+    return sizes

@@ -57,3 +57,15 @@ def test_distinct_observations_are_computed_once() -> None:
     distinct = len({o.image.tobytes() for o in obs})
     assert out["episodes"] == 6 and out["distinct"] == distinct
     assert out["outputs_equal"] is True
+
+
+@pytest.mark.parametrize("args", [["--batches", "nan"], ["--batches", "0,8"], ["--batches", ","],
+                                  ["--items", "0"], ["--naive-items", "0"]])
+def test_bad_bench_sizes_are_usage_errors_not_crashes(args: list[str]) -> None:
+    """A size that is not a positive integer stops with exit 2 before any model is built."""
+    from typer.testing import CliRunner
+    from vheval_cli.app import app
+
+    result = CliRunner().invoke(app, ["bench", "models", "--models", "bart", *args])
+    assert result.exit_code == 2, result.output
+    assert "internal error" not in result.output
