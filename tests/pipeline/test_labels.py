@@ -50,5 +50,6 @@ def test_regime_combines_the_sum_and_the_apm(tmp_path: Path) -> None:
     apm, sum_zero, sum_tuned = _Neural(_Ckpt(tuned)), _Neural(_Ckpt(zero)), _Neural(_Ckpt(tuned))
     assert run_labels(None, None, apm, sum_tuned) == ("reinforce", "fine-tuned")
     assert run_labels(None, None, apm, sum_zero) == ("reinforce", "zero-shot SUM, fine-tuned APM")
-    assert run_labels(None, None, _Baseline(), sum_tuned) == ("none", "fine-tuned")
+    # a baseline APM behind a trained SUM says whose regime it is (issue 13 §2)
+    assert run_labels(None, None, _Baseline(), sum_tuned) == ("none", "fine-tuned SUM")
     assert run_labels(None, None, _Baseline(), _Baseline()) == ("none", "n/a")

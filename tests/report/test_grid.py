@@ -92,7 +92,9 @@ def test_never_runs_a_cell_twice(tmp_path: Path) -> None:
     manifest = json.loads((out / "grid_manifest.json").read_text())
     assert len(manifest["cells"]) == 8 and all(c["reused"] for c in manifest["cells"])
     assert manifest["cells"][0]["run_dir"].startswith("runs/")
-    assert "table5_zero_shot_exec" in manifest["tables"]
+    assert "table3_exec_apm_sum" in manifest["tables"]
+    # only gold / retrieval APMs: no trained APM, so no regime comparison
+    assert "table5_zero_shot_exec" in {s["table"] for s in manifest["skipped"]}
 
 
 def test_cells_pair_a_checkpoint_with_its_objective(tmp_path: Path) -> None:

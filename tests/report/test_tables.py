@@ -17,7 +17,7 @@ import pandas as pd
 import pytest
 
 from vheval.report.frame import load_frame
-from vheval.report.layouts import build_tables, table1, table2
+from vheval.report.layouts import UNTRAINED, build_tables, table1, table2
 from vheval.report.render import (
     frame_to_csv,
     md_escape,
@@ -232,6 +232,22 @@ def test_reference_and_baseline_rows_never_best(make_run) -> None:
     assert "[reference]" in methods.caption and "never highlighted" in methods.caption
 
 
+def test_zero_shot_table_compares_trained_apms_only(make_run) -> None:
+    """Table 5 compares APM regimes: gold / retrieval rows (no regime of their own) are left
+    out, and a frame with one regime has nothing to compare."""
+    runs = [make_run("gold", sum="blip", apm="gold", regime="fine-tuned SUM", seed=1),
+            make_run("retr", sum="blip", apm="retrieval", regime="fine-tuned SUM", seed=2),
+            make_run("ft", sum="blip", apm="bart=ck/il", regime="fine-tuned", seed=3),
+            make_run("un", sum="blip", apm="bart=ck/un", regime=UNTRAINED, seed=4)]
+    t5 = next(t for t in build_tables(load_frame(runs)).tables
+              if t.id == "table5_zero_shot_exec")
+    assert [r.label for r in t5.blocks[0].rows] == ["bart (il)", "bart (un)"]
+    assert [c.label for c in t5.columns] == [UNTRAINED, "fine-tuned"]
+    assert "left out" in t5.caption
+    only_ft = build_tables(load_frame(runs[:3])).skipped
+    assert ("table5_zero_shot_exec", "one regime only (fine-tuned): nothing to compare") in only_ft
+
+
 def test_markdown_escapes_and_marks(hand_table: Table) -> None:
     md = render_markdown([hand_table])
     assert "| **60.00±14.14** |" in md
@@ -264,7 +280,8 @@ def _pdflatex_ready() -> str | None:
 
 @pytest.mark.skipif(_pdflatex_ready() is not None, reason=str(_pdflatex_ready()))
 def test_pdflatex_compiles_all_tables(make_run, tmp_path: Path) -> None:
-    runs = [make_run(f"r{i}", sum=s, objective=o, regime=r, seed=i) for i, (s, o, r) in
+    runs = [make_run(f"r{i}", sum=s, apm="bart=ck/apm", objective=o, regime=r, seed=i)
+            for i, (s, o, r) in
             enumerate([("oracle", "il", "fine-tuned"), (NASTY, "reinforce", "zero-shot"),
                        ("oracle", "reinforce", "fine-tuned"), (NASTY, "il", "zero-shot")])]
     tables = build_tables(load_frame(runs)).tables

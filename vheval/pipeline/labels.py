@@ -4,7 +4,9 @@ A flag or TOML value wins. Otherwise a fine-tuned model says how it was trained 
 ``training_card.json`` (``vheval train`` writes one); a checkpoint without a card is used
 ``zero-shot``; a baseline with no checkpoint (``oracle``, ``retrieval``, ``gold``) has no objective
 (``none``) and no regime. The objective is the APM's; the regime combines both modules, so a
-zero-shot SUM in front of a fine-tuned APM is never labelled plain ``fine-tuned``.
+zero-shot SUM in front of a fine-tuned APM is never labelled plain ``fine-tuned``, and a baseline
+or reference APM (``retrieval``, ``gold``) behind a trained SUM is labelled by the SUM it reads
+(``fine-tuned SUM``), not as if the APM had been fine-tuned.
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ def run_labels(objective: str | None, regime: str | None, predictor: Any,
     if through:
         return obj, f"SUM trained through {through}{suffix}"
     sum_reg, apm_reg = _regime(summarizer), _regime(predictor)
+    if apm_reg is None and sum_reg is not None:
+        return obj, f"{sum_reg} SUM{suffix}"
     if sum_reg is None or apm_reg is None or sum_reg == apm_reg:
         return obj, (apm_reg or sum_reg or "n/a") + suffix
     return obj, f"{sum_reg} SUM, {apm_reg} APM{suffix}"

@@ -444,11 +444,21 @@ def _pivot_block(sel: pd.DataFrame, row_fields: list[str], columns: list[Column]
     return Block(None, tuple(rows))
 
 
+def _apm_is_context(spec: str) -> bool:
+    """A reference or baseline APM: it has no training regime of its own."""
+    return spec.partition("=")[0].lower() in _REFERENCE_APMS | _BASELINE_APMS
+
+
 def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
+    # regimes compare trained APMs: a gold / retrieval row has no regime of its own (its label
+    # would be the SUM's), so it is left out rather than shown under a regime it does not have
     sel = _exec(frame, metric)
+    sel = sel[~sel["apm"].map(_apm_is_context)]
     regimes = set(sel["regime"])
     if not regimes & {UNTRAINED, "zero-shot", "fine-tuned"}:
-        return f"no runs with regime '{UNTRAINED}', 'zero-shot' or 'fine-tuned'"
+        return f"no trained APM with regime '{UNTRAINED}', 'zero-shot' or 'fine-tuned'"
+    if len(regimes) < 2:
+        return f"one regime only ({min(regimes)}): nothing to compare"
     others = _varying(sel, ("objective",))
     row_fields = ["apm", *others]
     order = sorted(regimes, key=lambda r: (_REGIME_ORDER.get(r, 3), r))
@@ -463,7 +473,8 @@ def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
         f"{first[0].upper() + first[1:]} vs fine-tuned: {what.lower()}",
         _caption(f"{what}, columns grouped by SUM. Regimes come from the checkpoints' training "
                  f"cards: '{UNTRAINED}' is a model no optimiser step touched, 'zero-shot' a "
-                 "pretrained checkpoint used without fine-tuning.", sel, averaged=True,
+                 "pretrained checkpoint used without fine-tuning. Reference and baseline APMs "
+                 "(gold, retrieval) have no regime and are left out.", sel, averaged=True,
                  blocks=blocks),
         None, _header(row_fields), tuple(columns), blocks,
     )
