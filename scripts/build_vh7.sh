@@ -1,14 +1,14 @@
 #!/usr/bin/env bash
 # Build the vh7 benchmark from ../shared/virtualhome and train every checkpoint that
 # reports/vh7_grid.toml names, on vh7's TRAIN partition (validation for the cards; test untouched):
-# SUM blip (one run) and APMs bart, t5 by imitation then REINFORCE, three training seeds each
+# SUM blip (one run) and APMs bart, t5, bert by imitation then REINFORCE, three training seeds each
 # (DIR/seed-N: the trials), and the untrained references.
 # REINFORCE recipe: exec reward, beam-mean baseline, k = 4, --il-weight 1: what the pre-declared
 # selection rule names on the demo's validation partition with today's code
 # (docs/design/training.md, "Redone": --il-weight 0 loses on success, 1 and 2 tie, 1 is earlier).
 # Steps: every configuration alike, IL_STEPS / RL_STEPS (defaults below; the numbers used for the
 # committed reports/vh7 are in docs/design/report.md, "vh7").
-# JOBS=2 (default) trains two chains at once (SUM + t5, bart), one torch thread each.
+# JOBS=2 (default) trains two chains at once (SUM + t5, bart + bert), one torch thread each.
 # Then `vheval tables --grid reports/vh7_grid.toml --out reports/vh7`. Run with nice on a
 # shared machine; see docs/design/report.md ("vh7") for measured times.
 set -euo pipefail
@@ -52,11 +52,12 @@ sum_chain() {
 
 if [ "$JOBS" -ge 2 ]; then
   (sum_chain && apm_chain t5) & second=$!
-  apm_chain bart
+  apm_chain bart && apm_chain bert
   wait "$second"
 else
   sum_chain
   apm_chain bart
   apm_chain t5
+  apm_chain bert
 fi
 stamp "all checkpoints built"
