@@ -3,9 +3,10 @@
 # reports/vh7_grid.toml names, on vh7's TRAIN partition (validation for the cards; test untouched):
 # SUM blip (one run) and APMs bart, t5, bert by imitation then REINFORCE, three training seeds each
 # (DIR/seed-N: the trials), and the untrained references.
-# REINFORCE recipe: exec reward, beam-mean baseline, k = 4, --il-weight 1: what the pre-declared
-# selection rule names on the demo's validation partition with today's code
-# (docs/design/training.md, "Redone": --il-weight 0 loses on success, 1 and 2 tie, 1 is earlier).
+# REINFORCE recipe: exec reward, beam-mean baseline, k = 4, --il-weight 2: what the pre-declared
+# selection rule names on vh7's own validation partition (scripts/select_reinforce_vh7.sh,
+# docs/design/training.md: success 5.7 / 5.7 / 25.5 % for --il-weight 0 / 1 / 2; the demo's
+# validation had picked 1, on 8 episodes).
 # Steps: every configuration alike, IL_STEPS / RL_STEPS (defaults below; the numbers used for the
 # committed reports/vh7 are in docs/design/report.md, "vh7").
 # JOBS=2 (default) trains two chains at once (SUM + t5, bart + bert), one torch thread each.
@@ -35,7 +36,7 @@ apm_chain() {  # one architecture: imitation trials, REINFORCE trials from them,
     --out "$OUT/apm-$arch-il" "${COMMON[@]}"
   stamp "apm $arch reinforce ($RL_STEPS steps)"
   "$VHEVAL" train apm --arch "$arch" --objective reinforce --init "$OUT/apm-$arch-il" \
-    --reward exec --baseline beam-mean --samples 4 --il-weight 1 --steps "$RL_STEPS" \
+    --reward exec --baseline beam-mean --samples 4 --il-weight 2 --steps "$RL_STEPS" \
     --seeds "$SEEDS" --out "$OUT/apm-$arch-reinforce" "${COMMON[@]}"
   stamp "apm $arch untrained"
   "$PY" -m vheval.models.train.zeroshot apm --arch "$arch" --seed 0 --benchmark vh7 \
