@@ -151,3 +151,23 @@ def test_simulator_undo_keeps_the_reference_set_order(scene_graphs: dict[int, di
         oks.append(sim.step(line).ok)
     assert oks == [s.ok for s in whole.steps] + [False] * (len(lines) - len(whole.steps))
     assert oks[-1] is whole.executable
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_lazy_base_lookup_equals_the_eager_base_index(seed: int) -> None:
+    """``EnvGraph.base_lookup`` (filled per node on first lookup, what RefSets reads) gives the
+    same file-order tuples as ``base_index`` (built from every edge at once), in any lookup
+    order, for absent keys (``()``) and for a copy sharing it."""
+    rng = random.Random(seed)
+    raw, _ = _graph(rng, rng.choice((40, 150)))
+    g = EnvGraph.from_dict(raw)
+    eager = g.base_index()
+    keys = [(n, r) for n in g.nodes for r in ("INSIDE", "CLOSE", "ON", "FACING")]
+    keys += [(10**6, "CLOSE")]  # not a node
+    rng.shuffle(keys)
+    lazy = g.base_lookup()
+    assert g.copy().base_lookup() is lazy
+    for key in keys:
+        assert lazy[key] == eager.get(key, ())
+        assert g.base_targets(*key) == eager.get(key, ())
+    assert {k: v for k, v in lazy.items() if v} == eager

@@ -171,6 +171,7 @@ class EnvGraph:
     __slots__ = (
         "_base_edges",
         "_base_index",
+        "_base_lazy",
         "_body_parts",
         "_by_from",
         "_by_to",
@@ -202,6 +203,7 @@ class EnvGraph:
         self._body_parts: tuple[int, ...] | None = None
         self._base_edges: tuple[tuple[int, str, int], ...] | None = None
         self._base_index: dict[tuple[int, str], tuple[int, ...]] | None = None
+        self._base_lazy: BaseTargets | None = None
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -352,6 +354,7 @@ class EnvGraph:
         g._body_parts = self._body_parts
         g._base_edges = self._base_edges
         g._base_index = self._base_index
+        g._base_lazy = self._base_lazy
         return g
 
     # ------------------------------------------------------------------ queries
@@ -382,7 +385,19 @@ class EnvGraph:
 
     def base_targets(self, nid: int, rel: str) -> tuple[int, ...]:
         """Targets of ``nid -rel->`` in the loaded graph, in file order."""
-        return self.base_index().get((nid, rel), ())
+        return self.base_lookup()[nid, rel]
+
+    def base_lookup(self) -> BaseTargets:
+        """:meth:`base_index` built per node on first use: ``lookup[nid, rel]`` is the file-order
+        targets tuple (``()`` when there are none); index it, never ``.get`` it (static; shared by
+        copies). A batch touches a few nodes of a graph's ~280, so this skips most of the work."""
+        lazy = self._base_lazy
+        if lazy is None:
+            if self._base_edges is None:  # a constructor that skipped _build: set order unknown
+                raise RuntimeError("EnvGraph has no file-order base edges (_base_edges); "
+                                   "build it with EnvGraph.from_dict")
+            lazy = self._base_lazy = BaseTargets(self._by_from)
+        return lazy
 
     def has_node(self, nid: int) -> bool:
         """True when ``nid`` is a node."""
@@ -577,3 +592,40 @@ class EnvGraph:
 
 
 _EMPTY: set[int] = set()
+
+
+class BaseTargets(dict[tuple[int, str], tuple[int, ...]]):
+    """``(from, relation) -> targets`` of the loaded graph in file order, filled one node at a
+    time on the first lookup of any of its keys (:meth:`EnvGraph.base_lookup`).
+
+    A node's entries come from the edges sorted by ``from`` with a stable sort (the file's
+    deduplicated edges), so within a node they keep file order: the same tuples as
+    :meth:`EnvGraph.base_index`. Keys with no target read as ``()``."""
+
+    __slots__ = ("_by_from", "_filled")
+
+    def __init__(self, by_from: list[tuple[int, str, int]]) -> None:
+        super().__init__()
+        self._by_from = by_from
+        self._filled: set[int] = set()
+
+    def __missing__(self, key: tuple[int, str]) -> tuple[int, ...]:
+        nid = key[0]
+        if nid not in self._filled:
+            self._filled.add(nid)
+            by = self._by_from
+            lo = bisect_left(by, nid, key=_FROM)
+            hi = bisect_right(by, nid, lo=lo, key=_FROM)
+            lists: dict[str, list[int]] = {}
+            for _, r, t in by[lo:hi]:
+                got = lists.get(r)
+                if got is None:
+                    lists[r] = [t]
+                else:
+                    got.append(t)
+            for r, ts in lists.items():
+                self[nid, r] = tuple(ts)
+            if key in self:
+                return dict.__getitem__(self, key)
+        self[key] = ()
+        return ()

@@ -36,7 +36,7 @@ class RefSets:
 
     def __init__(self, graph: EnvGraph, *, deep_copy: bool, reads_all: bool) -> None:
         self._graph = graph
-        self._base = graph.base_index()
+        self._base = graph.base_lookup()
         self._journal: list[Any] = graph.open_journal()
         self._pos = len(self._journal)
         self._sets: dict[Key, set[int]] = {}
@@ -58,14 +58,14 @@ class RefSets:
         if len(j) <= pos:
             return
         self._pos = len(j)
-        base_get = self._base.get
+        base = self._base
         sets_get = self._sets.get
         unsettle = self._settled.discard
         for kind, f, r, t in j[pos:]:
             if kind == "+":
                 key = (f, r)
                 unsettle(key)
-                if t in base_get(key, ()):
+                if t in base[key]:
                     continue
                 s = sets_get(key)
                 if s is None:
@@ -76,7 +76,7 @@ class RefSets:
                 key = (f, r)
                 unsettle(key)
                 s = sets_get(key)
-                if s is not None and t not in base_get(key, ()):
+                if s is not None and t not in base[key]:
                     s.discard(t)
 
     def resync(self) -> None:
@@ -88,7 +88,7 @@ class RefSets:
         key = (f, rel)
         if key in self._settled:
             return s
-        base = self._base.get(key, ())
+        base = self._base[key]
         removed: set[int] | frozenset[int] = _EMPTY
         if base:
             s.update(base)
@@ -107,7 +107,7 @@ class RefSets:
         s = self._sets.get((f, rel))
         if s is not None:
             return self._read(s, f, rel)
-        base = self._base.get((f, rel), ())
+        base = self._base[f, rel]
         if len(base) < 2:  # a fresh set of at most one member: its order is trivial
             if base and base[0] in self._graph.out(f, rel):
                 return {base[0]}
