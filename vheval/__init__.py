@@ -4,11 +4,23 @@ Layers (imports point down only): ``program`` -> ``env`` -> ``data`` -> ``models
 ``metrics`` -> ``pipeline`` -> ``report``; the Typer CLI (``vheval_cli``) sits on top.
 """
 
-from importlib.metadata import PackageNotFoundError, version
+from __future__ import annotations
 
-try:
-    __version__ = version("vheval")
-except PackageNotFoundError:  # running from a source tree without install
-    __version__ = "0.0.0+unknown"
+from typing import Any
 
 __all__ = ["__version__"]
+
+
+def __getattr__(name: str) -> Any:
+    """``__version__``, read from the installed metadata on first use (``importlib.metadata``
+    costs more start-up than the rest of ``vheval execute``'s imports of this package)."""
+    if name != "__version__":
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        value = version("vheval")
+    except PackageNotFoundError:  # running from a source tree without install
+        value = "0.0.0+unknown"
+    globals()["__version__"] = value
+    return value
