@@ -79,3 +79,35 @@ _REFERENCE_ARG = re.compile(r"<(.+?)>\s*\((.+?)\)")
 def test_linear_argument_scan_equals_the_reference_regex(text: str) -> None:
     ours = [(name, number) for name, number, _ in _scan_args(text, 0)]
     assert ours == [(m.group(1), m.group(2)) for m in _REFERENCE_ARG.finditer(text)]
+
+
+_LINES = st.lists(st.one_of(
+    st.sampled_from(["[WALK] <kitchen> (1)", "[PUTBACK] <cup> (1.12) <table> (3)",
+                     "[PUTIN] <cup> (7) <sink> (2.42)", "[walk] <Coffee Table> (12)",
+                     "[GRAB] <cup>(5)", "  [FIND] <tv> (1.2)  ", "[SWITCHON] <tv> ()",
+                     "[WALK <kitchen> (1)", "[ WALK ] <x> ((1.205))", "[WALK] <a> (1) <b> (2)",
+                     "[STANDUP]", "[WALK] <a> (99999999999999999999)", "# [WALK] <a> (1)",
+                     "[WALK] <a> (-3)", "[WALK] <a> (1.x)", "Title", "", "[FOO] <a> (1)",
+                     "[WALK] <a b> ( 4 )", "[LOOKAT_SHORT] <a> (2)"]),
+    _SOUP), max_size=12).map("\n".join)
+
+
+@settings(max_examples=400, deadline=None)
+@given(st.one_of(_LINES, _SOUP))
+def test_node_id_parse_equals_parse_then_node_grounding(text: str) -> None:
+    """``parse_node_ids`` (the executor's id mode ``node`` path) is the program that
+    ``ground_program(parse_program(text), id_mode="node")`` makes, steps, problems and all."""
+    from vheval.env.graph import EnvGraph
+    from vheval.env.grounding import ground_node_form, ground_program
+    from vheval.program.parser import parse_node_ids
+
+    g = EnvGraph.from_dict({"nodes": [
+        {"id": 1, "class_name": "character", "category": "Characters"},
+        {"id": 12, "class_name": "cup", "category": "Props"},
+        {"id": 2, "class_name": "kitchen", "category": "Rooms"}], "edges": []})
+    slow = ground_program(parse_program(text), g, id_mode="node")
+    fast = ground_node_form(parse_node_ids(text), g)
+    assert fast.program == slow.program
+    assert [s.line for s in fast.program.steps] == [s.line for s in slow.program.steps]
+    assert (fast.warnings, fast.hallucinated, dict(fast.bindings)) == (
+        slow.warnings, slow.hallucinated, dict(slow.bindings))

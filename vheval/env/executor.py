@@ -17,7 +17,7 @@ from vheval.env.actions import ACTIONS, UNSUPPORTED
 from vheval.env.context import Failure, StepContext
 from vheval.env.goals import Goal
 from vheval.env.graph import EnvGraph
-from vheval.env.grounding import Equivalence, ground_program
+from vheval.env.grounding import Equivalence, ground_node_form, ground_program
 from vheval.env.manipulation import put_check, put_into
 from vheval.env.movement import find_effect, only_find_case, walk_check, walk_effect
 from vheval.env.preconditions import run_checks
@@ -25,7 +25,7 @@ from vheval.env.result import ExecutionResult, StepResult
 from vheval.env.rules import EFFECTS
 from vheval.env.semantics import IdMode, Semantics, check_id_mode, get_semantics
 from vheval.program.model import ObjectRef, Program, Step
-from vheval.program.parser import parse_program
+from vheval.program.parser import parse_node_ids, parse_program
 from vheval.program.verbs import ARITY
 
 __all__ = ["Simulator", "execute", "prepare", "step_text", "strict_mode"]
@@ -181,6 +181,9 @@ def prepare(program: Program | str, g: EnvGraph, equivalence: Equivalence | None
             id_mode: IdMode | str = "node") -> tuple[Program, tuple[str, ...]]:
     """Parse (leniently) and ground a program for execution; returns it and grounding warnings."""
     if not isinstance(program, Program):
+        if id_mode == "node":  # read bare ids as node ids while parsing (same program)
+            gr = ground_node_form(parse_node_ids(program), g, equivalence)
+            return gr.program, gr.warnings
         program = parse_program(program)
     gr = ground_program(program, g, equivalence=equivalence, id_mode=id_mode)
     return gr.program, gr.warnings

@@ -26,7 +26,8 @@ from vheval.env.graph import EnvGraph
 from vheval.env.semantics import IdMode, check_id_mode
 from vheval.program.model import ObjectRef, Program, Step
 
-__all__ = ["ROOM_EQUIVALENCE", "GroundingResult", "candidate_classes", "ground_program"]
+__all__ = ["ROOM_EQUIVALENCE", "GroundingResult", "candidate_classes", "ground_node_form",
+           "ground_program"]
 
 ROOM_EQUIVALENCE: Mapping[str, tuple[str, ...]] = MappingProxyType({
     "kitchen": ("dining_room",),
@@ -126,6 +127,20 @@ def ground_program(
     g = graph if isinstance(graph, EnvGraph) else EnvGraph.from_dict(graph)
     if check_id_mode(id_mode) == "node" and keep_graph_ids:
         program = _script_ids_as_node_ids(program)
+    return _ground(program, g, equivalence, keep_graph_ids, strategy, semantics, max_candidates)
+
+
+def ground_node_form(program: Program, g: EnvGraph,
+                     equivalence: Equivalence | None = None) -> GroundingResult:
+    """``ground_program(program, g, id_mode="node")`` for a program whose bare ids already
+    are node ids (``vheval.program.parser.parse_node_ids``): the same result, without the
+    rewrite pass."""
+    return _ground(program, g, equivalence, True, "first", "vh-dataset", 24)
+
+
+def _ground(program: Program, g: EnvGraph, equivalence: Equivalence | None,
+            keep_graph_ids: bool, strategy: str, semantics: str, max_candidates: int
+            ) -> GroundingResult:
     hallucinated: list[str] = []
     warnings: list[str] = []
     kept: set[int] = set()
@@ -149,6 +164,9 @@ def ground_program(
                 unbound = True
                 if (ref.name, ref.script_id) not in keys:
                     keys.append((ref.name, ref.script_id))
+    if not unbound:  # every reference carries its node id: nothing to bind or rebuild
+        return GroundingResult(program=program, bindings=MappingProxyType(dict(pre)),
+                               hallucinated=(), warnings=tuple(warnings))
     keys = [k for k in keys if k not in pre]
     cands: dict[tuple[str, int | None], list[int]] = {}
     for key in keys:
@@ -204,9 +222,6 @@ def ground_program(
             if best_node is not None:
                 fixed[key] = best_node
     binding = assign(fixed)
-    if not unbound:  # every reference already carries its node id: nothing to bind or rebuild
-        return GroundingResult(program=program, bindings=MappingProxyType(binding),
-                               hallucinated=(), warnings=tuple(warnings))
     seen: dict[int, tuple[str, int | None]] = {}
     for key, nid in binding.items():
         if key in pre:

@@ -21,7 +21,7 @@ from vheval.errors import ProgramParseError
 from vheval.program.model import ObjectRef, ParseProblem, Program, Step
 from vheval.program.verbs import ARITY, canonical_verb
 
-__all__ = ["parse_program", "parse_step_line"]
+__all__ = ["parse_node_ids", "parse_program", "parse_step_line"]
 
 _LINE_SPLIT = re.compile(r"\r\n|\r|\n")
 _VERB = re.compile(r"\[(\w+)\]")
@@ -93,17 +93,38 @@ def _read_number(text: str) -> tuple[int, int | None]:
     return int(text), None
 
 
-def _strict_step(stripped: str, lineno: int = 0) -> Step:
+def _ref(name: str, script_id: int | None, graph_id: int | None, node_ids: bool) -> ObjectRef:
+    """An argument; with ``node_ids`` a bare ``(N)`` is graph node N (``ObjectRef(name, None,
+    N)``), what ``ground_program`` makes of it in id mode ``node``."""
+    if node_ids and graph_id is None and script_id is not None:
+        return ObjectRef(name, None, script_id)
+    return ObjectRef(name, script_id, graph_id)
+
+
+def _strict_step(stripped: str, lineno: int = 0, node_ids: bool = False) -> Step:
     """Parse one stripped candidate line exactly as the reference does, or raise _Reject
     (its column counted from the start of ``stripped``)."""
     fm = _PLAIN_LINE.fullmatch(stripped)
     if fm is not None:
         verb = canonical_verb(fm.group(1).upper())
         if verb is not None:
-            g = fm.groups()
-            refs = tuple(ObjectRef(g[k].lower().replace(" ", "_"), int(g[k + 1]),
-                                   None if g[k + 2] is None else int(g[k + 2]))
-                         for k in (1, 4) if g[k] is not None)
+            _, n1, s1, g1, n2, s2, g2 = fm.groups()
+            if n1 is None:  # (then n2 is None too: the two groups are the same pattern)
+                refs: tuple[ObjectRef, ...] = () if n2 is None else (
+                    _ref(n2.lower().replace(" ", "_"), int(s2), None if g2 is None else int(g2),
+                         node_ids),)
+            else:
+                if g1 is not None:
+                    r1 = ObjectRef(n1.lower().replace(" ", "_"), int(s1), int(g1))
+                elif node_ids:
+                    r1 = ObjectRef(n1.lower().replace(" ", "_"), None, int(s1))
+                else:
+                    r1 = ObjectRef(n1.lower().replace(" ", "_"), int(s1), None)
+                if n2 is None:
+                    refs = (r1,)
+                else:
+                    refs = (r1, _ref(n2.lower().replace(" ", "_"), int(s2),
+                                     None if g2 is None else int(g2), node_ids))
             if len(refs) == ARITY[verb]:
                 return Step(verb, refs, lineno)
     m = _VERB.match(stripped)
@@ -124,7 +145,7 @@ def _strict_step(stripped: str, lineno: int = 0) -> Step:
                 f"ValueError: invalid literal for int() with base 10: {shown!r}",
                 col + 1,
             ) from None
-        args.append(ObjectRef(name.lower().replace(" ", "_"), script_id, graph_id))
+        args.append(_ref(name.lower().replace(" ", "_"), script_id, graph_id, node_ids))
     expected = ARITY[verb]
     if len(args) != expected:
         raise _Reject(
@@ -149,7 +170,7 @@ def _lenient_id(text: str | None) -> tuple[int | None, int | None]:
         return None, None
 
 
-def _recover_step(stripped: str) -> Step | None:
+def _recover_step(stripped: str, node_ids: bool = False) -> Step | None:
     """Best-effort reading of a line the reference rejects: a known verb plus its arguments."""
     m = _LENIENT_VERB.search(stripped)
     if m is None:
@@ -163,7 +184,7 @@ def _recover_step(stripped: str) -> Step | None:
         if not name:
             continue
         sid, gid = _lenient_id(am.group(2))
-        args.append(ObjectRef(name, sid, gid))
+        args.append(_ref(name, sid, gid, node_ids))
     return Step(verb, tuple(args))
 
 
@@ -181,7 +202,7 @@ def parse_step_line(line: str) -> Step | ParseProblem:
     return program.steps[0]
 
 
-def _parse(text: str, *, lenient: bool) -> Program:
+def _parse(text: str, *, lenient: bool, node_ids: bool = False) -> Program:
     steps: list[Step] = []
     problems: list[ParseProblem] = []
     header: list[str] = []
@@ -208,7 +229,7 @@ def _parse(text: str, *, lenient: bool) -> Program:
         if stopped and not lenient:
             continue
         try:
-            step = _strict_step(stripped, lineno)
+            step = _strict_step(stripped, lineno, node_ids)
         except _Reject as rej:
             rej.column += len(raw) - len(raw.lstrip())  # columns count the line's indentation
             problems.append(
@@ -217,7 +238,7 @@ def _parse(text: str, *, lenient: bool) -> Program:
             )
             stopped = True
             if lenient:
-                rec = _recover_step(stripped)
+                rec = _recover_step(stripped, node_ids)
                 if rec is not None:
                     steps.append(Step(rec.action, rec.args, lineno))
             continue
@@ -259,6 +280,15 @@ def parse_program(text: str, *, strict: bool = False) -> Program:
         p = program.problems[0]
         raise ProgramParseError(f"{p.reason}: {p.text!r}", line=p.line, column=p.column)
     return program
+
+
+def parse_node_ids(text: str) -> Program:
+    """:func:`parse_program` (lenient) with every bare ``(N)`` read as graph node N
+    (``ObjectRef(name, None, N)``): the program ``ground_program(parse_program(text),
+    id_mode="node")`` returns, built once instead of twice (the executor's id mode ``node``)."""
+    if not isinstance(text, str):
+        text = "" if text is None else str(text)
+    return _parse(text, lenient=True, node_ids=True)
 
 
 def parse_reference(text: str) -> Program:
