@@ -21,7 +21,7 @@ from vheval.env.grounding import Equivalence, ground_node_form, ground_program
 from vheval.env.manipulation import put_check, put_into
 from vheval.env.movement import find_effect, only_find_case, walk_check, walk_effect
 from vheval.env.preconditions import run_checks
-from vheval.env.result import ExecutionResult, StepResult
+from vheval.env.result import ExecutionResult, StepResult, step_text
 from vheval.env.rules import EFFECTS
 from vheval.env.semantics import IdMode, Semantics, check_id_mode, get_semantics
 from vheval.program.model import ObjectRef, Program, Step
@@ -35,16 +35,6 @@ def strict_mode() -> bool:
     """True when ``$VHEVAL_STRICT`` is set (tests/conftest.py sets it): an internal error raises
     instead of becoming an ``internal_error`` verdict (whose record keeps the traceback)."""
     return os.environ.get("VHEVAL_STRICT", "") not in ("", "0")
-
-
-def step_text(step: Step, index: int) -> str:
-    """The reference's line form, ``[VERB] <name> (id) ... [k]`` (k 1-based)."""
-    parts = [f"[{step.action}]"]
-    for ref in step.args:
-        num = ref.graph_id if ref.graph_id is not None else ref.script_id
-        parts.append(f"<{ref.name}> ({'' if num is None else num})")
-    parts.append(f"[{index + 1}]")
-    return " ".join(parts)
 
 
 def _resolve(ctx: StepContext, step: Step, spec_resolve: str) -> list[int]:
@@ -269,8 +259,8 @@ def execute(
                                               ctx.messages[-1] if ctx.messages else f.message))
                     g.rollback(before)
                     break
-                records.append(StepResult(i, step_text(step, i), True, None, note,
-                                          g.journal_since(before), tuple(ids)))
+                records.append(StepResult(i, None, True, None, note, g.journal_since(before),
+                                          tuple(ids), step))
                 n_executed += 1
         except Exception as exc:
             if strict_mode():  # the test suite: a bug fails the test, never scores a model

@@ -501,17 +501,49 @@ class EnvGraph:
 
     def add_edge(self, f: int, rel: str, t: int) -> None:
         """Add a directed edge (no-op when present)."""
-        if self._add(f, rel, t):
-            j = self._journal
-            if j is not None:
-                j.append(("+", f, rel, t))
+        key = (f, rel, t)
+        edges = self._edges
+        if key in edges:
+            return
+        out = self._out.get(f)  # :meth:`_add`, inlined (the executor's hottest call)
+        if out is None:
+            out = self._index(f, self._out, self._by_from, _FROM, _TO)
+        inc = self._in.get(t)
+        if inc is None:
+            inc = self._index(t, self._in, self._by_to, _TO, _FROM)
+        edges[key] = None
+        s = out.get(rel)
+        if s is None:
+            out[rel] = {t}
+        else:
+            s.add(t)
+        s = inc.get(rel)
+        if s is None:
+            inc[rel] = {f}
+        else:
+            s.add(f)
+        j = self._journal
+        if j is not None:
+            j.append(("+", f, rel, t))
 
     def remove_edge(self, f: int, rel: str, t: int) -> None:
         """Remove a directed edge (no-op when absent)."""
-        if self._remove(f, rel, t):
-            j = self._journal
-            if j is not None:
-                j.append(("-", f, rel, t))
+        key = (f, rel, t)
+        edges = self._edges
+        if key not in edges:
+            return
+        out = self._out.get(f)  # :meth:`_remove`, inlined
+        if out is None:
+            out = self._index(f, self._out, self._by_from, _FROM, _TO)
+        inc = self._in.get(t)
+        if inc is None:
+            inc = self._index(t, self._in, self._by_to, _TO, _FROM)
+        del edges[key]
+        out[rel].discard(t)  # the edge existed, so both sets do
+        inc[rel].discard(f)
+        j = self._journal
+        if j is not None:
+            j.append(("-", f, rel, t))
 
     def set_states(self, nid: int, new: Iterable[str]) -> None:
         """Replace a node's state set."""

@@ -103,7 +103,8 @@ class RefSets:
         """The reference's ``get_nodes_from(f, rel)``: the set it iterates (do not mutate).
 
         Mutates the stored set the way the reference does (a fresh set when none is stored)."""
-        self.sync()
+        if len(self._journal) > self._pos:
+            self.sync()
         s = self._sets.get((f, rel))
         if s is not None:
             return self._read(s, f, rel)
@@ -117,7 +118,8 @@ class RefSets:
     def touch(self, f: int, rel: str) -> None:
         """A ``get_nodes_from`` whose order is not used (membership is read from the graph):
         only a stored set changes, so keys without one cost a lookup."""
-        self.sync()
+        if len(self._journal) > self._pos:
+            self.sync()
         s = self._sets.get((f, rel))
         if s is not None:
             self._read(s, f, rel)
@@ -145,14 +147,11 @@ class RefSets:
     def change_state(self) -> None:
         """The step's ``change_state`` (``vh-current``: ``copy.deepcopy`` rebuilds each stored
         set from its iteration order, as ``set(list(s))`` does)."""
-        self.sync()
-        if self.deep_copy:
-            sets = self._sets
-            for k, s in sets.items():
-                if s:
-                    sets[k] = set(tuple(s))  # noqa: C414 - set(s) copies the table, deepcopy does not
-                else:
-                    sets[k] = set()
+        if len(self._journal) > self._pos:
+            self.sync()
+        if self.deep_copy and self._sets:
+            # set(s) would copy the table; deepcopy rebuilds it from the iteration order
+            self._sets = {k: set(tuple(s)) for k, s in self._sets.items()}  # noqa: C414
 
     def step_start(self) -> None:
         """Before each step (``vh-dataset``: ``execute``'s ``to_dict`` snapshot)."""

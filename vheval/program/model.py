@@ -5,11 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from vheval._frozen import fast_init
+
 __all__ = ["ObjectRef", "ParseProblem", "ProblemCategory", "Program", "Step"]
 
 ProblemCategory = Literal["parse_error", "unknown_action", "wrong_arity", "warning"]
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class ObjectRef:
     """One ``<name> (script_id.graph_id)`` argument of a step."""
@@ -36,6 +39,7 @@ class ObjectRef:
         return self.graph_id if self.graph_id is not None else self.script_id
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class Step:
     """One program line: an upper-case canonical verb and its object arguments."""

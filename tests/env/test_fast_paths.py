@@ -1,0 +1,80 @@
+"""The speed paths of the executor give what the general code gives (docs/design/interpreter.md,
+Speed): objects built by ``fast_init`` behave as their dataclasses, a ``StepResult`` whose text
+is built on first read equals one built with it."""
+
+from __future__ import annotations
+
+import dataclasses
+import pickle
+from typing import Any
+
+import pytest
+
+from vheval._frozen import fast_init
+from vheval.env import EnvGraph, execute
+from vheval.env.result import ExecutionResult, StepResult, step_text
+from vheval.program.model import ObjectRef, Step
+
+
+def test_fast_init_keeps_signature_defaults_and_frozenness() -> None:
+    ref = ObjectRef("cup", 1)
+    assert (ref.name, ref.script_id, ref.graph_id) == ("cup", 1, None)
+    assert ObjectRef(name="cup", script_id=1, graph_id=None) == ref
+    assert hash(ObjectRef("cup", 1, None)) == hash(ref)
+    step = Step("GRAB", (ref,))
+    assert step.line == 0 and Step("GRAB", (ref,), 7) == step  # line is not compared
+    assert repr(ref) == "ObjectRef(name='cup', script_id=1, graph_id=None)"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ref.name = "mug"  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        ObjectRef("cup")  # type: ignore[call-arg]
+    assert dataclasses.replace(ref, graph_id=3) == ObjectRef("cup", 1, 3)
+    assert pickle.loads(pickle.dumps(step)) == step
+
+
+def test_fast_init_refuses_what_it_does_not_reproduce() -> None:
+    @dataclasses.dataclass(frozen=True, slots=True)
+    class WithFactory:
+        xs: list[int] = dataclasses.field(default_factory=list)
+
+    @dataclasses.dataclass(frozen=True, slots=True)
+    class WithPost:
+        x: int
+
+        def __post_init__(self) -> None:
+            pass
+
+    @dataclasses.dataclass(slots=True)
+    class Mutable:
+        x: int
+
+    for cls in (WithFactory, WithPost, Mutable):
+        with pytest.raises(TypeError):
+            fast_init(cls)
+
+
+def test_step_result_text_on_demand_equals_given_text() -> None:
+    step = Step("PUTBACK", (ObjectRef("cup", 1, 12), ObjectRef("table", None, 3)))
+    given = StepResult(2, step_text(step, 2), True, None, None, (("+", 1, "ON", 2),), (12, 3))
+    lazy = StepResult(2, None, True, None, None, (("+", 1, "ON", 2),), (12, 3), step)
+    assert lazy.text == given.text == "[PUTBACK] <cup> (12) <table> (3) [3]"
+    assert lazy == given and hash(lazy) == hash(given) and repr(lazy) == repr(given)
+    assert lazy.to_json() == given.to_json()
+    assert pickle.loads(pickle.dumps(lazy)) == given
+    assert lazy != StepResult(2, "other", True, None, None, (("+", 1, "ON", 2),), (12, 3))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        lazy.ok = False  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        StepResult(0, None, True)
+
+
+def test_results_carry_the_reference_step_texts(scene_graphs: dict[int, dict[str, Any]]) -> None:
+    g = EnvGraph.from_dict(scene_graphs[1])
+    res = execute("[WALK] <computer> (417)\n[SWITCHON] <computer> (417)\n[GRAB] <computer> (417)",
+                  g, semantics="vh-current")
+    assert [s.text for s in res.steps] == ["[WALK] <computer> (417) [1]",
+                                          "[SWITCHON] <computer> (417) [2]",
+                                          "[GRAB] <computer> (417) [3]"]
+    assert isinstance(res, ExecutionResult) and res.first_failed_step == 2
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        res.executable = True  # type: ignore[misc]
