@@ -63,7 +63,7 @@ def test_step_result_text_on_demand_equals_given_text() -> None:
     assert pickle.loads(pickle.dumps(lazy)) == given
     assert lazy != StepResult(2, "other", True, None, None, (("+", 1, "ON", 2),), (12, 3))
     with pytest.raises(dataclasses.FrozenInstanceError):
-        lazy.ok = False  # type: ignore[misc]
+        lazy.ok = False
     with pytest.raises(TypeError):
         StepResult(0, None, True)
 
