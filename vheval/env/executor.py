@@ -41,24 +41,30 @@ def _resolve(ctx: StepContext, step: Step, spec_resolve: str) -> list[int]:
     """Argument node ids, or raise Failure (hallucinated / not found)."""
     ids: list[int] = []
     g = ctx.graph
+    nodes = g.nodes
+    bound = spec_resolve == "bound" and ctx.sem.binding
     for ref in step.args:
         nid = ref.graph_id
-        num = nid if nid is not None else ref.script_id
-        shown = f"<{ref.name}> ({'' if num is None else num})"
         if nid is None:
-            raise Failure("hallucinated_object", f"{shown} is not in the scene "
+            raise Failure("hallucinated_object", f"{_shown(ref)} is not in the scene "
                           f"(no node of class {ref.name!r})")
-        if spec_resolve == "bound" and ctx.sem.binding:
+        if bound:
             if g.memory(("bind", ref.name, nid)) is None:
-                cat = "precondition:not_found" if nid in g.nodes else "hallucinated_object"
-                raise Failure(cat, f"{shown} cannot be found")
-        elif nid not in g.nodes:
+                cat = "precondition:not_found" if nid in nodes else "hallucinated_object"
+                raise Failure(cat, f"{_shown(ref)} cannot be found")
+        elif nid not in nodes:
             if spec_resolve == "direct":
-                raise Failure("hallucinated_object", f"{shown} is not in the scene "
+                raise Failure("hallucinated_object", f"{_shown(ref)} is not in the scene "
                               "(no graph node with that id)")
-            raise Failure("hallucinated_object", f"{shown} cannot be found")
+            raise Failure("hallucinated_object", f"{_shown(ref)} cannot be found")
         ids.append(nid)
     return ids
+
+
+def _shown(ref: ObjectRef) -> str:
+    """A reference as messages print it: ``<name> (id)``."""
+    num = ref.graph_id if ref.graph_id is not None else ref.script_id
+    return f"<{ref.name}> ({'' if num is None else num})"
 
 
 def _walk(ctx: StepContext, step: Step) -> None:

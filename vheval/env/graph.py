@@ -590,20 +590,21 @@ class EnvGraph:
         j = self._journal
         if j is None:
             return
+        if len(j) <= mark:
+            return
         add, remove, states, memory = self._add, self._remove, self._states, self._memory
-        while len(j) > mark:
-            op = j.pop()
-            kind = op[0]
+        for kind, a, b, c in reversed(j[mark:]):  # newest first
             if kind == "+":
-                remove(op[1], op[2], op[3])
+                remove(a, b, c)
             elif kind == "-":
-                add(op[1], op[2], op[3])
+                add(a, b, c)
             elif kind == "s":
-                states[op[1]] = op[2]
-            elif op[2] is None:
-                memory.pop(op[1], None)
+                states[a] = b
+            elif b is None:
+                memory.pop(a, None)
             else:
-                memory[op[1]] = op[2]
+                memory[a] = b
+        del j[mark:]
 
     def end(self) -> None:
         """Stop journaling (keeps the current state)."""

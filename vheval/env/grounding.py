@@ -22,6 +22,7 @@ from dataclasses import dataclass, replace
 from types import MappingProxyType
 from typing import Literal
 
+from vheval._frozen import fast_init
 from vheval.env.graph import EnvGraph
 from vheval.env.semantics import IdMode, check_id_mode
 from vheval.program.model import ObjectRef, Program, Step
@@ -42,6 +43,7 @@ ROOM_EQUIVALENCE: Mapping[str, tuple[str, ...]] = MappingProxyType({
 Equivalence = Mapping[str, Sequence[str]]
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class GroundingResult:
     """A program with graph ids filled in, and what grounding found."""

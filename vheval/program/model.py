@@ -52,6 +52,7 @@ class Step:
     """1-based source line (0 when built in code); not part of equality."""
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class ParseProblem:
     """A line the parser could not read as written (data, not an exception)."""
@@ -77,6 +78,7 @@ class ParseProblem:
         return self.category != "warning"
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class Program:
     """A parsed program: the readable steps plus every problem met while reading."""
