@@ -78,3 +78,16 @@ def test_results_carry_the_reference_step_texts(scene_graphs: dict[int, dict[str
     assert isinstance(res, ExecutionResult) and res.first_failed_step == 2
     with pytest.raises(dataclasses.FrozenInstanceError):
         res.executable = True  # type: ignore[misc]
+
+
+def test_in_file_order_is_the_pass_over_every_node(scene_graphs: dict[int, dict[str, Any]]
+                                                   ) -> None:
+    import random
+
+    g = EnvGraph.from_dict(scene_graphs[2])
+    rng = random.Random(0)
+    ids = list(g.nodes)
+    for k in (0, 1, 5, 40, len(ids)):
+        chosen = set(rng.sample(ids, k))
+        assert g.in_file_order(chosen) == [n for n in g.nodes if n in chosen]
+    assert g.copy().in_file_order(set(ids[:3])) == ids[:3]

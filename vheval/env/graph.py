@@ -179,6 +179,7 @@ class EnvGraph:
         "_in",
         "_journal",
         "_memory",
+        "_node_pos",
         "_out",
         "_states",
         "by_class",
@@ -201,6 +202,7 @@ class EnvGraph:
         self._memory: dict[Any, Any] = {}
         self._journal: list[Change] | None = None
         self._body_parts: tuple[int, ...] | None = None
+        self._node_pos: dict[int, int] | None = None
         self._base_edges: tuple[tuple[int, str, int], ...] | None = None
         self._base_index: dict[tuple[int, str], tuple[int, ...]] | None = None
         self._base_lazy: BaseTargets | None = None
@@ -352,6 +354,7 @@ class EnvGraph:
         g._memory = dict(self._memory)
         g._journal = None
         g._body_parts = self._body_parts
+        g._node_pos = self._node_pos
         g._base_edges = self._base_edges
         g._base_index = self._base_index
         g._base_lazy = self._base_lazy
@@ -364,6 +367,14 @@ class EnvGraph:
             self._body_parts = tuple(nid for nid, n in self.nodes.items()
                                      if "BODY_PART" in n.properties)
         return self._body_parts
+
+    def in_file_order(self, ids: Iterable[int]) -> list[int]:
+        """``ids`` (nodes) in the graph's node order: ``[k for k in nodes if k in ids]`` without
+        the pass over every node (positions are static node data: computed once)."""
+        pos = self._node_pos
+        if pos is None:
+            pos = self._node_pos = {nid: i for i, nid in enumerate(self.nodes)}
+        return sorted(ids, key=pos.__getitem__)
 
     def base_index(self) -> dict[tuple[int, str], tuple[int, ...]]:
         """``(from, relation) -> targets`` of the loaded graph in file order (the reference's

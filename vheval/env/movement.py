@@ -128,14 +128,14 @@ def walk_effect(ctx: StepContext, n: int, nr: int) -> None:
         if "CAN_OPEN" in ctx.props(n):
             ref.query_relation("INSIDE")  # ObjectInsideNode reads every node's INSIDE set
             inside = g.inc(n, "INSIDE")
-            for k in [k for k in g.nodes if k in inside]:
+            for k in g.in_file_order(inside):
                 ctx.close_both(c, k)
         for s in list(ref.query(n, "ON")):
             ctx.close_both(c, s)
     elif "SURFACES" in ctx.props(n):
         ref.query_relation("ON")  # ObjectOnNode reads every node's ON set
         on = g.inc(n, "ON")
-        for k in [k for k in g.nodes if k in on]:
+        for k in g.in_file_order(on):
             ctx.close_both(c, k)
 
 
