@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from operator import itemgetter
 from typing import Any
 
+from vheval._frozen import fast_init
 from vheval.errors import GraphError
 
 __all__ = [
@@ -54,6 +55,7 @@ Change = tuple[Any, ...]
 _MISSING = object()
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class Node:
     """Static node data (never changed by execution)."""
