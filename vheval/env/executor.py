@@ -17,15 +17,15 @@ from vheval.env.actions import ACTIONS, UNSUPPORTED
 from vheval.env.context import Failure, StepContext
 from vheval.env.goals import Goal
 from vheval.env.graph import EnvGraph
-from vheval.env.grounding import Equivalence, ground_program
+from vheval.env.grounding import Equivalence, ground_node_form, ground_program
 from vheval.env.manipulation import put_check, put_into
 from vheval.env.movement import find_effect, only_find_case, walk_check, walk_effect
 from vheval.env.preconditions import run_checks
-from vheval.env.result import ExecutionResult, StepResult
+from vheval.env.result import ExecutionResult, StepResult, step_text
 from vheval.env.rules import EFFECTS
 from vheval.env.semantics import IdMode, Semantics, check_id_mode, get_semantics
 from vheval.program.model import ObjectRef, Program, Step
-from vheval.program.parser import parse_program
+from vheval.program.parser import parse_node_ids, parse_program
 from vheval.program.verbs import ARITY
 
 __all__ = ["Simulator", "execute", "prepare", "step_text", "strict_mode"]
@@ -37,38 +37,34 @@ def strict_mode() -> bool:
     return os.environ.get("VHEVAL_STRICT", "") not in ("", "0")
 
 
-def step_text(step: Step, index: int) -> str:
-    """The reference's line form, ``[VERB] <name> (id) ... [k]`` (k 1-based)."""
-    parts = [f"[{step.action}]"]
-    for ref in step.args:
-        num = ref.graph_id if ref.graph_id is not None else ref.script_id
-        parts.append(f"<{ref.name}> ({'' if num is None else num})")
-    parts.append(f"[{index + 1}]")
-    return " ".join(parts)
-
-
 def _resolve(ctx: StepContext, step: Step, spec_resolve: str) -> list[int]:
     """Argument node ids, or raise Failure (hallucinated / not found)."""
     ids: list[int] = []
     g = ctx.graph
+    nodes = g.nodes
+    bound = spec_resolve == "bound" and ctx.sem.binding
     for ref in step.args:
         nid = ref.graph_id
-        num = nid if nid is not None else ref.script_id
-        shown = f"<{ref.name}> ({'' if num is None else num})"
         if nid is None:
-            raise Failure("hallucinated_object", f"{shown} is not in the scene "
+            raise Failure("hallucinated_object", f"{_shown(ref)} is not in the scene "
                           f"(no node of class {ref.name!r})")
-        if spec_resolve == "bound" and ctx.sem.binding:
+        if bound:
             if g.memory(("bind", ref.name, nid)) is None:
-                cat = "precondition:not_found" if nid in g.nodes else "hallucinated_object"
-                raise Failure(cat, f"{shown} cannot be found")
-        elif nid not in g.nodes:
+                cat = "precondition:not_found" if nid in nodes else "hallucinated_object"
+                raise Failure(cat, f"{_shown(ref)} cannot be found")
+        elif nid not in nodes:
             if spec_resolve == "direct":
-                raise Failure("hallucinated_object", f"{shown} is not in the scene "
+                raise Failure("hallucinated_object", f"{_shown(ref)} is not in the scene "
                               "(no graph node with that id)")
-            raise Failure("hallucinated_object", f"{shown} cannot be found")
+            raise Failure("hallucinated_object", f"{_shown(ref)} cannot be found")
         ids.append(nid)
     return ids
+
+
+def _shown(ref: ObjectRef) -> str:
+    """A reference as messages print it: ``<name> (id)``."""
+    num = ref.graph_id if ref.graph_id is not None else ref.script_id
+    return f"<{ref.name}> ({'' if num is None else num})"
 
 
 def _walk(ctx: StepContext, step: Step) -> None:
@@ -181,6 +177,9 @@ def prepare(program: Program | str, g: EnvGraph, equivalence: Equivalence | None
             id_mode: IdMode | str = "node") -> tuple[Program, tuple[str, ...]]:
     """Parse (leniently) and ground a program for execution; returns it and grounding warnings."""
     if not isinstance(program, Program):
+        if id_mode == "node":  # read bare ids as node ids while parsing (same program)
+            gr = ground_node_form(parse_node_ids(program), g, equivalence)
+            return gr.program, gr.warnings
         program = parse_program(program)
     gr = ground_program(program, g, equivalence=equivalence, id_mode=id_mode)
     return gr.program, gr.warnings
@@ -266,8 +265,8 @@ def execute(
                                               ctx.messages[-1] if ctx.messages else f.message))
                     g.rollback(before)
                     break
-                records.append(StepResult(i, step_text(step, i), True, None, note,
-                                          g.journal_since(before), tuple(ids)))
+                records.append(StepResult(i, None, True, None, note, g.journal_since(before),
+                                          tuple(ids), step))
                 n_executed += 1
         except Exception as exc:
             if strict_mode():  # the test suite: a bug fails the test, never scores a model

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from operator import itemgetter
 from typing import Any
 
+from vheval._frozen import fast_init
 from vheval.errors import GraphError
 
 __all__ = [
@@ -54,6 +55,7 @@ Change = tuple[Any, ...]
 _MISSING = object()
 
 
+@fast_init
 @dataclass(frozen=True, slots=True)
 class Node:
     """Static node data (never changed by execution)."""
@@ -171,6 +173,7 @@ class EnvGraph:
     __slots__ = (
         "_base_edges",
         "_base_index",
+        "_base_lazy",
         "_body_parts",
         "_by_from",
         "_by_to",
@@ -178,6 +181,7 @@ class EnvGraph:
         "_in",
         "_journal",
         "_memory",
+        "_node_pos",
         "_out",
         "_states",
         "by_class",
@@ -200,8 +204,10 @@ class EnvGraph:
         self._memory: dict[Any, Any] = {}
         self._journal: list[Change] | None = None
         self._body_parts: tuple[int, ...] | None = None
+        self._node_pos: dict[int, int] | None = None
         self._base_edges: tuple[tuple[int, str, int], ...] | None = None
         self._base_index: dict[tuple[int, str], tuple[int, ...]] | None = None
+        self._base_lazy: BaseTargets | None = None
 
     # ------------------------------------------------------------------ loading
     @classmethod
@@ -350,8 +356,10 @@ class EnvGraph:
         g._memory = dict(self._memory)
         g._journal = None
         g._body_parts = self._body_parts
+        g._node_pos = self._node_pos
         g._base_edges = self._base_edges
         g._base_index = self._base_index
+        g._base_lazy = self._base_lazy
         return g
 
     # ------------------------------------------------------------------ queries
@@ -361,6 +369,14 @@ class EnvGraph:
             self._body_parts = tuple(nid for nid, n in self.nodes.items()
                                      if "BODY_PART" in n.properties)
         return self._body_parts
+
+    def in_file_order(self, ids: Iterable[int]) -> list[int]:
+        """``ids`` (nodes) in the graph's node order: ``[k for k in nodes if k in ids]`` without
+        the pass over every node (positions are static node data: computed once)."""
+        pos = self._node_pos
+        if pos is None:
+            pos = self._node_pos = {nid: i for i, nid in enumerate(self.nodes)}
+        return sorted(ids, key=pos.__getitem__)
 
     def base_index(self) -> dict[tuple[int, str], tuple[int, ...]]:
         """``(from, relation) -> targets`` of the loaded graph in file order (the reference's
@@ -382,7 +398,19 @@ class EnvGraph:
 
     def base_targets(self, nid: int, rel: str) -> tuple[int, ...]:
         """Targets of ``nid -rel->`` in the loaded graph, in file order."""
-        return self.base_index().get((nid, rel), ())
+        return self.base_lookup()[nid, rel]
+
+    def base_lookup(self) -> BaseTargets:
+        """:meth:`base_index` built per node on first use: ``lookup[nid, rel]`` is the file-order
+        targets tuple (``()`` when there are none); index it, never ``.get`` it (static; shared by
+        copies). A batch touches a few nodes of a graph's ~280, so this skips most of the work."""
+        lazy = self._base_lazy
+        if lazy is None:
+            if self._base_edges is None:  # a constructor that skipped _build: set order unknown
+                raise RuntimeError("EnvGraph has no file-order base edges (_base_edges); "
+                                   "build it with EnvGraph.from_dict")
+            lazy = self._base_lazy = BaseTargets(self._by_from)
+        return lazy
 
     def has_node(self, nid: int) -> bool:
         """True when ``nid`` is a node."""
@@ -486,17 +514,49 @@ class EnvGraph:
 
     def add_edge(self, f: int, rel: str, t: int) -> None:
         """Add a directed edge (no-op when present)."""
-        if self._add(f, rel, t):
-            j = self._journal
-            if j is not None:
-                j.append(("+", f, rel, t))
+        key = (f, rel, t)
+        edges = self._edges
+        if key in edges:
+            return
+        out = self._out.get(f)  # :meth:`_add`, inlined (the executor's hottest call)
+        if out is None:
+            out = self._index(f, self._out, self._by_from, _FROM, _TO)
+        inc = self._in.get(t)
+        if inc is None:
+            inc = self._index(t, self._in, self._by_to, _TO, _FROM)
+        edges[key] = None
+        s = out.get(rel)
+        if s is None:
+            out[rel] = {t}
+        else:
+            s.add(t)
+        s = inc.get(rel)
+        if s is None:
+            inc[rel] = {f}
+        else:
+            s.add(f)
+        j = self._journal
+        if j is not None:
+            j.append(("+", f, rel, t))
 
     def remove_edge(self, f: int, rel: str, t: int) -> None:
         """Remove a directed edge (no-op when absent)."""
-        if self._remove(f, rel, t):
-            j = self._journal
-            if j is not None:
-                j.append(("-", f, rel, t))
+        key = (f, rel, t)
+        edges = self._edges
+        if key not in edges:
+            return
+        out = self._out.get(f)  # :meth:`_remove`, inlined
+        if out is None:
+            out = self._index(f, self._out, self._by_from, _FROM, _TO)
+        inc = self._in.get(t)
+        if inc is None:
+            inc = self._index(t, self._in, self._by_to, _TO, _FROM)
+        del edges[key]
+        out[rel].discard(t)  # the edge existed, so both sets do
+        inc[rel].discard(f)
+        j = self._journal
+        if j is not None:
+            j.append(("-", f, rel, t))
 
     def set_states(self, nid: int, new: Iterable[str]) -> None:
         """Replace a node's state set."""
@@ -543,20 +603,21 @@ class EnvGraph:
         j = self._journal
         if j is None:
             return
+        if len(j) <= mark:
+            return
         add, remove, states, memory = self._add, self._remove, self._states, self._memory
-        while len(j) > mark:
-            op = j.pop()
-            kind = op[0]
+        for kind, a, b, c in reversed(j[mark:]):  # newest first
             if kind == "+":
-                remove(op[1], op[2], op[3])
+                remove(a, b, c)
             elif kind == "-":
-                add(op[1], op[2], op[3])
+                add(a, b, c)
             elif kind == "s":
-                states[op[1]] = op[2]
-            elif op[2] is None:
-                memory.pop(op[1], None)
+                states[a] = b
+            elif b is None:
+                memory.pop(a, None)
             else:
-                memory[op[1]] = op[2]
+                memory[a] = b
+        del j[mark:]
 
     def end(self) -> None:
         """Stop journaling (keeps the current state)."""
@@ -577,3 +638,40 @@ class EnvGraph:
 
 
 _EMPTY: set[int] = set()
+
+
+class BaseTargets(dict[tuple[int, str], tuple[int, ...]]):
+    """``(from, relation) -> targets`` of the loaded graph in file order, filled one node at a
+    time on the first lookup of any of its keys (:meth:`EnvGraph.base_lookup`).
+
+    A node's entries come from the edges sorted by ``from`` with a stable sort (the file's
+    deduplicated edges), so within a node they keep file order: the same tuples as
+    :meth:`EnvGraph.base_index`. Keys with no target read as ``()``."""
+
+    __slots__ = ("_by_from", "_filled")
+
+    def __init__(self, by_from: list[tuple[int, str, int]]) -> None:
+        super().__init__()
+        self._by_from = by_from
+        self._filled: set[int] = set()
+
+    def __missing__(self, key: tuple[int, str]) -> tuple[int, ...]:
+        nid = key[0]
+        if nid not in self._filled:
+            self._filled.add(nid)
+            by = self._by_from
+            lo = bisect_left(by, nid, key=_FROM)
+            hi = bisect_right(by, nid, lo=lo, key=_FROM)
+            lists: dict[str, list[int]] = {}
+            for _, r, t in by[lo:hi]:
+                got = lists.get(r)
+                if got is None:
+                    lists[r] = [t]
+                else:
+                    got.append(t)
+            for r, ts in lists.items():
+                self[nid, r] = tuple(ts)
+            if key in self:
+                return dict.__getitem__(self, key)
+        self[key] = ()
+        return ()

@@ -36,7 +36,7 @@ class RefSets:
 
     def __init__(self, graph: EnvGraph, *, deep_copy: bool, reads_all: bool) -> None:
         self._graph = graph
-        self._base = graph.base_index()
+        self._base = graph.base_lookup()
         self._journal: list[Any] = graph.open_journal()
         self._pos = len(self._journal)
         self._sets: dict[Key, set[int]] = {}
@@ -58,14 +58,14 @@ class RefSets:
         if len(j) <= pos:
             return
         self._pos = len(j)
-        base_get = self._base.get
+        base = self._base
         sets_get = self._sets.get
         unsettle = self._settled.discard
         for kind, f, r, t in j[pos:]:
             if kind == "+":
                 key = (f, r)
                 unsettle(key)
-                if t in base_get(key, ()):
+                if t in base[key]:
                     continue
                 s = sets_get(key)
                 if s is None:
@@ -76,7 +76,7 @@ class RefSets:
                 key = (f, r)
                 unsettle(key)
                 s = sets_get(key)
-                if s is not None and t not in base_get(key, ()):
+                if s is not None and t not in base[key]:
                     s.discard(t)
 
     def resync(self) -> None:
@@ -88,7 +88,7 @@ class RefSets:
         key = (f, rel)
         if key in self._settled:
             return s
-        base = self._base.get(key, ())
+        base = self._base[key]
         removed: set[int] | frozenset[int] = _EMPTY
         if base:
             s.update(base)
@@ -103,11 +103,12 @@ class RefSets:
         """The reference's ``get_nodes_from(f, rel)``: the set it iterates (do not mutate).
 
         Mutates the stored set the way the reference does (a fresh set when none is stored)."""
-        self.sync()
+        if len(self._journal) > self._pos:
+            self.sync()
         s = self._sets.get((f, rel))
         if s is not None:
             return self._read(s, f, rel)
-        base = self._base.get((f, rel), ())
+        base = self._base[f, rel]
         if len(base) < 2:  # a fresh set of at most one member: its order is trivial
             if base and base[0] in self._graph.out(f, rel):
                 return {base[0]}
@@ -117,7 +118,8 @@ class RefSets:
     def touch(self, f: int, rel: str) -> None:
         """A ``get_nodes_from`` whose order is not used (membership is read from the graph):
         only a stored set changes, so keys without one cost a lookup."""
-        self.sync()
+        if len(self._journal) > self._pos:
+            self.sync()
         s = self._sets.get((f, rel))
         if s is not None:
             self._read(s, f, rel)
@@ -145,14 +147,11 @@ class RefSets:
     def change_state(self) -> None:
         """The step's ``change_state`` (``vh-current``: ``copy.deepcopy`` rebuilds each stored
         set from its iteration order, as ``set(list(s))`` does)."""
-        self.sync()
-        if self.deep_copy:
-            sets = self._sets
-            for k, s in sets.items():
-                if s:
-                    sets[k] = set(tuple(s))  # noqa: C414 - set(s) copies the table, deepcopy does not
-                else:
-                    sets[k] = set()
+        if len(self._journal) > self._pos:
+            self.sync()
+        if self.deep_copy and self._sets:
+            # set(s) would copy the table; deepcopy rebuilds it from the iteration order
+            self._sets = {k: set(tuple(s)) for k, s in self._sets.items()}  # noqa: C414
 
     def step_start(self) -> None:
         """Before each step (``vh-dataset``: ``execute``'s ``to_dict`` snapshot)."""
