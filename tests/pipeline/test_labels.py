@@ -6,7 +6,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from vheval.pipeline.labels import run_labels
+from vheval.pipeline.labels import apm_regime, run_labels
 
 
 @dataclass
@@ -53,3 +53,11 @@ def test_regime_combines_the_sum_and_the_apm(tmp_path: Path) -> None:
     # a baseline APM behind a trained SUM says whose regime it is (issue 13 §2)
     assert run_labels(None, None, _Baseline(), sum_tuned) == ("none", "fine-tuned SUM")
     assert run_labels(None, None, _Baseline(), _Baseline()) == ("none", "n/a")
+
+
+def test_apm_regime_is_the_apm_part_of_a_combined_label() -> None:
+    assert apm_regime("fine-tuned SUM, untrained (random init) APM") == "untrained (random init)"
+    assert apm_regime("zero-shot SUM, fine-tuned APM, latent coupling") == (
+        "fine-tuned, latent coupling")
+    for same in ("fine-tuned", "fine-tuned SUM", "n/a", "SUM trained through bart"):
+        assert apm_regime(same) == same

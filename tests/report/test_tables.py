@@ -238,14 +238,26 @@ def test_zero_shot_table_compares_trained_apms_only(make_run) -> None:
     runs = [make_run("gold", sum="blip", apm="gold", regime="fine-tuned SUM", seed=1),
             make_run("retr", sum="blip", apm="retrieval", regime="fine-tuned SUM", seed=2),
             make_run("ft", sum="blip", apm="bart=ck/il", regime="fine-tuned", seed=3),
-            make_run("un", sum="blip", apm="bart=ck/un", regime=UNTRAINED, seed=4)]
+            make_run("un", sum="blip", apm="bart=ck/un",
+                     regime=f"fine-tuned SUM, {UNTRAINED} APM", seed=4)]
     t5 = next(t for t in build_tables(load_frame(runs)).tables
               if t.id == "table5_zero_shot_exec")
     assert [r.label for r in t5.blocks[0].rows] == ["bart (il)", "bart (un)"]
+    # columns are the APM's own regime (the SUM is the column group)
     assert [c.label for c in t5.columns] == [UNTRAINED, "fine-tuned"]
     assert "left out" in t5.caption
     only_ft = build_tables(load_frame(runs[:3])).skipped
     assert ("table5_zero_shot_exec", "one regime only (fine-tuned): nothing to compare") in only_ft
+
+
+def test_success_captions_say_what_an_unknown_goal_counts_as(make_run) -> None:
+    runs = [make_run("ft", sum="blip", apm="bart=ck/il", seed=3),
+            make_run("un", sum="blip", apm="bart=ck/un", regime=UNTRAINED, seed=4)]
+    tables = {t.id: t for t in build_tables(load_frame(runs)).tables}
+    for tid in ("table4_success_methods", "table4_success_objectives",
+                "table5_zero_shot_success"):
+        assert "goal is unknown" in tables[tid].caption, tid
+    assert "goal is unknown" not in tables["table5_zero_shot_exec"].caption
 
 
 def test_markdown_escapes_and_marks(hand_table: Table) -> None:

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from typing import Any
 
-__all__ = ["run_labels"]
+__all__ = ["apm_regime", "run_labels"]
 
 
 def _card(model: Any) -> dict[str, Any] | None:
@@ -59,3 +59,14 @@ def run_labels(objective: str | None, regime: str | None, predictor: Any,
     if sum_reg is None or apm_reg is None or sum_reg == apm_reg:
         return obj, (apm_reg or sum_reg or "n/a") + suffix
     return obj, f"{sum_reg} SUM, {apm_reg} APM{suffix}"
+
+
+def apm_regime(regime: str) -> str:
+    """The APM's part of a :func:`run_labels` regime (``"fine-tuned SUM, untrained (random
+    init) APM"`` -> ``"untrained (random init)"``); a label naming one regime for both modules
+    unchanged. Tables that already group by SUM compare APMs by this."""
+    _sum, sep, tail = regime.partition(" SUM, ")
+    if not sep:
+        return regime
+    apm, sep, coupling = tail.partition(" APM")
+    return f"{apm}{coupling}" if sep else regime

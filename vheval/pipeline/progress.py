@@ -161,7 +161,8 @@ def summary_table(scores: Mapping[str, Any], *, title: str = "") -> Table:
     table = Table(title=title or None, show_lines=False,
                   caption=f"x100; program metrics: APM vs gold; SUM: captions vs {ref_note}; "
                   "CIDEr per env; Average = unweighted mean over environments (as in the "
-                  "tables); all (pooled) = every episode counted once")
+                  "tables); all (pooled) = every episode counted once; Success: an episode "
+                  "with no known goal counts as not successful (as in the tables)")
     table.add_column("env")
     table.add_column("n", justify="right")
     for target, metric, label in columns:

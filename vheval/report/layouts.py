@@ -17,6 +17,7 @@ from typing import Literal
 
 import pandas as pd
 
+from vheval.pipeline.labels import apm_regime
 from vheval.report.frame import CONFIG_FIELDS
 from vheval.report.table import DDOF, Block, Cell, Column, Row, Table, highlight, make_cell
 
@@ -55,6 +56,12 @@ _BASELINE_APMS = {"retrieval"}
 #: regimes in column order; "untrained (random init)" is a model that never saw an optimiser
 #: step, "zero-shot" a pretrained checkpoint used without fine-tuning
 UNTRAINED = "untrained (random init)"
+#: what every success-rate caption says about its denominator (metrics/execution.py)
+SUCCESS_NOTE = ("Every episode counts: one whose goal is unknown (no EAI goal specification and "
+                "no final graph to derive one from) counts as not successful, in every row "
+                "alike, so the gold program's row is the share of episodes with a known goal. "
+                "Success is judged on the state where execution stopped, as EAI's evaluation "
+                "does.")
 _REGIME_ORDER = {UNTRAINED: 0, "zero-shot": 1, "fine-tuned": 2}
 
 
@@ -405,7 +412,8 @@ def table4_methods(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
     blocks = highlight([Block(None, tuple(rows))], columns, top_rows="none")
     return Table(
         "table4_success_methods", "Success rate, in-distribution vs novel tasks",
-        _caption("Episode success rate per method.", sel, averaged=True, blocks=blocks),
+        _caption(f"Episode success rate per method. {SUCCESS_NOTE}", sel, averaged=True,
+                 blocks=blocks),
         None, _header(fields), tuple(columns), blocks,
     )
 
@@ -426,7 +434,7 @@ def table4_objectives(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
     blocks = highlight([_pivot_block(sel, row_fields, columns, avg)], columns, top_rows="none")
     return Table(
         "table4_success_objectives", "Success rate per configuration, objective and split",
-        _caption("Episode success rate.", sel, averaged=True, blocks=blocks),
+        _caption(f"Episode success rate. {SUCCESS_NOTE}", sel, averaged=True, blocks=blocks),
         None, _header(row_fields), tuple(columns), blocks,
     )
 
@@ -453,7 +461,9 @@ def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
     # regimes compare trained APMs: a gold / retrieval row has no regime of its own (its label
     # would be the SUM's), so it is left out rather than shown under a regime it does not have
     sel = _exec(frame, metric)
-    sel = sel[~sel["apm"].map(_apm_is_context)]
+    sel = sel[~sel["apm"].map(_apm_is_context)].copy()
+    # columns are grouped by SUM already: each column is the APM's own regime
+    sel["regime"] = sel["regime"].map(apm_regime)
     regimes = set(sel["regime"])
     if not regimes & {UNTRAINED, "zero-shot", "fine-tuned"}:
         return f"no trained APM with regime '{UNTRAINED}', 'zero-shot' or 'fine-tuned'"
@@ -467,14 +477,19 @@ def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
     avg = _seed_cells(env_mean(sel), [*row_fields, "sum", "regime"], decimals)
     blocks = highlight([_pivot_block(sel, row_fields, columns, avg)], columns, top_rows="none")
     what = METRIC_LABELS[metric]
+    if metric == "success":
+        what_note = f"{what}. {SUCCESS_NOTE}"
+    else:
+        what_note = f"{what}."
     first = " / ".join(r for r in order if r != "fine-tuned" and r in _REGIME_ORDER) or "other"
     return Table(
         f"table5_zero_shot_{'exec' if metric == 'exec_rate' else metric}",
         f"{first[0].upper() + first[1:]} vs fine-tuned: {what.lower()}",
-        _caption(f"{what}, columns grouped by SUM. Regimes come from the checkpoints' training "
-                 f"cards: '{UNTRAINED}' is a model no optimiser step touched, 'zero-shot' a "
-                 "pretrained checkpoint used without fine-tuning. Reference and baseline APMs "
-                 "(gold, retrieval) have no regime and are left out.", sel, averaged=True,
+        _caption(f"{what_note} Columns grouped by SUM; each column is the APM's regime, from "
+                 f"its checkpoint's training card: '{UNTRAINED}' is a model no optimiser step "
+                 "touched, 'zero-shot' a pretrained checkpoint used without fine-tuning. "
+                 "Reference and baseline APMs (gold, retrieval) have no regime and are left "
+                 "out.", sel, averaged=True,
                  blocks=blocks),
         None, _header(row_fields), tuple(columns), blocks,
     )
