@@ -91,3 +91,28 @@ def test_in_file_order_is_the_pass_over_every_node(scene_graphs: dict[int, dict[
         chosen = set(rng.sample(ids, k))
         assert g.in_file_order(chosen) == [n for n in g.nodes if n in chosen]
     assert g.copy().in_file_order(set(ids[:3])) == ids[:3]
+
+
+def test_plain_line_memo_gives_the_fresh_reading() -> None:
+    """A line read from the parser's memo is the Step a fresh read gives (line numbers are each
+    program's own), in both id readings; the memo stays bounded."""
+    from vheval.program import parser
+
+    text = ("[WALK] <kitchen> (11)\n[GRAB] <Cup> (3.7)\n  [PUTBACK] <cup> (3) <table> (9)\n"
+            "[WALK] <kitchen> (11)\n[SIT] <chair> (x)\n[FOO] <a> (1)\n[walk] <Living Room> (2)")
+    for read in (parser.parse_node_ids, parser.parse_program):
+        for memo in parser._PLAIN_MEMO:
+            memo.clear()
+        fresh = read(text)
+        again = read("\n" + text)  # every line one further down, read from the memo
+        assert fresh.problems  # the rejected lines take the general path, memo or not
+        assert [(p.reason, p.category, p.step_index) for p in again.problems] == [
+            (p.reason, p.category, p.step_index) for p in fresh.problems]
+        assert [(s.action, s.args) for s in again.steps] == [(s.action, s.args)
+                                                            for s in fresh.steps]
+        assert [s.line for s in again.steps] == [s.line + 1 for s in fresh.steps]
+        assert read(text) == fresh
+    memo = parser._PLAIN_MEMO[True]
+    for i in range(parser._PLAIN_MEMO_MAX + 10):
+        parser.parse_node_ids(f"[WALK] <kitchen> ({i})")
+    assert 0 < len(memo) <= parser._PLAIN_MEMO_MAX

@@ -101,9 +101,22 @@ def _ref(name: str, script_id: int | None, graph_id: int | None, node_ids: bool)
     return ObjectRef(name, script_id, graph_id)
 
 
+_PLAIN_MEMO: tuple[dict[str, tuple[str, tuple[ObjectRef, ...]]], ...] = ({}, {})
+"""Plain lines already read, per ``node_ids`` (False, True): line -> (verb, arguments). The
+reading of a line is a pure function of its text and ObjectRefs are immutable, so a repeated
+line (most of a batch: ``[WALK] <kitchen> (11)`` recurs across programs) skips the regex and
+the ObjectRef construction; each Step is still built with its own line number."""
+_PLAIN_MEMO_MAX = 4096
+"""Each memo is emptied when it reaches this many lines (bounded memory on any input)."""
+
+
 def _strict_step(stripped: str, lineno: int = 0, node_ids: bool = False) -> Step:
     """Parse one stripped candidate line exactly as the reference does, or raise _Reject
     (its column counted from the start of ``stripped``)."""
+    memo = _PLAIN_MEMO[node_ids]
+    hit = memo.get(stripped)
+    if hit is not None:
+        return Step(hit[0], hit[1], lineno)
     fm = _PLAIN_LINE.fullmatch(stripped)
     if fm is not None:
         verb = canonical_verb(fm.group(1).upper())
@@ -126,6 +139,9 @@ def _strict_step(stripped: str, lineno: int = 0, node_ids: bool = False) -> Step
                     refs = (r1, _ref(n2.lower().replace(" ", "_"), int(s2),
                                      None if g2 is None else int(g2), node_ids))
             if len(refs) == ARITY[verb]:
+                if len(memo) >= _PLAIN_MEMO_MAX:
+                    memo.clear()
+                memo[stripped] = (verb, refs)
                 return Step(verb, refs, lineno)
     m = _VERB.match(stripped)
     if m is None:
