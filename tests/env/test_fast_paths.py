@@ -116,3 +116,6 @@ def test_plain_line_memo_gives_the_fresh_reading() -> None:
     for i in range(parser._PLAIN_MEMO_MAX + 10):
         parser.parse_node_ids(f"[WALK] <kitchen> ({i})")
     assert 0 < len(memo) <= parser._PLAIN_MEMO_MAX
+    long_line = "[WALK] <" + "k" * parser._PLAIN_MEMO_LINE + "> (1)"
+    assert parser.parse_node_ids(long_line).steps[0].args[0].name == "k" * parser._PLAIN_MEMO_LINE
+    assert long_line not in memo  # long lines are read, never kept

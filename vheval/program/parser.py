@@ -108,6 +108,9 @@ line (most of a batch: ``[WALK] <kitchen> (11)`` recurs across programs) skips t
 the ObjectRef construction; each Step is still built with its own line number."""
 _PLAIN_MEMO_MAX = 4096
 """Each memo is emptied when it reaches this many lines (bounded memory on any input)."""
+_PLAIN_MEMO_LINE = 256
+"""Only lines up to this many characters are kept (a hostile batch of long distinct lines
+must not pin 4096 of them in memory)."""
 
 
 def _strict_step(stripped: str, lineno: int = 0, node_ids: bool = False) -> Step:
@@ -139,9 +142,10 @@ def _strict_step(stripped: str, lineno: int = 0, node_ids: bool = False) -> Step
                     refs = (r1, _ref(n2.lower().replace(" ", "_"), int(s2),
                                      None if g2 is None else int(g2), node_ids))
             if len(refs) == ARITY[verb]:
-                if len(memo) >= _PLAIN_MEMO_MAX:
-                    memo.clear()
-                memo[stripped] = (verb, refs)
+                if len(stripped) <= _PLAIN_MEMO_LINE:
+                    if len(memo) >= _PLAIN_MEMO_MAX:
+                        memo.clear()
+                    memo[stripped] = (verb, refs)
                 return Step(verb, refs, lineno)
     m = _VERB.match(stripped)
     if m is None:
