@@ -59,7 +59,8 @@ UNTRAINED = "untrained (random init)"
 #: what every success-rate caption says about its denominator (metrics/execution.py)
 SUCCESS_NOTE = ("Every episode counts: one whose goal is unknown (no EAI goal specification and "
                 "no final graph to derive one from) counts as not successful, in every row "
-                "alike, so the gold program's row is the share of episodes with a known goal. "
+                "alike (so even the gold program's row stays below 100 when some goals are "
+                "unknown). "
                 "Success is judged on the state where execution stopped, as EAI's evaluation "
                 "does.")
 _REGIME_ORDER = {UNTRAINED: 0, "zero-shot": 1, "fine-tuned": 2}
@@ -477,10 +478,7 @@ def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
     avg = _seed_cells(env_mean(sel), [*row_fields, "sum", "regime"], decimals)
     blocks = highlight([_pivot_block(sel, row_fields, columns, avg)], columns, top_rows="none")
     what = METRIC_LABELS[metric]
-    if metric == "success":
-        what_note = f"{what}. {SUCCESS_NOTE}"
-    else:
-        what_note = f"{what}."
+    what_note = f"{what}. {SUCCESS_NOTE}" if metric == "success" else f"{what}."
     first = " / ".join(r for r in order if r != "fine-tuned" and r in _REGIME_ORDER) or "other"
     return Table(
         f"table5_zero_shot_{'exec' if metric == 'exec_rate' else metric}",
