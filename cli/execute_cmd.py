@@ -10,6 +10,7 @@ import typer
 from rich.markup import escape
 from rich.table import Table
 from vheval_cli._common import DataOpt, JsonOpt, console
+from vheval_cli.fast_execute import DEFAULT_ID_MODE, DEFAULT_SEMANTICS, execute_files
 
 EquivalenceOpt = Annotated[
     Path | None,
@@ -33,26 +34,22 @@ def execute_cmd(
     input: Annotated[Path, typer.Option("--input", help="JSONL: {id, program_text, graph, goal?}.")],
     output: Annotated[Path, typer.Option("--output", help="JSONL verdicts: line k answers "
                                          "input line k (and carries \"line\": k).")],
-    semantics: SemanticsOpt = "vh-dataset",
-    id_mode: IdModeOpt = "node",
+    semantics: SemanticsOpt = DEFAULT_SEMANTICS,
+    id_mode: IdModeOpt = DEFAULT_ID_MODE,
     jobs: Annotated[int, typer.Option("--jobs", min=1, help="Worker processes.")] = 1,
     equivalence: EquivalenceOpt = None,
 ) -> None:
     """Execute programs from a JSONL file; bad lines are reported in their output line."""
-    from vheval.env.batch import execute_jsonl, load_equivalence
-
-    eq = load_equivalence(equivalence) if equivalence else None
-    s = execute_jsonl(input, output, semantics=semantics, id_mode=id_mode, jobs=jobs,
-                      equivalence=eq)
-    console.print(f"{s.n} lines: {s.n_executable} executable, {s.n_input_errors} input errors"
-                  f" ({semantics}, id mode {id_mode}) -> {output}", highlight=False, markup=False)
+    console.print(execute_files(input, output, semantics=semantics, id_mode=id_mode, jobs=jobs,
+                                equivalence=equivalence or None),
+                  highlight=False, markup=False)
 
 
 def check_cmd(
     program: Annotated[Path, typer.Argument(help="Program text file.")],
     graph: Annotated[Path, typer.Option("--graph", help="Graph JSON (bare or init_and_final).")],
-    semantics: SemanticsOpt = "vh-dataset",
-    id_mode: IdModeOpt = "node",
+    semantics: SemanticsOpt = DEFAULT_SEMANTICS,
+    id_mode: IdModeOpt = DEFAULT_ID_MODE,
     equivalence: EquivalenceOpt = None,
 ) -> None:
     """Print a step-by-step trace of one program; exit 1 when it is not executable."""

@@ -19,7 +19,11 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-__all__ = ["parse_plain", "run_if_plain"]
+__all__ = ["DEFAULT_ID_MODE", "DEFAULT_SEMANTICS", "execute_files", "parse_plain",
+           "run_if_plain"]
+
+DEFAULT_SEMANTICS = "vh-dataset"
+DEFAULT_ID_MODE = "node"
 
 _OPTIONS = frozenset({"--input", "--output", "--semantics", "--id-mode", "--jobs",
                       "--equivalence"})
@@ -58,6 +62,18 @@ def parse_plain(argv: Sequence[str]) -> dict[str, str] | None:
     return opts
 
 
+def execute_files(input: Path, output: Path, *, semantics: str, id_mode: str, jobs: int,
+                  equivalence: Path | None) -> str:
+    """Execute a JSONL batch into ``output``; the one-line summary both entry points print."""
+    from vheval.env.batch import execute_jsonl, load_equivalence
+
+    eq = load_equivalence(equivalence) if equivalence is not None else None
+    s = execute_jsonl(input, output, semantics=semantics, id_mode=id_mode, jobs=jobs,
+                      equivalence=eq)
+    return (f"{s.n} lines: {s.n_executable} executable, {s.n_input_errors} input errors"
+            f" ({semantics}, id mode {id_mode}) -> {output}")
+
+
 def run_if_plain(argv: Sequence[str]) -> int | None:
     """Run a plain ``execute`` command line (see the module doc) and return its exit code;
     None (nothing done) when it is not one."""
@@ -67,20 +83,15 @@ def run_if_plain(argv: Sequence[str]) -> int | None:
     from vheval.errors import EXIT_RUNTIME, VhevalError
 
     try:
-        from vheval.env.batch import execute_jsonl, load_equivalence
-
         eq_path = opts.get("--equivalence")
-        eq = load_equivalence(Path(eq_path)) if eq_path is not None else None
-        output = Path(opts["--output"])
-        semantics = opts.get("--semantics", "vh-dataset")
-        id_mode = opts.get("--id-mode", "node")
-        s = execute_jsonl(Path(opts["--input"]), output, semantics=semantics, id_mode=id_mode,
-                          jobs=int(opts.get("--jobs", "1")), equivalence=eq)
+        line = execute_files(Path(opts["--input"]), Path(opts["--output"]),
+                             semantics=opts.get("--semantics", DEFAULT_SEMANTICS),
+                             id_mode=opts.get("--id-mode", DEFAULT_ID_MODE),
+                             jobs=int(opts.get("--jobs", "1")),
+                             equivalence=Path(eq_path) if eq_path is not None else None)
         from rich.console import Console
 
-        Console().print(f"{s.n} lines: {s.n_executable} executable, {s.n_input_errors} input "
-                        f"errors ({semantics}, id mode {id_mode}) -> {output}",
-                        highlight=False, markup=False)
+        Console().print(line, highlight=False, markup=False)
     except VhevalError as exc:
         from vheval_cli._common import fail
 
