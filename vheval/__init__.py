@@ -8,6 +8,10 @@ from __future__ import annotations
 
 from typing import Any
 
+from vheval import _core
+
+_core.install()  # before any core module is imported: compiled, or pure Python (vheval._core)
+
 __all__ = ["__version__"]
 
 

@@ -87,7 +87,7 @@ def test_bad_input_path(tmp_path: Path, kind: str) -> None:
 
 def test_a_crash_leaves_no_output_looking_complete(tmp_path: Path, graph_file: Path,
                                                    monkeypatch: pytest.MonkeyPatch) -> None:
-    from vheval.env import batch
+    from vheval.env.result import ExecutionResult
 
     out = tmp_path / "out.jsonl"
     out.write_text("previous results\n")
@@ -97,7 +97,9 @@ def test_a_crash_leaves_no_output_looking_complete(tmp_path: Path, graph_file: P
     def boom(*a: Any, **k: Any) -> Any:
         raise RuntimeError("simulated bug")
 
-    monkeypatch.setattr(batch, "execute", boom)  # strict mode (tests): the bug propagates
+    # a bug in each run's result (not in the core, whose compiled calls no patch reaches);
+    # strict mode (tests): the bug propagates
+    monkeypatch.setattr(ExecutionResult, "to_json", boom)
     result = _execute(inp, out)
     assert result.exit_code == 3
     assert out.read_text() == "previous results\n"

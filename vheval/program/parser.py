@@ -41,6 +41,10 @@ it in one match (a speed path; any other line takes the general scan)."""
 class _Reject(Exception):
     """Internal: a candidate line the reference parser rejects."""
 
+    category: str
+    reason: str
+    column: int
+
     def __init__(self, category: str, reason: str, column: int) -> None:
         super().__init__(reason)
         self.category = category
@@ -251,9 +255,9 @@ def _parse(text: str, *, lenient: bool, node_ids: bool = False) -> Program:
         try:
             step = _strict_step(stripped, lineno, node_ids)
         except _Reject as rej:
-            rej.column += len(raw) - len(raw.lstrip())  # columns count the line's indentation
+            column = rej.column + len(raw) - len(raw.lstrip())  # count the indentation too
             problems.append(
-                ParseProblem(lineno, rej.column, rej.reason, _clip(stripped), rej.category,  # type: ignore[arg-type]
+                ParseProblem(lineno, column, rej.reason, _clip(stripped), rej.category,  # type: ignore[arg-type]
                              None if stopped else index)
             )
             stopped = True
