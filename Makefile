@@ -10,9 +10,11 @@ $(BIN)/python:
 	$(BIN)/python -m pip install -q --upgrade pip
 
 # Runtime install: library + CLI + the model back-ends the bundled default checkpoints need
-# (CPU torch 2.13.0, transformers) + Java (for the COCO caption metrics).
+# (CPU torch 2.13.0, transformers) + Java (for the COCO caption metrics) + a C compiler when
+# one can be installed (pip compiles the interpreter core with mypyc; else it installs pure Python).
 $(VENV)/.installed: $(BIN)/python pyproject.toml setup.py
 	./scripts/ensure-java.sh
+	./scripts/ensure-cc.sh $(BIN)/python
 	$(BIN)/pip install -q -e ".[models]"
 	touch $@
 

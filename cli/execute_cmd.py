@@ -97,8 +97,11 @@ def bench_interpreter(
     peer = r.get("peer")
     table = Table("measure", "vheval", "peer", "peer / vheval",
                   title=f"interpreter: {r['programs']} programs, {r['graphs']} graphs "
-                        f"({r['semantics']}, parse included)")
-    rows = [("median ms / program (best of repeats)", "median_ms_per_program"),
+                        f"({r['semantics']}, parse included; vheval core: "
+                        f"{r.get('core', '?')})")
+    rows = [("median ms / program (best of repeats, batched)", "median_ms_per_program"),
+            ("median ms / program (interleaved program by program)",
+             "median_ms_per_program_interleaved"),
             ("ms / step", "ms_per_step"), ("total ms, all programs", "total_ms"),
             ("median graph load ms (JSON + full index)", "median_graph_load_ms")]
 

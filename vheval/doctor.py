@@ -96,6 +96,19 @@ def _ray() -> Check:
                  "pip install 'vheval[ray]'")
 
 
+def _core() -> Check:
+    """Which interpreter core runs (``vheval._core``): compiled, or pure Python and why."""
+    from vheval._core import PURE_ENV, core_status
+
+    st = core_status()
+    if st["core"] == "compiled":
+        return Check("interpreter core", "ok", "compiled (mypyc)")
+    fix = ("" if PURE_ENV in st["why"] else
+           "./scripts/ensure-cc.sh && pip install -e .  (a C compiler and the Python headers)")
+    return Check("interpreter core", "optional",
+                 f"pure Python: {st['why']} (same results, slower)", fix)
+
+
 def _data(explicit: str | Path | None) -> list[Check]:
     root = data_root(explicit, must_exist=False)  # reported below, never raised
     demo = demo_root()
@@ -119,6 +132,7 @@ def diagnose(data: str | Path | None = None) -> list[Check]:
     checks += [_extra("torch", "torch"), _extra("transformers", "transformers"),
                _extra("safetensors", "safetensors"), _extra("tokenizers", "tokenizers")]
     checks.append(_ray())
+    checks.append(_core())
     checks += _data(data)
     checks.append(Check("cache dir", "ok", str(cache_dir())))
     return checks

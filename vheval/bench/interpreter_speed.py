@@ -3,12 +3,15 @@
 Both sides get the same records (the ``vh-current`` verdict records, written the EAI way with
 ``(node_id)`` ids), the same semantics (``vh-current``) and the same work (parse + execute), with
 the repeats alternating (peer, vheval, peer, vheval, ...) so drift on a shared machine hits both
-alike. Measured: per program (each program's best of ``repeats``, median and total), per step,
+alike. Measured: per program (each program's best of ``repeats``, median and total; batched, each
+side running a block of programs back to back as a batch does, and interleaved program by
+program, see :meth:`_Timings.run_block`), per step,
 graph load (as ``vheval execute`` does it, and with every node's adjacency built, the state the
 per-program timings run on) and the whole command (``vheval execute`` in a subprocess against a
 plain loop over the peer with a 16-graph LRU cache, in a subprocess, on the same JSONL input in
 a fixed shuffled order), with each command's peak RSS. Without the peer installed only vheval's
 own times are reported and every ratio is None: no constant ever stands in for a measurement.
+The result names the core that ran (``core``: ``compiled`` or ``pure``, see ``vheval._core``).
 """
 
 from __future__ import annotations
@@ -27,6 +30,7 @@ from typing import Any
 
 from vheval.env.batch import parse_graph_bytes
 from vheval.env.executor import execute
+from vheval.program.parser import clear_line_memo
 
 __all__ = ["peer_loop", "run_benchmark"]
 
@@ -93,6 +97,11 @@ def peer_loop(input_path: Path, output_path: Path, cache_size: int = 16) -> None
                                    "n_steps": v.n_steps, "error": v.error}) + "\n")
 
 
+#: graph files per block of the in-process timing (each block: its programs' repeats, one side
+#: at a time; bounds the graphs held in memory)
+BLOCK_GRAPHS = 50
+
+
 def run_benchmark(root: Path, *, repeats: int = 3, limit: int | None = None,
                   whole_command: bool = True) -> dict[str, Any]:
     """Measure vheval (and the peer, when installed) on the same records in one run.
@@ -104,6 +113,7 @@ def run_benchmark(root: Path, *, repeats: int = 3, limit: int | None = None,
         whole_command: also time the two whole commands on a JSONL of the records, twice each
             (2 x records lines) in a fixed shuffled order.
     """
+    from vheval._core import core_status
     from vheval.bench.interpreter import iter_cases
     from vheval.bench.peer import load_peer, to_node_id_form
     from vheval.errors import ConfigError
@@ -112,55 +122,115 @@ def run_benchmark(root: Path, *, repeats: int = 3, limit: int | None = None,
         peer: Any = load_peer()
     except ConfigError:
         peer = None
-    ours_ms: list[float] = []
-    peer_ms: list[float] = []
-    ours_load: list[float] = []
-    ours_lazy: list[float] = []
-    peer_load: list[float] = []
-    n_steps = 0
+    timings = _Timings()
     requests: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="vheval-bench-") as tmp:
         gdir = Path(tmp) / "graphs"
         gdir.mkdir()
+        block: list[tuple[Any, Any, list[str]]] = []
         for n_case, case in enumerate(iter_cases(root, profiles=("vh-current",))):
             if limit is not None and n_case >= limit:
                 break
             gpath = gdir / f"g{n_case}.json"
             gpath.write_bytes(case.raw)
-            t0 = time.perf_counter()
-            g = parse_graph_bytes(case.raw, gpath)  # what `vheval execute` does per graph file
-            ours_lazy.append(_ms(time.perf_counter() - t0))
-            g.index_all()  # ... plus every node's adjacency, which execute builds on first use
-            ours_load.append(_ms(time.perf_counter() - t0))
-            pg = None
-            if peer is not None:
-                t0 = time.perf_counter()
-                pg = peer.load_graph(json.loads(case.raw)["init_graph"])
-                peer_load.append(_ms(time.perf_counter() - t0))
-            for _, rec in case.records["vh-current"]:
-                text = to_node_id_form(rec["program_text"])
+            g, pg = timings.load(case.raw, gpath, peer)
+            texts = [to_node_id_form(rec["program_text"]) for _, rec in case.records["vh-current"]]
+            for text in texts:
                 requests.append({"id": f"{n_case}:{len(requests)}", "program_text": text,
                                  "graph": str(gpath)})
-                best_ours = best_peer = float("inf")
-                steps = 0
-                for _ in range(repeats):
-                    if peer is not None:
-                        t = time.perf_counter()
-                        peer.run(text, pg)
-                        best_peer = min(best_peer, time.perf_counter() - t)
-                    t = time.perf_counter()
-                    res = execute(text, g, semantics="vh-current", id_mode="node")
-                    best_ours = min(best_ours, time.perf_counter() - t)
-                    steps = max(1, len(res.steps))
-                ours_ms.append(_ms(best_ours))
-                if peer is not None:
-                    peer_ms.append(_ms(best_peer))
-                n_steps += steps
+            block.append((g, pg, texts))
+            if len(block) == BLOCK_GRAPHS:
+                timings.run_block(block, peer, repeats)
+                block = []
+        if block:
+            timings.run_block(block, peer, repeats)
         out: dict[str, Any] = {
-            "programs": len(ours_ms), "graphs": len(ours_load), "steps": n_steps,
-            "repeats": repeats, "peer": "virtualhome-eval 0.1.1" if peer is not None else None,
+            "programs": len(timings.ours), "graphs": len(timings.ours_load),
+            "steps": timings.n_steps, "repeats": repeats,
+            "peer": "virtualhome-eval 0.1.1" if peer is not None else None,
             "semantics": "vh-current", "id_mode": "node",
+            "core": core_status()["core"], "core_why": core_status()["why"],
         }
+        out.update(timings.summary())
+        if whole_command and requests:
+            out.update(_whole_command(Path(tmp), requests, peer is not None))
+    return out
+
+
+class _Timings:
+    """Per-program best times of both sides, two ways (see :meth:`run_block`), and graph loads."""
+
+    def __init__(self) -> None:
+        self.ours: list[float] = []
+        self.theirs: list[float] = []
+        self.ours_inter: list[float] = []
+        self.theirs_inter: list[float] = []
+        self.ours_load: list[float] = []
+        self.ours_lazy: list[float] = []
+        self.peer_load: list[float] = []
+        self.n_steps = 0
+
+    def load(self, raw: bytes, gpath: Path, peer: Any) -> tuple[Any, Any]:
+        t0 = time.perf_counter()
+        g = parse_graph_bytes(raw, gpath)  # what `vheval execute` does per graph file
+        self.ours_lazy.append(_ms(time.perf_counter() - t0))
+        g.index_all()  # ... plus every node's adjacency, which execute builds on first use
+        self.ours_load.append(_ms(time.perf_counter() - t0))
+        pg = None
+        if peer is not None:
+            t0 = time.perf_counter()
+            pg = peer.load_graph(json.loads(raw)["init_graph"])
+            self.peer_load.append(_ms(time.perf_counter() - t0))
+        return g, pg
+
+    def run_block(self, block: list[tuple[Any, Any, list[str]]], peer: Any, repeats: int
+                  ) -> None:
+        """Time every program of a block of graphs, best of ``repeats`` per side.
+
+        Batched (the headline): each repeat runs the peer over the whole block, then vheval
+        over it, as each runs a batch (its own caches warm; vheval's parser line memo emptied
+        before each of its passes, so the parse is timed as a batch meets it). Interleaved:
+        peer then vheval on each program in turn, so vheval's run always starts on caches the
+        peer's ~3 ms run has just flushed (the measure of earlier versions; memo emptied
+        before every vheval run)."""
+        progs = [(g, pg, t) for g, pg, texts in block for t in texts]
+        best_ours = [float("inf")] * len(progs)
+        best_peer = [float("inf")] * len(progs)
+        inter_ours = [float("inf")] * len(progs)
+        inter_peer = [float("inf")] * len(progs)
+        steps = [1] * len(progs)
+        for _ in range(repeats):
+            if peer is not None:
+                for i, (_, pg, text) in enumerate(progs):
+                    t = time.perf_counter()
+                    peer.run(text, pg)
+                    best_peer[i] = min(best_peer[i], time.perf_counter() - t)
+            clear_line_memo()
+            for i, (g, _, text) in enumerate(progs):
+                t = time.perf_counter()
+                res = execute(text, g, semantics="vh-current", id_mode="node")
+                best_ours[i] = min(best_ours[i], time.perf_counter() - t)
+                steps[i] = max(1, len(res.steps))
+        for i, (g, pg, text) in enumerate(progs):
+            for _ in range(repeats):
+                if peer is not None:
+                    t = time.perf_counter()
+                    peer.run(text, pg)
+                    inter_peer[i] = min(inter_peer[i], time.perf_counter() - t)
+                clear_line_memo()
+                t = time.perf_counter()
+                execute(text, g, semantics="vh-current", id_mode="node")
+                inter_ours[i] = min(inter_ours[i], time.perf_counter() - t)
+        self.ours += map(_ms, best_ours)
+        self.ours_inter += map(_ms, inter_ours)
+        if peer is not None:
+            self.theirs += map(_ms, best_peer)
+            self.theirs_inter += map(_ms, inter_peer)
+        self.n_steps += sum(steps)
+
+    def summary(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        n_steps = self.n_steps
 
         def side(name: str, per: list[float], load: list[float]) -> None:
             out[f"{name}_median_ms_per_program"] = statistics.median(per) if per else None
@@ -168,15 +238,19 @@ def run_benchmark(root: Path, *, repeats: int = 3, limit: int | None = None,
             out[f"{name}_ms_per_step"] = sum(per) / n_steps if per and n_steps else None
             out[f"{name}_median_graph_load_ms"] = statistics.median(load) if load else None
 
-        side("vheval", ours_ms, ours_load)
-        side("peer", peer_ms, peer_load)
-        out["vheval_median_graph_load_lazy_ms"] = (statistics.median(ours_lazy) if ours_lazy
-                                                   else None)
+        side("vheval", self.ours, self.ours_load)
+        side("peer", self.theirs, self.peer_load)
+        out["vheval_median_graph_load_lazy_ms"] = (statistics.median(self.ours_lazy)
+                                                   if self.ours_lazy else None)
         for key in ("median_ms_per_program", "total_ms", "ms_per_step", "median_graph_load_ms"):
             out[f"ratio_{key}"] = _ratio(out[f"peer_{key}"], out[f"vheval_{key}"] or 0.0)
-        if whole_command and requests:
-            out.update(_whole_command(Path(tmp), requests, peer is not None))
-    return out
+        for name, per in (("vheval", self.ours_inter), ("peer", self.theirs_inter)):
+            out[f"{name}_median_ms_per_program_interleaved"] = (statistics.median(per) if per
+                                                                else None)
+        out["ratio_median_ms_per_program_interleaved"] = _ratio(
+            out["peer_median_ms_per_program_interleaved"],
+            out["vheval_median_ms_per_program_interleaved"] or 0.0)
+        return out
 
 
 #: worker processes of the second vheval whole-command variant (the CI machine has 2 cores)

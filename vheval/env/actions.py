@@ -64,13 +64,13 @@ def _c(test: str, category: str, message: str, **kw: Any) -> Check:
     return Check(test, category, message, **kw)
 
 
-NOT_CLOSE = _c("close", "precondition:not_close", "{C} is not close to {O}")
-NOT_CLOSE_D = _c("close", "precondition:not_close", "{C} is not close to {D}", target="D")
-FREE_HAND = _c("free_hand", "precondition:hands_full", "{C} does not have a free hand")
-NOT_ENCLOSED = _c("not_enclosed", "precondition:inside_closed", "{O} is inside other closed thing")
-HOLDING = _c("holding", "precondition:not_holding", "{C} is not holding {O}")
+NOT_CLOSE: Final = _c("close", "precondition:not_close", "{C} is not close to {O}")
+NOT_CLOSE_D: Final = _c("close", "precondition:not_close", "{C} is not close to {D}", target="D")
+FREE_HAND: Final = _c("free_hand", "precondition:hands_full", "{C} does not have a free hand")
+NOT_ENCLOSED: Final = _c("not_enclosed", "precondition:inside_closed", "{O} is inside other closed thing")
+HOLDING: Final = _c("holding", "precondition:not_holding", "{C} is not holding {O}")
 
-_SQUEEZABLE = ("cleaning_solution", "tooth_paste", "shampoo", "food_peanut_butter", "dish_soap",
+_SQUEEZABLE: Final = ("cleaning_solution", "tooth_paste", "shampoo", "food_peanut_butter", "dish_soap",
                "soap", "towel", "rag", "paper", "sponge", "food_lemon", "check")
 
 
@@ -139,8 +139,8 @@ def _move(verb: str) -> ActionSpec:
     return _spec(verb, "bound", checks + (NOT_CLOSE, NOT_ENCLOSED, FREE_HAND))
 
 
-_WASH = (NOT_CLOSE,)
-_LOOK = (_c("facing", "precondition:not_facing", "{C} does not face {O}"),)
+_WASH: Final = (NOT_CLOSE,)
+_LOOK: Final = (_c("facing", "precondition:not_facing", "{C} does not face {O}"),)
 
 _ROWS: list[ActionSpec] = [
     _spec("WALK", "direct", (), "walk"),

@@ -22,7 +22,7 @@ import traceback
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Final
 
 import orjson
 
@@ -37,12 +37,12 @@ from vheval.fileio import atomic_output, check_output_path
 __all__ = ["WINDOW", "BatchSummary", "execute_jsonl", "execute_request", "load_equivalence",
            "load_graph_file", "parse_graph_bytes", "read_program_file"]
 
-_OUTPUT_KEYS = ("executable", "first_failed_step", "error_category", "error", "n_steps",
+_OUTPUT_KEYS: Final = ("executable", "first_failed_step", "error_category", "error", "n_steps",
                 "exec_rate", "success", "gcr")
-_REQUEST_KEYS = frozenset({"id", "program_text", "graph", "goal"})
-WINDOW = 4096
+_REQUEST_KEYS: Final = frozenset({"id", "program_text", "graph", "goal"})
+WINDOW: Final = 4096
 """Input lines scheduled together (graph grouping happens inside a window; bounds memory)."""
-_CACHE_SIZE = 1
+_CACHE_SIZE: Final = 1
 """Parsed graphs kept (requests are grouped by graph within a window, so one suffices; peak
 RSS grows by a parsed graph and its file bytes, ~7 MiB, per extra entry:
 docs/design/interpreter.md)."""

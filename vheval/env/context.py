@@ -52,15 +52,15 @@ class StepContext:
         nodes = g.nodes
         if nodes[nid].is_room:
             return nid
-        q = self.ref.query
-        inside = q(nid, "INSIDE")
+        ref = self.ref  # called as methods (the compiled core calls them natively)
+        inside = ref.query(nid, "INSIDE")
         if not self.sem.room_climbs:
             for r in inside:
                 if nodes[r].is_room:
                     return r
             return None
         if len(inside) > 1:
-            for r in q(nid, "INSIDE"):
+            for r in ref.query(nid, "INSIDE"):
                 if nodes[r].is_room:
                     return r
             return None
@@ -72,7 +72,7 @@ class StepContext:
             if n in seen:  # the reference loops forever on an INSIDE cycle
                 return None
             seen.add(n)
-            inside = q(n, "INSIDE")
+            inside = ref.query(n, "INSIDE")
         return None
 
     def close(self, nid: int) -> bool:
@@ -83,14 +83,12 @@ class StepContext:
         if nid in g.out(c, "CLOSE"):
             return True
         order = list(ref.query(c, "CLOSE"))
-        touch = ref.touch_synced  # reads only from here on
         on = g.out(nid, "ON")
-        out = g.out
         for k in order:
-            touch(k, "CLOSE")
-            if nid in out(k, "CLOSE"):
+            ref.touch_synced(k, "CLOSE")  # reads only from here on
+            if nid in g.out(k, "CLOSE"):
                 return True
-            touch(nid, "ON")
+            ref.touch_synced(nid, "ON")
             if k in on:
                 return True
         return False
@@ -140,8 +138,8 @@ class StepContext:
 
     def held(self) -> list[int]:
         """``_find_nodes_from(C, [HOLDS_LH, HOLDS_RH])``, in set order."""
-        q, c = self.ref.query, self.char
-        return list(q(c, "HOLDS_LH")) + list(q(c, "HOLDS_RH"))
+        ref, c = self.ref, self.char
+        return list(ref.query(c, "HOLDS_LH")) + list(ref.query(c, "HOLDS_RH"))
 
     def props(self, nid: int) -> frozenset[str]:
         return self.graph.nodes[nid].properties

@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 import traceback
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, Final
 
 from vheval.env.actions import ACTIONS, UNSUPPORTED
 from vheval.env.context import Failure, StepContext
@@ -114,9 +114,9 @@ def _putobjback(ctx: StepContext) -> None:
     put_into(ctx, ctx.obj, dest, rel)
 
 
-_CHECKED_TWICE = frozenset({"OPEN", "CLOSE"})
+_CHECKED_TWICE: Final = frozenset({"OPEN", "CLOSE"})
 
-_OWN_CHANGE_STATE = frozenset({"grab", "drop"})
+_OWN_CHANGE_STATE: Final = frozenset({"grab", "drop"})
 """Effects that read the state before the step's ``change_state`` (they call it themselves)."""
 
 

@@ -13,7 +13,7 @@ from bisect import bisect_left, bisect_right
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from operator import itemgetter
-from typing import Any
+from typing import Any, Final
 
 from vheval._frozen import fast_init
 from vheval.errors import GraphError
@@ -27,12 +27,12 @@ __all__ = [
     "Node",
 ]
 
-RELATIONS: frozenset[str] = frozenset(
+RELATIONS: Final[frozenset[str]] = frozenset(
     {"ON", "INSIDE", "BETWEEN", "CLOSE", "FACING", "HOLDS_RH", "HOLDS_LH", "SITTING"}
 )
 """Edge relations the loader accepts (SITTING: the current code's extra enum member)."""
 
-PROPERTIES: frozenset[str] = frozenset(
+PROPERTIES: Final[frozenset[str]] = frozenset(
     {
         "SURFACES", "GRABBABLE", "SITTABLE", "LIEABLE", "HANGABLE", "DRINKABLE", "EATABLE",
         "RECIPIENT", "CUTTABLE", "POURABLE", "CAN_OPEN", "HAS_SWITCH", "READABLE", "LOOKABLE",
@@ -42,7 +42,7 @@ PROPERTIES: frozenset[str] = frozenset(
 )
 """The 23 object properties of the reference enum."""
 
-STATES: frozenset[str] = frozenset(
+STATES: Final[frozenset[str]] = frozenset(
     {"CLOSED", "OPEN", "ON", "OFF", "SITTING", "DIRTY", "CLEAN", "LYING", "PLUGGED_IN",
      "PLUGGED_OUT"}
 )
@@ -52,7 +52,7 @@ Change = tuple[Any, ...]
 """One journal entry: ``("+", f, r, t)``, ``("-", f, r, t)``, ``("s", id, old, new)``,
 ``("m", key, old, new)`` (executor memory: bindings and grab origins)."""
 
-_MISSING = object()
+_MISSING: Final = object()
 
 
 @fast_init
@@ -102,12 +102,12 @@ def _upper_names(values: Any, allowed: frozenset[str], what: str, where: str) ->
     return out
 
 
-_CORE_KEYS = frozenset({"id", "class_name", "category", "properties", "states"})
+_CORE_KEYS: Final = frozenset({"id", "class_name", "category", "properties", "states"})
 """Node keys held in :class:`Node`'s own fields (the others go to ``extra``)."""
-_EDGE_FIELDS = itemgetter("from_id", "relation_type", "to_id")
-_FROM = itemgetter(0)
-_REL = itemgetter(1)
-_TO = itemgetter(2)
+_EDGE_FIELDS: Final = itemgetter("from_id", "relation_type", "to_id")
+_FROM: Final = itemgetter(0)
+_REL: Final = itemgetter(1)
+_TO: Final = itemgetter(2)
 
 
 def _edge_triples(edges_json: list[Any], nodes: Mapping[int, Node]
@@ -130,7 +130,7 @@ def _edge_triples(edges_json: list[Any], nodes: Mapping[int, Node]
     return _checked_triples(edges_json, nodes)
 
 
-_INT = frozenset({int})
+_INT: Final = frozenset({int})
 
 
 def _checked_triples(edges_json: list[Any], nodes: Mapping[int, Node]
@@ -605,12 +605,12 @@ class EnvGraph:
             return
         if len(j) <= mark:
             return
-        add, remove, states, memory = self._add, self._remove, self._states, self._memory
+        states, memory = self._states, self._memory
         for kind, a, b, c in reversed(j[mark:]):  # newest first
             if kind == "+":
-                remove(a, b, c)
+                self._remove(a, b, c)
             elif kind == "-":
-                add(a, b, c)
+                self._add(a, b, c)
             elif kind == "s":
                 states[a] = b
             elif b is None:
@@ -637,7 +637,7 @@ class EnvGraph:
                 self.set_memory(op[1], op[3])
 
 
-_EMPTY: set[int] = set()
+_EMPTY: Final[set[int]] = set()
 
 
 class BaseTargets(dict[tuple[int, str], tuple[int, ...]]):

@@ -20,7 +20,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from types import MappingProxyType
-from typing import Literal
+from typing import Final, Literal
 
 from vheval._frozen import fast_init
 from vheval.env.graph import EnvGraph
@@ -30,7 +30,7 @@ from vheval.program.model import ObjectRef, Program, Step
 __all__ = ["ROOM_EQUIVALENCE", "GroundingResult", "candidate_classes", "ground_node_form",
            "ground_program"]
 
-ROOM_EQUIVALENCE: Mapping[str, tuple[str, ...]] = MappingProxyType({
+ROOM_EQUIVALENCE: Final[Mapping[str, tuple[str, ...]]] = MappingProxyType({
     "kitchen": ("dining_room",),
     "dining_room": ("kitchen",),
     "living_room": ("home_office",),

@@ -7,7 +7,7 @@ True when the check passes, False for the row's message, or a message of its own
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Final
 
 from vheval.env.actions import ActionSpec, Check
 from vheval.env.context import Failure, StepContext
@@ -128,9 +128,9 @@ def _eatable(ctx: StepContext, n: int, arg: Any) -> bool | str:
     return "none of object on {O} is eatable"
 
 
-_SIT_LIMITS = {"couch": 4, "bed": 4, "chair": 1, "loveseat": 2, "sofa": 4, "toilet": 1,
+_SIT_LIMITS: Final = {"couch": 4, "bed": 4, "chair": 1, "loveseat": 2, "sofa": 4, "toilet": 1,
                "pianobench": 2, "bench": 2}
-_LIE_LIMITS = {"couch": 2, "bathtub": 2, "bed": 3, "loveseat": 2, "sofa": 2, "bench": 1}
+_LIE_LIMITS: Final = {"couch": 2, "bathtub": 2, "bed": 3, "loveseat": 2, "sofa": 2, "bench": 1}
 
 
 def _has_room_for(ctx: StepContext, n: int, arg: Any) -> bool:
@@ -156,7 +156,7 @@ def _faces_while_seated(ctx: StepContext, n: int, arg: Any) -> bool:
     return n in ctx.graph.out(ctx.char, "FACING")
 
 
-PREDICATES: dict[str, Pred] = {
+PREDICATES: Final[dict[str, Pred]] = {
     "close": close,
     "free_hand": free_hand,
     "not_enclosed": not_enclosed,

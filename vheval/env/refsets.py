@@ -17,15 +17,15 @@ docs/design/interpreter.md, Determinism.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Final
 
 from vheval.env.graph import EnvGraph
 
 __all__ = ["RefSets"]
 
 Key = tuple[int, str]
-_EMPTY: frozenset[int] = frozenset()
-_NONE: set[int] = set()  # the read of a key with no target (callers never mutate a read)
+_EMPTY: Final[frozenset[int]] = frozenset()
+_NONE: Final[set[int]] = set()  # the read of a key with no target (callers never mutate a read)
 
 
 class RefSets:
@@ -59,23 +59,23 @@ class RefSets:
             return
         self._pos = len(j)
         base = self._base
-        sets_get = self._sets.get
-        unsettle = self._settled.discard
+        sets = self._sets
+        settled = self._settled
         for kind, f, r, t in j[pos:]:
             if kind == "+":
                 key = (f, r)
-                unsettle(key)
+                settled.discard(key)
                 if t in base[key]:
                     continue
-                s = sets_get(key)
+                s = sets.get(key)
                 if s is None:
-                    self._sets[key] = {t}
+                    sets[key] = {t}
                 else:
                     s.add(t)
             elif kind == "-":
                 key = (f, r)
-                unsettle(key)
-                s = sets_get(key)
+                settled.discard(key)
+                s = sets.get(key)
                 if s is not None and t not in base[key]:
                     s.discard(t)
 

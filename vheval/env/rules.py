@@ -10,6 +10,7 @@ Families (each its own module): :mod:`~vheval.env.movement` (WALK/RUN/FIND),
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Final
 
 from vheval.env import manipulation, posture
 from vheval.env.actions import ActionSpec
@@ -27,7 +28,7 @@ def no_effect(ctx: StepContext, spec: ActionSpec) -> None:
     """Verbs that only check (LOOKAT, TOUCH, DRINK, ...): the state does not change."""
 
 
-EFFECTS: dict[str, Effect] = {
+EFFECTS: Final[dict[str, Effect]] = {
     "none": no_effect,
     "grab": manipulation.grab,
     "put": manipulation.put,

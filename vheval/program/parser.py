@@ -16,23 +16,24 @@ and still recovers what it can (a known verb and its ``<name> (id)`` arguments).
 from __future__ import annotations
 
 import re
+from typing import Final
 
 from vheval.errors import ProgramParseError
 from vheval.program.model import ObjectRef, ParseProblem, Program, Step
 from vheval.program.verbs import ARITY, canonical_verb
 
-__all__ = ["parse_node_ids", "parse_program", "parse_step_line"]
+__all__ = ["clear_line_memo", "parse_node_ids", "parse_program", "parse_step_line"]
 
-_LINE_SPLIT = re.compile(r"\r\n|\r|\n")
-_VERB = re.compile(r"\[(\w+)\]")
-_DOTTED = re.compile(r"(\d+)\.(\d+)")
-_DOTTED_IN_PARENS = re.compile(r"\((\d+)\.(\d+)\)")
-_LENIENT_VERB = re.compile(r"\[\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\]|(?=\s|<|$))")
-_LENIENT_ARG = re.compile(r"<\s*([^<>]*?)\s*>(?:\s*\(+\s*([^()]*?)\s*\)+)?")
-_LENIENT_ID = re.compile(r"(\d*)\.(\d+)|([+-]?\d+)")
-_MAX_TEXT = 200
-_ARG = r"[ \t]*<([^<>()]+)>[ \t]*\(([0-9]{1,18})(?:\.([0-9]{1,18}))?\)"
-_PLAIN_LINE = re.compile(rf"\[(\w+)\](?:{_ARG})?(?:{_ARG})?[ \t]*")
+_LINE_SPLIT: Final = re.compile(r"\r\n|\r|\n")
+_VERB: Final = re.compile(r"\[(\w+)\]")
+_DOTTED: Final = re.compile(r"(\d+)\.(\d+)")
+_DOTTED_IN_PARENS: Final = re.compile(r"\((\d+)\.(\d+)\)")
+_LENIENT_VERB: Final = re.compile(r"\[\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\]|(?=\s|<|$))")
+_LENIENT_ARG: Final = re.compile(r"<\s*([^<>]*?)\s*>(?:\s*\(+\s*([^()]*?)\s*\)+)?")
+_LENIENT_ID: Final = re.compile(r"(\d*)\.(\d+)|([+-]?\d+)")
+_MAX_TEXT: Final = 200
+_ARG: Final = r"[ \t]*<([^<>()]+)>[ \t]*\(([0-9]{1,18})(?:\.([0-9]{1,18}))?\)"
+_PLAIN_LINE: Final = re.compile(rf"\[(\w+)\](?:{_ARG})?(?:{_ARG})?[ \t]*")
 """A line in the plain form ``[VERB] <name> (N)`` (or ``(N.M)``), up to two arguments, nothing
 else: the reference's shortest matches are exactly these groups, so :func:`_strict_step` reads
 it in one match (a speed path; any other line takes the general scan)."""
@@ -105,16 +106,22 @@ def _ref(name: str, script_id: int | None, graph_id: int | None, node_ids: bool)
     return ObjectRef(name, script_id, graph_id)
 
 
-_PLAIN_MEMO: tuple[dict[str, tuple[str, tuple[ObjectRef, ...]]], ...] = ({}, {})
+_PLAIN_MEMO: Final[tuple[dict[str, tuple[str, tuple[ObjectRef, ...]]], ...]] = ({}, {})
 """Plain lines already read, per ``node_ids`` (False, True): line -> (verb, arguments). The
 reading of a line is a pure function of its text and ObjectRefs are immutable, so a repeated
 line (most of a batch: ``[WALK] <kitchen> (11)`` recurs across programs) skips the regex and
 the ObjectRef construction; each Step is still built with its own line number."""
-_PLAIN_MEMO_MAX = 4096
+_PLAIN_MEMO_MAX: Final = 4096
 """Each memo is emptied when it reaches this many lines (bounded memory on any input)."""
-_PLAIN_MEMO_LINE = 256
+_PLAIN_MEMO_LINE: Final = 256
 """Only lines up to this many characters are kept (a hostile batch of long distinct lines
 must not pin 4096 of them in memory)."""
+
+
+def clear_line_memo() -> None:
+    """Forget every line read so far (benchmarks time parsing from a cold memo)."""
+    for memo in _PLAIN_MEMO:
+        memo.clear()
 
 
 def _strict_step(stripped: str, lineno: int = 0, node_ids: bool = False) -> Step:
