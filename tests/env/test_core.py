@@ -78,6 +78,7 @@ def test_pure_switch_loads_every_core_module_from_source() -> None:
             "print(json.dumps([core_status()] + "
             "[importlib.import_module(m).__file__ for m in CORE_MODULES]))")
     out, err = _python(["-c", code], pure=True).communicate(timeout=120)
+    assert out, err[-2000:]
     status, *files = json.loads(out)
     assert status == {"core": "pure", "why": "VHEVAL_PURE_PYTHON=1"}
     assert len(files) == len(CORE_MODULES)
