@@ -160,4 +160,6 @@ def test_bench_without_peer_reports_own_times_and_no_ratio(monkeypatch: pytest.M
     r = run_benchmark(shared_vh, repeats=1, limit=2, whole_command=False)
     assert r["peer"] is None and r["programs"] >= 2
     assert r["vheval_median_ms_per_program"] > 0 and r["vheval_median_graph_load_ms"] > 0
+    assert r["vheval_median_ms_per_program_interleaved"] > 0
+    assert r["core"] in ("compiled", "pure") and r["core_why"]
     assert all(v is None for k, v in r.items() if k.startswith(("ratio_", "peer_")))
