@@ -46,8 +46,8 @@ def test_ci_runs_the_compiled_core() -> None:
 @pytest.mark.slow
 def test_pure_and_compiled_cores_give_identical_detailed_results(shared_vh: Path) -> None:
     """Verdicts, messages, per-step deltas, node ids, warnings and final states of 4,624 runs
-    (1036 records x 2 id modes, both profiles, and 336 generated programs x 2 profiles), in two
-    processes with the same string hash seed (state sets are sets of strings)."""
+    (the 2072 verdict records, 1036 per profile, x 2 id modes, and 240 generated programs x 2
+    profiles), in two processes with the same string hash seed (state sets hold strings)."""
     _compiled()
     args = ["-m", "tests.env.core_digest", str(shared_vh)]
     procs = [_python(args, pure=False), _python(args, pure=True)]
