@@ -240,14 +240,37 @@ def test_zero_shot_table_compares_trained_apms_only(make_run) -> None:
             make_run("ft", sum="blip", apm="bart=ck/il", regime="fine-tuned", seed=3),
             make_run("un", sum="blip", apm="bart=ck/un",
                      regime=f"fine-tuned SUM, {UNTRAINED} APM", seed=4)]
-    t5 = next(t for t in build_tables(load_frame(runs)).tables
-              if t.id == "table5_zero_shot_exec")
-    assert [r.label for r in t5.blocks[0].rows] == ["bart (il)", "bart (un)"]
-    # columns are the APM's own regime (the SUM is the column group)
-    assert [c.label for c in t5.columns] == [UNTRAINED, "fine-tuned"]
+    frame = load_frame(runs)
+    t5 = next(t for t in build_tables(frame).tables if t.id == "table5_zero_shot_exec")
+    # a row per architecture: its untrained and fine-tuned checkpoints side by side; columns
+    # are the APM's own regime with its objective (the SUM is the column group)
+    assert [r.label for r in t5.blocks[0].rows] == ["bart"]
+    assert [c.label for c in t5.columns] == [UNTRAINED, "fine-tuned (imitation)"]
+    assert {c.group for c in t5.columns} == {"blip"}
+    per_env = frame[(frame["metric"] == "exec_rate") & (frame["env"] != "all")
+                    & (frame["split"] == "all")]  # each cell: the unweighted mean over envs
+    un, ft = (float(per_env.loc[per_env["apm"] == a, "value"].mean())
+              for a in ("bart=ck/un", "bart=ck/il"))
+    cells = t5.blocks[0].rows[0].cells
+    assert (cells[0].mean, cells[1].mean) == pytest.approx((100 * un, 100 * ft))
     assert "left out" in t5.caption
+    assert "bart untrained (random init): bart (un)" in t5.caption
+    assert "bart fine-tuned (imitation): bart (il)" in t5.caption
     only_ft = build_tables(load_frame(runs[:3])).skipped
     assert ("table5_zero_shot_exec", "one regime only (fine-tuned): nothing to compare") in only_ft
+
+
+def test_zero_shot_table_keeps_a_row_per_configuration_when_cells_would_mix(make_run) -> None:
+    """Two fine-tuned imitation checkpoints of one architecture would share a cell: rows stay
+    per APM configuration rather than one cell silently averaging two models."""
+    runs = [make_run("a", sum="blip", apm="bart=ck/il-a", seed=1),
+            make_run("b", sum="blip", apm="bart=ck/il-b", seed=2),
+            make_run("un", sum="blip", apm="bart=ck/un", regime=UNTRAINED, seed=3)]
+    t5 = next(t for t in build_tables(load_frame(runs)).tables
+              if t.id == "table5_zero_shot_exec")
+    assert [r.label for r in t5.blocks[0].rows] == ["bart (il-a)", "bart (il-b)", "bart (un)"]
+    assert [c.label for c in t5.columns] == [UNTRAINED, "fine-tuned"]
+    assert "more than one configuration per regime and objective" in t5.caption
 
 
 def test_success_captions_say_what_an_unknown_goal_counts_as(make_run) -> None:

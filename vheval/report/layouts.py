@@ -259,7 +259,8 @@ def _cfg_fields(frame: pd.DataFrame) -> list[str]:
     return _varying(frame, CONFIG_FIELDS) or ["sum"]
 
 
-_FIELD_NAMES = {"sum": "SUM", "apm": "APM", "objective": "objective", "regime": "regime"}
+_FIELD_NAMES = {"sum": "SUM", "apm": "APM", "objective": "objective", "regime": "regime",
+                "arch": "APM"}
 
 
 def _header(fields: Sequence[str]) -> str:
@@ -458,6 +459,14 @@ def _apm_is_context(spec: str) -> bool:
     return spec.partition("=")[0].lower() in _REFERENCE_APMS | _BASELINE_APMS
 
 
+def _regime_column(regime: str, objective: str) -> str:
+    """A Table 5 column: the APM's regime, with the training objective when it had one
+    (``fine-tuned (imitation)``, ``fine-tuned (REINFORCE)``; ``untrained (random init)``)."""
+    if objective in ("", "none") or regime == UNTRAINED:
+        return regime
+    return f"{regime} ({objective_label(objective)})"
+
+
 def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
     # regimes compare trained APMs: a gold / retrieval row has no regime of its own (its label
     # would be the SUM's), so it is left out rather than shown under a regime it does not have
@@ -470,27 +479,69 @@ def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
         return f"no trained APM with regime '{UNTRAINED}', 'zero-shot' or 'fine-tuned'"
     if len(regimes) < 2:
         return f"one regime only ({min(regimes)}): nothing to compare"
-    others = _varying(sel, ("objective",))
-    row_fields = ["apm", *others]
     order = sorted(regimes, key=lambda r: (_REGIME_ORDER.get(r, 3), r))
     sums = sorted(sel["sum"].unique())
-    columns = [Column(f"{s}|{r}", r, group=model_label(s)) for s in sums for r in order]
-    avg = _seed_cells(env_mean(sel), [*row_fields, "sum", "regime"], decimals)
-    blocks = highlight([_pivot_block(sel, row_fields, columns, avg)], columns, top_rows="none")
+    avg_frame = env_mean(sel)
     what = METRIC_LABELS[metric]
     what_note = f"{what}. {SUCCESS_NOTE}" if metric == "success" else f"{what}."
+    regime_note = (f"each column is the APM's regime, from its checkpoint's training card: "
+                   f"'{UNTRAINED}' is a model no optimiser step touched, 'zero-shot' a "
+                   "pretrained checkpoint used without fine-tuning. Reference and baseline "
+                   "APMs (gold, retrieval) have no regime and are left out.")
+    by_arch = _by_architecture(sel)
+    if by_arch is not None:
+        # a row per architecture, a column per (regime, objective): one checkpoint
+        # configuration per cell, so untrained and fine-tuned sit side by side
+        sel, cells = by_arch
+        avg_frame = _with_arch_columns(avg_frame)
+        row_fields = ["arch"]
+        col_key = {c: (_REGIME_ORDER.get(r, 3), r, _OBJECTIVE_ORDER.get(c[len(r):], 3), c)
+                   for c, r in zip(sel["regime_col"], sel["regime"], strict=True)}
+        col_order = sorted(col_key, key=col_key.__getitem__)
+        columns = [Column(f"{s}|{c}", c, group=model_label(s)) for s in sums for c in col_order]
+        avg = _seed_cells(avg_frame, ["arch", "sum", "regime_col"], decimals)
+        layout_note = (f"Rows: the APM's architecture; columns grouped by SUM; {regime_note} "
+                       f"Each cell is one checkpoint configuration: {cells}.")
+    else:
+        # two configurations of one architecture share a regime and objective: a row each
+        others = _varying(sel, ("objective",))
+        row_fields = ["apm", *others]
+        columns = [Column(f"{s}|{r}", r, group=model_label(s)) for s in sums for r in order]
+        avg = _seed_cells(avg_frame, [*row_fields, "sum", "regime"], decimals)
+        layout_note = (f"Rows: the APM configuration (an architecture has more than one "
+                       f"configuration per regime and objective here); columns grouped by "
+                       f"SUM; {regime_note}")
+    blocks = highlight([_pivot_block(sel, row_fields, columns, avg)], columns, top_rows="none")
     first = " / ".join(r for r in order if r != "fine-tuned" and r in _REGIME_ORDER) or "other"
     return Table(
         f"table5_zero_shot_{'exec' if metric == 'exec_rate' else metric}",
         f"{first[0].upper() + first[1:]} vs fine-tuned: {what.lower()}",
-        _caption(f"{what_note} Columns grouped by SUM; each column is the APM's regime, from "
-                 f"its checkpoint's training card: '{UNTRAINED}' is a model no optimiser step "
-                 "touched, 'zero-shot' a pretrained checkpoint used without fine-tuning. "
-                 "Reference and baseline APMs (gold, retrieval) have no regime and are left "
-                 "out.", sel, averaged=True,
-                 blocks=blocks),
+        _caption(f"{what_note} {layout_note}", sel, averaged=True, blocks=blocks),
         None, _header(row_fields), tuple(columns), blocks,
     )
+
+
+#: Table 5 columns of one regime: imitation before REINFORCE (the suffix of the column label)
+_OBJECTIVE_ORDER = {" (imitation)": 0, " (REINFORCE)": 1}
+
+
+def _with_arch_columns(frame: pd.DataFrame) -> pd.DataFrame:
+    return frame.assign(arch=frame["apm"].map(lambda spec: spec.partition("=")[0]),
+                        regime_col=[_regime_column(r, o) for r, o in
+                                    zip(frame["regime"], frame["objective"], strict=True)])
+
+
+def _by_architecture(sel: pd.DataFrame) -> tuple[pd.DataFrame, str] | None:
+    """``sel`` with ``arch`` (the APM's adapter name) and ``regime_col`` columns, and which
+    checkpoint each (architecture, column) cell shows; None when some cell would mix two APM
+    configurations (then rows stay per configuration)."""
+    out = _with_arch_columns(sel)
+    if out.groupby(["arch", "sum", "regime_col"])["apm"].nunique().max() > 1:
+        return None
+    cells = "; ".join(
+        f"{arch} {col}: {', '.join(sorted(model_label(a) for a in g['apm'].unique()))}"
+        for (arch, col), g in out.groupby(["arch", "regime_col"], sort=True))
+    return out, cells
 
 
 def table5_exec(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
