@@ -1,9 +1,0 @@
-"""Doctest collection of the package: with the compiled core in use, its ``.py`` files are not
-the modules that run (their doctests run in a pure-Python subprocess: tests/env/test_core.py)."""
-
-from __future__ import annotations
-
-from vheval._core import CORE_MODULES, core_status
-
-collect_ignore = ([m.split(".", 1)[1].replace(".", "/") + ".py" for m in CORE_MODULES]
-                  if core_status()["core"] == "compiled" else [])
