@@ -495,9 +495,7 @@ def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
         sel, cells = by_arch
         avg_frame = _with_arch_columns(avg_frame)
         row_fields = ["arch"]
-        col_key = {c: (_REGIME_ORDER.get(r, 3), r, _OBJECTIVE_ORDER.get(c[len(r):], 3), c)
-                   for c, r in zip(sel["regime_col"], sel["regime"], strict=True)}
-        col_order = sorted(col_key, key=col_key.__getitem__)
+        col_order = _column_order(sel)
         columns = [Column(f"{s}|{c}", c, group=model_label(s)) for s in sums for c in col_order]
         avg = _seed_cells(avg_frame, ["arch", "sum", "regime_col"], decimals)
         layout_note = (f"Rows: the APM's architecture; columns grouped by SUM; {regime_note} "
@@ -538,10 +536,21 @@ def _by_architecture(sel: pd.DataFrame) -> tuple[pd.DataFrame, str] | None:
     out = _with_arch_columns(sel)
     if out.groupby(["arch", "sum", "regime_col"])["apm"].nunique().max() > 1:
         return None
+    rank = {c: i for i, c in enumerate(_column_order(out))}
+    groups = sorted(out.groupby(["arch", "regime_col"], sort=False),
+                    key=lambda kv: (kv[0][0], rank[kv[0][1]]))
     cells = "; ".join(
         f"{arch} {col}: {', '.join(sorted(model_label(a) for a in g['apm'].unique()))}"
-        for (arch, col), g in out.groupby(["arch", "regime_col"], sort=True))
+        for (arch, col), g in groups)
     return out, cells
+
+
+def _column_order(frame: pd.DataFrame) -> list[str]:
+    """Table 5's regime columns in order: untrained, zero-shot, fine-tuned; imitation before
+    REINFORCE within a regime."""
+    key = {c: (_REGIME_ORDER.get(r, 3), r, _OBJECTIVE_ORDER.get(c[len(r):], 3), c)
+           for c, r in zip(frame["regime_col"], frame["regime"], strict=True)}
+    return sorted(key, key=key.__getitem__)
 
 
 def table5_exec(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
