@@ -9,7 +9,7 @@ if command -v cc >/dev/null 2>&1 && has_headers; then exit 0; fi
 want=(gcc)
 has_headers || want+=("$("$PY" -c 'import sys; print(f"python{sys.version_info[0]}.{sys.version_info[1]}-dev")')")
 echo "installing ${want[*]} (to compile the interpreter core)" >&2
-SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo"
+SUDO=""; [ "$(id -u)" -eq 0 ] || SUDO="sudo -n"  # best effort: never prompt for a password
 $SUDO apt-get update -qq \
   && DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${want[@]}" >/dev/null \
   || echo "warning: could not install ${want[*]}: vheval installs its pure-Python core (slower)" >&2
