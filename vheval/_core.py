@@ -85,6 +85,8 @@ def _probe() -> tuple[str, str]:
         if _extension(mod) is None:
             return "pure", f"not built ({mod} has no compiled module)"
         src = _source(mod)
+        if not src.is_file():  # an install without sources: nothing to compare or fall back to
+            continue
         if sources.get(mod) != source_digest(src):
             return "stale", (f"{src.name} changed after the build; rebuild with "
                              "`pip install -e .` (or `make install`)")
