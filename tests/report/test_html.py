@@ -147,9 +147,16 @@ def test_plots_and_sortable_tables(make_run, tmp_path: Path) -> None:
     runs = [make_run(f"r{i}", apm=a, seed=i) for i, a in enumerate(("retrieval", "gold"))]
     write_report(runs, tmp_path / "out", formats=["html"])
     html = (tmp_path / "out" / "report.html").read_text()
-    assert html.count("<svg") == 4  # exec per env, success per env, errors, exec vs length
-    assert 'class="sortable"' in html and "Execution rate over gold program length" in html
-    assert "<line" in html  # error bars
+    # one section per plot: exec and success per environment (an overview bar per
+    # configuration, then a small multiple per configuration), errors, exec vs length
+    sections = re.findall(r'<section class="plot" id="([^"]+)">(.*?)</section>', html,
+                          re.DOTALL)
+    assert [s for s, _ in sections] == ["plot-exec_rate", "plot-success", "plot-errors",
+                                        "plot-length"]
+    for name, body in sections:
+        assert body.count('<figure class="facet"') == 2, name  # one per configuration
+        assert body.count('<div class="overview">') == (name in ("plot-exec_rate", "plot-success"))
+    assert 'class="sortable' in html and "Execution rate over gold program length" in html
 
 
 def test_image_roots_allow_prerendered_folder(make_run, tmp_path: Path) -> None:

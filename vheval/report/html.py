@@ -22,20 +22,23 @@ from typing import Any
 import pandas as pd
 from markupsafe import Markup
 
-from vheval.metrics.stats import mean_std
-from vheval.report.frame import CONFIG_FIELDS, RunSource, iter_records
-from vheval.report.layouts import (
-    METRIC_LABELS,
-    TableSet,
-    env_label,
-    env_sort_key,
-    model_label,
-    objective_label,
+from vheval.report.frame import RunSource, iter_records
+from vheval.report.layouts import METRIC_LABELS, TableSet
+from vheval.report.plotdata import (
+    Config,
+    Facet,
+    configs,
+    env_facets,
+    error_facets,
+    length_facets,
+    overview,
+    run_keys,
 )
 from vheval.report.render import TEMPLATES, html_env, render_html_table
-from vheval.report.svg import LineSeries, Series, bar_chart, line_chart
+from vheval.report.shorten import short_labels
+from vheval.report.svg import CHAR_W, ROLE_COLOURS, Bar, Point, hbar_chart, line_chart
 
-__all__ = ["EpisodeView", "StepView", "episode_views", "render_report_html"]
+__all__ = ["EpisodeView", "RunView", "StepView", "episode_views", "render_report_html"]
 
 _THUMB = (192, 144)
 _STEP_RE = re.compile(r"^\s*\[")
@@ -59,6 +62,9 @@ class EpisodeView:
     """One (episode, seed) record, flattened for the template (all strings untrusted)."""
 
     run: str
+    """The configuration's label."""
+    trial: str
+    """The trial (training run) of the configuration, ``""`` when it has one unnamed trial."""
     episode_id: str
     env: str
     seed: int
@@ -87,7 +93,7 @@ class EpisodeView:
     @property
     def search(self) -> str:
         """Lower-cased text the filter box matches against."""
-        return " ".join([self.run, self.episode_id, self.env, self.split, self.task_title,
+        return " ".join([self.run, self.trial, self.episode_id, self.env, self.split, self.task_title,
                          self.error_category or "", self.status]).lower()
 
 
@@ -175,40 +181,56 @@ def _float(value: Any) -> float | None:
     return float(value) if isinstance(value, int | float) else None
 
 
-_Lengths = dict[str, dict[int, list[float]]]
+@dataclass(frozen=True, slots=True)
+class RunView:
+    """What the episode browser needs of one run: its configuration label and trial."""
+
+    config: str
+    trial: str
+    """The trial's name (``apm seed-1``), ``""`` for a configuration's only, unnamed trial."""
+
+    @property
+    def name(self) -> str:
+        """``configuration (trial)``, or the configuration alone."""
+        return self.config + (f" ({self.trial})" if self.trial else "")
 
 
-def episode_views(sources: Sequence[RunSource], labels: Mapping[str, str], *,
+def episode_views(sources: Sequence[RunSource], runs: Mapping[str, RunView], *,
                   max_episodes: int, thumbs: Thumbnails
-                  ) -> tuple[list[EpisodeView], int, _Lengths]:
-    """Flatten records of every source (up to ``max_episodes``).
+                  ) -> tuple[list[EpisodeView], int, dict[str, dict[int, list[float]]]]:
+    """Flatten records of every source: the first ``max_episodes // len(sources)`` (at least
+    one) of each run, so every trial of every configuration is represented in the browser.
 
     Observation images go through ``thumbs`` (read only inside each run directory or its
     allowed roots, e.g. the folder of pre-rendered observations).
 
     Returns:
-        (views, total records, exec rate ×100 per run label and gold length over *all* records).
+        (views, total records, per run key: gold program length -> execution rates (fractions)
+        over *all* of its records).
     """
     views: list[EpisodeView] = []
     total = 0
-    lengths: _Lengths = defaultdict(lambda: defaultdict(list))
-    for source in sources:
-        if source.records is None:
-            continue
+    with_records = [s for s in sources if s.records is not None]
+    per_run = max(1, max_episodes // max(len(with_records), 1))
+    lengths: dict[str, dict[int, list[float]]] = defaultdict(lambda: defaultdict(list))
+    for source in with_records:
+        assert source.records is not None
         key = str(source.run_dir or source.scores)
-        label = labels.get(key, key)
+        run = runs.get(key, RunView(key, ""))
+        shown = 0
         for rec in iter_records(source.records):
             total += 1
             gold = [ln.strip() for ln in _LINES.split(_str(rec.get("gold_program")))
                     if ln.strip()]
             rate = _float(rec.get("exec_rate"))
             if rate is not None and gold:
-                lengths[label][sum(1 for ln in gold if _STEP_RE.match(ln))].append(rate * 100)
-            if len(views) >= max_episodes:
+                lengths[key][sum(1 for ln in gold if _STEP_RE.match(ln))].append(rate)
+            if shown >= per_run:
                 continue
+            shown += 1
             success = rec.get("success")
             views.append(EpisodeView(
-                run=label, episode_id=_str(rec["episode_id"]),
+                run=run.config, trial=run.trial, episode_id=_str(rec["episode_id"]),
                 env=_str(rec["env_id"]), seed=int(rec["seed"]), split=_str(rec.get("split")),
                 task_title=_str(rec.get("task_title")), summary=_str(rec.get("summary")),
                 reference_summary=_str(rec.get("reference_summary")),
@@ -225,68 +247,127 @@ def episode_views(sources: Sequence[RunSource], labels: Mapping[str, str], *,
     return views, total, lengths
 
 
-def _run_labels(frame: pd.DataFrame) -> dict[str, str]:
-    varying = [f for f in CONFIG_FIELDS if frame[f].nunique() > 1] or ["sum", "apm"]
-    out = {}
-    for run, group in frame.groupby("run", sort=False):
-        first = group.iloc[0]
-        out[str(run)] = " / ".join(objective_label(str(first[f])) if f == "objective"
-                                   else model_label(str(first[f])) if f in ("sum", "apm")
-                                   else str(first[f]) for f in varying)
-    return out
+@dataclass(frozen=True, slots=True)
+class FacetView:
+    """One small multiple: a configuration's chart under its (short) label."""
+
+    label: str
+    full_label: str
+    role: str | None
+    n_trials: int
+    svg: Markup
 
 
-def _env_bars(frame: pd.DataFrame, labels: Mapping[str, str], metric: str) -> Markup | None:
-    sel = frame[(frame["target"] == "execution") & (frame["metric"] == metric)
-                & (frame["split"] == "all") & (frame["env"] != "all")]
-    if sel.empty:
+@dataclass(frozen=True, slots=True)
+class PlotView:
+    """One plot section: an optional one-bar-per-configuration overview, then small multiples
+    (one per configuration, same axes)."""
+
+    id: str
+    title: str
+    note: str
+    overview: Markup | None
+    facets: tuple[FacetView, ...]
+
+
+_AGG = ("Each value is a configuration's mean over its trials (independent training runs; each "
+        "trial's value is its mean over decoding seeds), the whisker ± the std across trials "
+        "(ddof=1; none for one trial or identical trials), as in the tables; hover a bar for "
+        "its value and n.")
+
+
+_ROLE_TEXT: dict[str | None, str] = {
+    None: "learned model",
+    "reference": "reference (gold program, oracle summary): an upper bound, not a competitor",
+    "baseline": "baseline (retrieval, empty program): what a learned model should beat",
+    "collapsed": "collapsed: (nearly) one program for every episode",
+}
+
+
+def _colour(cfg: Config) -> str:
+    return ROLE_COLOURS.get(cfg.role, ROLE_COLOURS[None])
+
+
+def _overview(facets: Sequence[Facet], short: Mapping[str, str], what: str) -> Markup | None:
+    rows = overview(facets)
+    if not rows:
         return None
-    envs = sorted(sel["env"].unique(), key=env_sort_key)
-    series = []
-    for run, group in sel.groupby("run", sort=False):
-        vals: list[float | None] = []
-        errs: list[float | None] = []
-        for env in envs:
-            v = group.loc[group["env"] == env, "value"].dropna().to_numpy() * 100
-            if len(v) == 0:
-                vals.append(None)
-                errs.append(None)
-                continue
-            stats = mean_std(v)
-            vals.append(stats.mean)
-            errs.append(stats.std)
-        series.append(Series(labels[str(run)], tuple(vals), tuple(errs)))
-    return bar_chart([env_label(e).replace("Environment ", "Env ") for e in envs], series,
-                     title=f"{METRIC_LABELS[metric]} per environment (mean ± std over seeds, ddof=1)",
-                     y_label=f"{METRIC_LABELS[metric]} ×100", y_max=100.0)
+    longest = max(len(short[c.label]) for c, _ in rows)
+    label_w = int(min(max(longest * CHAR_W + 16, 120), 520))
+    bars = [Bar(short[c.label], cell, _colour(c), tooltip=c.label,
+                data=(("config", c.label), ("group", "Average"))) for c, cell in rows]
+    return hbar_chart(bars, title=f"{what}, Average over environments: one bar per configuration",
+                      x_label=f"{what} ×100", width=1000, label_width=label_w)
 
 
-def _error_bars(frame: pd.DataFrame, labels: Mapping[str, str]) -> Markup | None:
-    sel = frame[(frame["target"] == "execution") & frame["metric"].str.startswith("error:")
-                & (frame["split"] == "all") & (frame["env"] == "all")]
-    if sel.empty:
+def _facet_views(facets: Sequence[Facet], short: Mapping[str, str], x_label: str,
+                 label_w: int, notes: Mapping[tuple[str, str], str] | None = None
+                 ) -> tuple[FacetView, ...]:
+    out = []
+    for facet in facets:
+        cfg = facet.config
+        bars = [Bar(group, cell, _colour(cfg), tooltip=f"{cfg.label} · {group}",
+                    note=(notes or {}).get((cfg.label, group), ""),
+                    data=(("config", cfg.label), ("group", group)))
+                for group, cell in facet.items]
+        out.append(FacetView(short[cfg.label], cfg.label, cfg.role, len(cfg.trials),
+                             hbar_chart(bars, title="", x_label=x_label, width=380,
+                                        label_width=label_w)))
+    return tuple(out)
+
+
+def _env_plot(frame: pd.DataFrame, metric: str, short: Mapping[str, str]) -> PlotView | None:
+    facets = env_facets(frame, metric)
+    if not facets:
         return None
-    cats = sorted(sel["metric"].unique())
-    series = []
-    for run, group in sel.groupby("run", sort=False):
-        means = group.groupby("metric")["value"].mean() * 100
-        series.append(Series(labels[str(run)],
-                             tuple(float(means[c]) if c in means and pd.notna(means[c]) else None
-                                   for c in cats),
-                             tuple(None for _ in cats)))
-    return bar_chart([c[len("error:"):] for c in cats], series,
-                     title="Error categories (share of all episodes, mean over seeds)",
-                     y_label="% of episodes")
+    what = METRIC_LABELS[metric]
+    extra = (" Table 1 prints the same values (its Execution Rate column)."
+             if metric == "exec_rate" else "")
+    return PlotView(f"plot-{metric}", f"{what} per configuration and environment",
+                    f"{what} ×100 on split 'all'. {_AGG}{extra}",
+                    _overview(facets, short, what),
+                    _facet_views(facets, short, f"{what} ×100", 70))
 
 
-def _length_lines(acc: _Lengths) -> Markup | None:
-    if not acc:
+def _error_plot(frame: pd.DataFrame, short: Mapping[str, str]) -> PlotView | None:
+    facets = error_facets(frame)
+    if not facets:
         return None
-    series = [LineSeries(run, tuple((float(k), sum(vals) / len(vals), len(vals))
-                                    for k, vals in sorted(points.items())))
-              for run, points in acc.items()]
-    return line_chart(series, title="Execution rate over gold program length",
-                      x_label="gold program length (steps)", y_label="Execution rate ×100")
+    longest = max(len(g) for f in facets for g, _ in f.items)
+    return PlotView("plot-errors", "Error categories per configuration",
+                    f"Share of all episodes (×100) whose run stopped with each error category. "
+                    f"{_AGG}", None,
+                    _facet_views(facets, short, "% of episodes",
+                                 int(min(max(longest * CHAR_W + 12, 70), 200))))
+
+
+def _length_plot(frame: pd.DataFrame, lengths: Mapping[str, Mapping[int, Sequence[float]]],
+                 short: Mapping[str, str]) -> PlotView | None:
+    keys = run_keys(frame)
+    by_trial: dict[tuple[tuple[str, ...], str], dict[int, list[float]]] = {}
+    for run, per_len in lengths.items():
+        if run in keys:
+            slot = by_trial.setdefault(keys[run], {})
+            for k, vals in per_len.items():
+                slot.setdefault(k, []).extend(vals)
+    facets = length_facets(frame, by_trial)
+    if not facets:
+        return None
+    views = []
+    for facet in facets:
+        cfg = facet.config
+        counts = {k: sum(len(by_trial.get((cfg.key, t), {}).get(k, ())) for t in cfg.trials)
+                  for k in {int(g) for g, _ in facet.items}}
+        points = [Point(float(g), cell, f"{counts[int(g)]} records") for g, cell in facet.items]
+        views.append(FacetView(short[cfg.label], cfg.label, cfg.role, len(cfg.trials),
+                               line_chart(points, x_label="gold program length (steps)",
+                                          y_label="Execution Rate ×100", colour=_colour(cfg),
+                                          label=cfg.label)))
+    return PlotView("plot-length", "Execution rate over gold program length",
+                    "Per configuration: each trial's execution rate over all its records whose "
+                    "gold program has that many steps (every decoding seed), then mean ± std "
+                    "across trials; a length not every trial saw is left out. From all records, "
+                    "not only the episodes listed below.", None, tuple(views))
 
 
 def _script() -> tuple[Markup, str]:
@@ -295,24 +376,37 @@ def _script() -> tuple[Markup, str]:
     return Markup(js), f"'sha256-{digest}'"
 
 
+def _run_views(frame: pd.DataFrame, cfgs: Sequence[Config]) -> dict[str, RunView]:
+    label = {c.key: c.label for c in cfgs}
+    return {run: RunView(label[key], trial) for run, (key, trial) in run_keys(frame).items()}
+
+
 def render_report_html(frame: pd.DataFrame, tableset: TableSet, sources: Sequence[RunSource],
                        *, title: str = "vheval report", max_episodes: int = 2000,
                        image_roots: Sequence[Path] = ()) -> str:
     """The whole page as one string (autoescaped template ``report.html.j2``)."""
-    labels = _run_labels(frame)
+    cfgs = configs(frame)
+    short = short_labels(c.label for c in cfgs)
+    runs = _run_views(frame, cfgs)
     thumbs = Thumbnails(image_roots)
-    views, total, lengths = episode_views(sources, labels, max_episodes=max_episodes,
+    views, total, lengths = episode_views(sources, runs, max_episodes=max_episodes,
                                           thumbs=thumbs)
-    plots = [p for p in (_env_bars(frame, labels, "exec_rate"),
-                         _env_bars(frame, labels, "success"),
-                         _error_bars(frame, labels), _length_lines(lengths)) if p is not None]
+    plots = [p for p in (_env_plot(frame, "exec_rate", short), _env_plot(frame, "success", short),
+                         _error_plot(frame, short), _length_plot(frame, lengths, short))
+             if p is not None]
     script, script_hash = _script()
     css = Markup((TEMPLATES / "report.css").read_text(encoding="utf-8"))
-    runs = [{"label": labels.get(str(s.run_dir or s.scores), str(s.scores)),
-             "path": str(s.run_dir or s.scores),
-             "records": s.records is not None} for s in sources]
+    run_list = [{"label": runs.get(str(s.run_dir or s.scores), RunView(str(s.scores), "")).name,
+                 "path": str(s.run_dir or s.scores),
+                 "records": s.records is not None} for s in sources]
+    trials = sorted({v.trial for v in views if v.trial})
+    roles = sorted({c.role for c in cfgs if c.role})
     return html_env().get_template("report.html.j2").render(
         title=title, tables=[render_html_table(t) for t in tableset.tables],
         skipped=tableset.skipped, plots=plots, episodes=views, total_episodes=total,
-        runs=runs, css=css, script=script, script_hash=script_hash, thumbs=thumbs.images,
+        per_run=max(1, max_episodes // max(sum(s.records is not None for s in sources), 1)),
+        runs=run_list, n_configs=len(cfgs), configs=[(c.label, short[c.label]) for c in cfgs],
+        trials=trials, role_colours=ROLE_COLOURS,
+        legend=[(ROLE_COLOURS[r], _ROLE_TEXT[r]) for r in (None, *roles) if r in _ROLE_TEXT],
+        css=css, script=script, script_hash=script_hash, thumbs=thumbs.images,
     )

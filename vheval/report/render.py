@@ -18,6 +18,7 @@ import pandas as pd
 from markupsafe import Markup, escape
 
 from vheval.report.frame import COLUMNS
+from vheval.report.shorten import short_labels
 from vheval.report.table import Cell, Table
 from vheval.report.visible import html_text, visible
 
@@ -185,9 +186,28 @@ def render_md_template(name: str, **context: object) -> str:
     return _env("md").get_template(name).render(**context)
 
 
+def _html_marks(table: Table) -> list[tuple[str, str, str]]:
+    """(CSS class, word, meaning) of each mark the table uses: the legend line under it."""
+    cells = [c for b in table.blocks for r in b.rows for c in r.cells]
+    marks = []
+    if any(c.best for c in cells):
+        where = " within its block" if table.block_header is not None else ""
+        marks.append(("best", "bold", f"best in its column{where}"))
+    if table.has_top:
+        marks.append(("top", "orange bold", table.top_legend or "best across blocks"))
+    if any(r.role for b in table.blocks for r in b.rows):
+        marks.append(("ctx", "grey rows", "references and baselines: context, never marked"))
+    return marks
+
+
 def render_html_table(table: Table) -> Markup:
-    """A sortable ``<table>`` fragment (autoescaped) for the HTML report."""
-    return Markup(_env("html").get_template("table.html.j2").render(table=table))
+    """A sortable ``<table>`` fragment (autoescaped) for the HTML report: sticky label
+    columns with short labels (the whole label on hover), and a line explaining its marks."""
+    labels = [b.label for b in table.blocks if b.label is not None]
+    rows = [r.label for b in table.blocks for r in b.rows]
+    short = {**short_labels(labels), **short_labels(rows)}
+    return Markup(_env("html").get_template("table.html.j2").render(
+        table=table, short=short, marks=_html_marks(table)))
 
 
 def html_env() -> jinja2.Environment:

@@ -25,6 +25,7 @@
       return x < y ? -dir : x > y ? dir : 0;
     });
     rows.forEach(function (r) { body.appendChild(r); });
+    table.classList.add("sorted");  // rows leave their blocks: every row shows its block label
     var heads = th.parentNode.cells;
     for (var i = 0; i < heads.length; i++) { heads[i].removeAttribute("aria-sort"); }
     th.setAttribute("aria-sort", asc ? "ascending" : "descending");
@@ -41,22 +42,30 @@
   });
   var box = document.getElementById("ep-filter");
   var status = document.getElementById("ep-status");
+  var config = document.getElementById("ep-config");
+  var trial = document.getElementById("ep-trial");
   var count = document.getElementById("ep-count");
   var episodes = document.querySelectorAll("details.episode");
   function filter() {
     var q = box ? box.value.trim().toLowerCase() : "";
     var s = status ? status.value : "";
+    var c = config ? config.value : "";
+    var t = trial ? trial.value : "";
     var shown = 0;
     episodes.forEach(function (el) {
       var ok = (!q || (el.getAttribute("data-search") || "").indexOf(q) !== -1) &&
-               (!s || el.getAttribute("data-status") === s);
+               (!s || el.getAttribute("data-status") === s) &&
+               (!c || el.getAttribute("data-config") === c) &&
+               (!t || el.getAttribute("data-trial") === t);
       el.hidden = !ok;
       if (ok) { shown += 1; }
     });
     if (count) { count.textContent = String(shown); }
   }
   if (box) { box.addEventListener("input", filter); }
-  if (status) { status.addEventListener("change", filter); }
+  [status, config, trial].forEach(function (el) {
+    if (el) { el.addEventListener("change", filter); }
+  });
   filter();
   document.body.setAttribute("data-ready", "1");
 })();
