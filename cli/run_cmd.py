@@ -95,6 +95,47 @@ CouplingOpt = Annotated[
     str | None, typer.Option(help="How the APM reads the SUM: text (caption) | latent (hidden states).")
 ]
 NoProgressOpt = Annotated[bool, typer.Option("--no-progress", help="No progress bar.")]
+_LLM = "LLM APM (--apm openai=MODEL)"
+BaseUrlOpt = Annotated[str | None, typer.Option(
+    "--base-url", help="OpenAI-compatible API root, e.g. http://127.0.0.1:8000/v1.",
+    show_default="$OPENAI_BASE_URL, else https://api.openai.com/v1", rich_help_panel=_LLM)]
+ApiKeyEnvOpt = Annotated[str | None, typer.Option(
+    "--api-key-env", help="Environment variable holding the API key (never a flag).",
+    show_default="OPENAI_API_KEY", rich_help_panel=_LLM)]
+PromptOpt = Annotated[str | None, typer.Option(
+    "--prompt", help="vh-program | vh-fewshot | vh-json | eai-action-sequencing | FILE.toml.",
+    show_default="vh-program", rich_help_panel=_LLM)]
+ShotsOpt = Annotated[int | None, typer.Option(
+    help="Few-shot examples from the training split.", show_default="the prompt's",
+    rich_help_panel=_LLM)]
+ShotsSeedOpt = Annotated[int | None, typer.Option(
+    help="Seed choosing the few-shot examples.", show_default="0", rich_help_panel=_LLM)]
+TemperatureOpt = Annotated[float | None, typer.Option(
+    help="0 = greedy; > 0 samples with each --seeds value as the request seed.",
+    show_default="0", rich_help_panel=_LLM)]
+TopPOpt = Annotated[float | None, typer.Option(help="Nucleus mass.", show_default="1",
+                                               rich_help_panel=_LLM)]
+MaxTokensOpt = Annotated[int | None, typer.Option(
+    help="Most completion tokens per reply.", show_default="256", rich_help_panel=_LLM)]
+StopOpt = Annotated[list[str] | None, typer.Option(
+    help="Stop sequence (repeatable, at most 4).", show_default="none", rich_help_panel=_LLM)]
+GuidedOpt = Annotated[str | None, typer.Option(
+    help="none | json-schema (constrain JSON replies where the server supports it).",
+    show_default="none", rich_help_panel=_LLM)]
+MaxConcurrencyOpt = Annotated[int | None, typer.Option(
+    help="Requests in flight at once (at most --batch-size).", show_default="8",
+    rich_help_panel=_LLM)]
+RequestTimeoutOpt = Annotated[float | None, typer.Option(
+    help="Seconds per HTTP request.", show_default="120", rich_help_panel=_LLM)]
+MaxRetriesOpt = Annotated[int | None, typer.Option(
+    help="Retries on 429/5xx/connection errors (backoff + jitter, Retry-After honoured).",
+    show_default="5", rich_help_panel=_LLM)]
+MaxRequestsOpt = Annotated[int | None, typer.Option(
+    help="Budget: stop after this many requests (records kept; rerun resumes).",
+    show_default="no limit", rich_help_panel=_LLM)]
+MaxTokensTotalOpt = Annotated[int | None, typer.Option(
+    help="Budget: stop after this many prompt + completion tokens.", show_default="no limit",
+    rich_help_panel=_LLM)]
 BenchLimitOpt = Annotated[
     int | None, typer.Option(help="Episodes per measurement (default: the demo's held-out set).")
 ]
@@ -136,6 +177,21 @@ def run(
     address: AddressOpt = None,
     shards: ShardsOpt = None,
     coupling: CouplingOpt = None,
+    base_url: BaseUrlOpt = None,
+    api_key_env: ApiKeyEnvOpt = None,
+    prompt: PromptOpt = None,
+    shots: ShotsOpt = None,
+    shots_seed: ShotsSeedOpt = None,
+    temperature: TemperatureOpt = None,
+    top_p: TopPOpt = None,
+    max_tokens: MaxTokensOpt = None,
+    stop: StopOpt = None,
+    guided: GuidedOpt = None,
+    max_concurrency: MaxConcurrencyOpt = None,
+    request_timeout: RequestTimeoutOpt = None,
+    max_retries: MaxRetriesOpt = None,
+    max_requests: MaxRequestsOpt = None,
+    max_tokens_total: MaxTokensTotalOpt = None,
 ) -> None:
     """Run SUM -> APM -> interpreter on a benchmark; write manifest, records and scores."""
     from vheval.pipeline import RunConfig, summary_table
@@ -152,6 +208,13 @@ def run(
         "allow_pickle": allow_pickle or None, "trust_remote_code": trust_remote_code or None,
         "progress": False if no_progress else None, "id_mode": id_mode, "coupling": coupling,
     }
+    llm = {"base_url": base_url, "api_key_env": api_key_env, "prompt": prompt, "shots": shots,
+           "shots_seed": shots_seed, "temperature": temperature, "top_p": top_p,
+           "max_tokens": max_tokens, "stop": stop or None, "guided": guided,
+           "max_concurrency": max_concurrency, "timeout_s": request_timeout,
+           "max_retries": max_retries, "max_requests": max_requests,
+           "max_tokens_total": max_tokens_total}
+    flags["llm"] = {k: v for k, v in llm.items() if v is not None} or None
     cfg = RunConfig.from_toml(config, **flags) if config else RunConfig.from_mapping(flags)
     where = make_backend(backend, address=address, shards=shards, progress=cfg.progress)
     result = run_one(cfg, where)
@@ -161,6 +224,11 @@ def run(
     console.print(f"{result.n_records} records ({result.n_new} new; cache {result.cache_hits} "
                   f"hits, {result.cache_misses} misses) in {result.elapsed_s:.1f}s; "
                   f"{result.n_train} training episodes {seen}", highlight=False)
+    if result.usage:
+        u = result.usage
+        console.print(f"LLM: {u['requests']} requests ({u['retries']} retries, "
+                      f"{u['cached_replies']} replies from the cache), {u['prompt_tokens']} prompt "
+                      f"+ {u['completion_tokens']} completion tokens", highlight=False)
     for warning in result.warnings:
         err_console.print(f"[bold yellow]warning:[/] {escape(warning)}", highlight=False,
                           soft_wrap=True)

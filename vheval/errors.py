@@ -28,6 +28,7 @@ __all__ = [
     "MetricInputError",
     "ProgramParseError",
     "RegressionDetected",
+    "RunStopped",
     "VhevalError",
 ]
 
@@ -141,3 +142,11 @@ class CheckFailed(VhevalError):
 
 class RegressionDetected(CheckFailed):
     """``vheval compare`` found a significant regression."""
+
+
+class RunStopped(VhevalError):
+    """A run that must stop now, keeping what it has written (an LLM planner's budget is spent,
+    or its endpoint stopped answering). Unlike other adapter errors it is not confined to the
+    episode it happened in: :func:`vheval.pipeline.calls.guarded_batch` lets it through and the
+    runner records the session as ``stopped``. Subclasses set the exit code."""
+

@@ -81,6 +81,10 @@ PREDICTORS.add(
     "retrieval", "vheval.models.retrieval:build", help="TF-IDF nearest training program, re-grounded"
 )
 PREDICTORS.add("gold", "vheval.models.gold:build", help="the gold program (sanity check)")
+PREDICTORS.add(
+    "openai", "vheval.models.llm.adapter:build",
+    help="any OpenAI-compatible chat-completions endpoint (openai=MODEL --base-url URL)",
+)
 
 
 def parse_spec(spec: str) -> tuple[str, str | None]:

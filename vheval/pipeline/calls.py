@@ -12,6 +12,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
+from vheval.errors import RunStopped
 from vheval.models.types import OutputUnavailable
 from vheval.pipeline.cache import OutputCache
 
@@ -87,6 +88,8 @@ def guarded_batch(fn: Callable[[list[T]], object], items: Sequence[T], *,
         return []
     try:
         return _check(fn(list(items)), len(items), cap)
+    except RunStopped:  # the whole run stops (a spent budget, a lost endpoint): not data
+        raise
     except Exception as exc:  # noqa: BLE001 - adapters are third-party code: failures are data
         if len(items) == 1:
             return [_failed(exc)]
@@ -96,6 +99,8 @@ def guarded_batch(fn: Callable[[list[T]], object], items: Sequence[T], *,
     for item in items:
         try:
             out.extend(_check(fn([item]), 1, cap))
+        except RunStopped:
+            raise
         except Exception as exc:  # noqa: BLE001 - see above
             out.append(_failed(exc))
     return out

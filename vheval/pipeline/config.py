@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from vheval.errors import ConfigError
+from vheval.models.llm.settings import LLMSettings
 from vheval.seeds import check_seeds
 
 __all__ = ["DEFAULT_METRICS", "VIEWS", "Mode", "RunConfig", "SplitChoice"]
@@ -46,7 +47,7 @@ DEFAULT_APM = "bart=bundled:apm-bart-reinforce"
 _NON_IDENTITY = frozenset({"output", "cache", "name", "batch_size", "progress", "threads"})
 #: settings added after runs were published: part of the identity only when set, so the hashes
 #: (and directory names) of existing runs do not change
-_NEW_IF_SET = frozenset({"benchmarks"})
+_NEW_IF_SET = frozenset({"benchmarks", "llm"})
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,6 +136,10 @@ class RunConfig:
     coupling: str = "text"
     """How the APM reads the SUM: ``text`` (the caption) or ``latent`` (the SUM's projected
     decoder hidden states as the APM's input embeddings; :mod:`vheval.models.latent`)."""
+    llm: LLMSettings | None = None
+    """``--apm openai=MODEL``: endpoint, prompt, decoding, concurrency and budgets (a TOML
+    ``[llm]`` table); filled with the defaults for that APM, refused for any other. Only
+    :meth:`LLMSettings.identity` is part of the run's identity."""
 
     def __post_init__(self) -> None:
         # direct construction may pass str paths or lists: normalise to the declared types
@@ -181,6 +186,7 @@ class RunConfig:
             spec = getattr(self, key)
             if not isinstance(spec, str) or not spec.strip() or spec.startswith("="):
                 raise ConfigError(f"--{key} must be a model name or NAME=PATH, got {spec!r}")
+        self._check_llm()
         if not self.metrics:
             raise ConfigError("metrics must name at least one metric")
         unknown = [m for m in self.metrics if m not in DEFAULT_METRICS]
@@ -189,6 +195,21 @@ class RunConfig:
                 f"unknown metric(s) {', '.join(unknown)}",
                 hint=f"choose from {', '.join(DEFAULT_METRICS)} (or Bleu for all four)",
             )
+
+    def _check_llm(self) -> None:
+        """LLM settings go with ``--apm openai=...`` only; there they default and resolve."""
+        if isinstance(self.llm, Mapping):
+            object.__setattr__(self, "llm", LLMSettings.from_mapping(self.llm))
+        is_llm = self.apm.partition("=")[0].strip().lower() == "openai"
+        if is_llm:
+            object.__setattr__(self, "llm", (self.llm or LLMSettings()).resolved())
+        elif self.llm is not None and not self.llm.is_default():
+            raise ConfigError(
+                f"LLM settings (--base-url, --prompt, --temperature, --max-concurrency...) are "
+                f"only read by --apm openai=MODEL, not by --apm {self.apm}",
+                hint="drop them, or use --apm openai=MODEL")
+        else:
+            object.__setattr__(self, "llm", None)
 
     # -- construction -------------------------------------------------------------------------
 
@@ -247,6 +268,8 @@ class RunConfig:
             raise ConfigError(f"config file {file}: [run] must be a table")
         base = _relative_paths(dict(table), file.parent)
         merged = {**base, **{k: v for k, v in overrides.items() if v is not None}}
+        if isinstance(base.get("llm"), Mapping) and isinstance(overrides.get("llm"), Mapping):
+            merged["llm"] = {**base["llm"], **overrides["llm"]}  # flags win key by key
         # unknown flag names are programming errors of the caller; unknown file keys are user
         # errors: check the file's keys first so the message names the file
         cls.from_mapping(base, source=str(file))
@@ -266,6 +289,9 @@ class RunConfig:
                 continue  # the default: text-coupled run hashes stay what they were
             if key == "dtype" and value == "float32":
                 continue  # added later: float32 run hashes stay what they were
+            if key == "llm":
+                out[key] = self.llm.identity() if self.llm is not None else None
+                continue
             out[key] = _jsonable(value)
         return out
 
@@ -276,7 +302,9 @@ class RunConfig:
 
     def to_json(self) -> dict[str, Any]:
         """All settings, JSON-ready (for the manifest)."""
-        return {k: _jsonable(v) for k, v in asdict(self).items()}
+        out = {k: _jsonable(v) for k, v in asdict(self).items()}
+        out["llm"] = self.llm.to_json() if self.llm is not None else None
+        return out
 
     def auto_name(self) -> str:
         """Deterministic directory name: ``<benchmark>-<sum>-<apm>-<mode>-<hash>``."""
@@ -381,6 +409,12 @@ def _coerce(name: str, value: Any) -> Any:
         return tuple(dict.fromkeys(_env_id(v) for v in items))
     if name == "metrics":
         return _metrics(value)
+    if name == "llm":
+        if isinstance(value, LLMSettings):
+            return value
+        if not isinstance(value, Mapping):
+            raise TypeError(f"expected a table of LLM settings, got {value!r}")
+        return LLMSettings.from_mapping(value, source="[llm]")
     if not isinstance(value, str):
         raise TypeError(f"expected a string, got {value!r}")
     return value.strip()

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from vheval.data.episode import Episode
-from vheval.errors import ConfigError
+from vheval.errors import ConfigError, RunStopped
 from vheval.pipeline.cache import OutputCache, stable_hash
 from vheval.pipeline.config import RunConfig
 from vheval.pipeline.labels import run_labels
@@ -76,6 +76,9 @@ class RunResult:
     """What the user must know about these numbers (also in the manifest's ``warnings``): a
     closed loop over a checkpoint trained for whole programs, episodes failed for a reason of
     their own adapter (``sum:*`` / ``apm:*``, e.g. a precomputed file without their line)."""
+    usage: dict[str, int] | None = None
+    """An LLM APM's requests, retries, cached replies and tokens in this session (None for
+    other APMs; also the manifest's ``llm_usage``)."""
 
 
 @dataclass(slots=True)
@@ -159,6 +162,11 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None,
     predictor = build_predictor(config.apm, device=config.device,
                                 allow_pickle=config.allow_pickle,
                                 trust_remote_code=config.trust_remote_code)
+    if cache is None:
+        cache = OutputCache(cache_path(), enabled=config.cache)
+    from vheval.models.llm.adapter import configure_predictor
+
+    configure_predictor(predictor, config.llm, cache, num_beams=config.num_beams)
     _apply_beams(summarizer, config.num_beams)
     _apply_beams(predictor, config.num_beams)
     _apply_dtype(summarizer, config.dtype)
@@ -173,8 +181,6 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None,
             geo = getattr(info, "geometry", None)
             geometry[env_id] = load_graph(geo) if geo is not None else None
         source = RenderedObservations(geometry)
-    if cache is None:
-        cache = OutputCache(cache_path(), enabled=config.cache)
     models = Models(summarizer, predictor, cache, source, config.view, config.max_output_chars,
                     fit_hash=fit_hash)
     if config.coupling == "latent":
@@ -355,9 +361,11 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
                            enabled=show):
                     scores = score_records(records, config, name=name, labels=labels)
         except BaseException as exc:  # Ctrl-C or a crash: finished records stay; say so
-            session.update(ended_at=now_iso(), new_records=len(new),
-                           status="interrupted" if isinstance(exc, KeyboardInterrupt) else "failed",
+            status = ("interrupted" if isinstance(exc, KeyboardInterrupt)
+                      else "stopped" if isinstance(exc, RunStopped) else "failed")
+            session.update(ended_at=now_iso(), new_records=len(new), status=status,
                            error=None if isinstance(exc, KeyboardInterrupt) else repr(exc)[:500])
+            _record_usage(plan, manifest, session)
             manifest.update(status=session["status"])  # not left saying "running"
             rd.write_manifest(manifest)
             raise
@@ -369,9 +377,29 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
         session.update(ended_at=manifest["ended_at"], status="complete", new_records=len(new),
                        cache_hits=stats.hits, cache_misses=stats.misses,
                        rollout_s=round(rollout_s, 3))
+        usage = _record_usage(plan, manifest, session)
         rd.write_manifest(manifest)
     return RunResult(run_dir, scores, len(records), len(new), stats.hits, stats.misses,
-                     rollout_s, time.perf_counter() - started, len(plan.train), tuple(warnings))
+                     rollout_s, time.perf_counter() - started, len(plan.train), tuple(warnings),
+                     usage)
+
+
+def _record_usage(plan: Plan, manifest: dict[str, Any], session: dict[str, Any]
+                  ) -> dict[str, int] | None:
+    """An LLM APM's usage this session into ``session["llm_usage"]``, and the sum over every
+    session of the run directory into ``manifest["llm_usage"]`` (what the run cost)."""
+    usage_fn = getattr(plan.models.predictor, "usage", None)
+    usage = usage_fn() if callable(usage_fn) else None
+    if not isinstance(usage, dict) or not usage:
+        return None
+    session["llm_usage"] = usage
+    total: dict[str, int] = {}
+    for past in manifest.get("sessions", []):
+        for key, value in (past.get("llm_usage") or {}).items():
+            if key != "max_in_flight" and isinstance(value, int):
+                total[key] = total.get(key, 0) + value
+    manifest["llm_usage"] = total
+    return usage
 
 
 def _completed(config: RunConfig, selection: Selection, started: float) -> RunResult | None:
