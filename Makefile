@@ -18,14 +18,15 @@ $(VENV)/.installed: $(BIN)/python pyproject.toml setup.py
 	$(BIN)/pip install -q -e ".[models]"
 	touch $@
 
-# Test install adds the model back-ends (CPU torch, pinned), Ray (the `--backend ray` tests) and
-# the test tools. The peer executor (EAI's evolving graph, for the side-by-side tests and bench)
+# Test install adds the model back-ends (CPU torch, pinned), the LLM client and `transformers
+# serve` (the endpoint tests), Ray (the `--backend ray` tests) and the test tools. The peer
+# executor (EAI's evolving graph, for the side-by-side tests and bench)
 # installs without its declared dependencies (pddlgym, openai, ipdb, ...): its evolving_graph
 # imports only numpy. eai-eval (EAI's evaluator, for `vheval eai`'s verdict tests and bench) ships
 # its own, different `virtualhome_eval`, so it goes to a folder of its own, also without its
 # declared dependencies: its VirtualHome action-sequencing path imports only numpy.
 $(VENV)/.installed-test: $(VENV)/.installed
-	$(BIN)/pip install -q -e '.[models,ray,test,dev]'
+	$(BIN)/pip install -q -e '.[models,llm,ray,test,dev]'
 	$(BIN)/pip install -q --no-deps 'virtualhome-eval==0.1.1'
 	$(BIN)/pip install -q --no-deps --upgrade --target $(VENV)/peers/eai-eval 'eai-eval==1.0.5'
 	touch $@

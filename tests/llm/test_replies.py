@@ -74,3 +74,15 @@ def test_any_text_parses_without_raising(text: str, fmt: str, mode: str) -> None
     assert (parsed.program is None) != (parsed.problem is None)
     if parsed.program is not None and parsed.program != "[END]":
         assert parse_program(parsed.program).n_steps >= 1
+
+
+def test_eai_json_repeated_keys_become_node_id_lines() -> None:
+    pytest.importorskip("vheval.eai.parse")
+    text = ('```json\n{"WALK": ["dining_room", 201], "WALK": ["fridge", 305], '
+            '"PUTIN": ["milk", 7, "fridge", 305]}\n```')
+    assert parse_reply("eai-json", text, "program").program == (
+        "[WALK] <dining_room> (201)\n[WALK] <fridge> (305)\n[PUTIN] <milk> (7) <fridge> (305)")
+    assert parse_reply("eai-json", text, "next_step").program == "[WALK] <dining_room> (201)"
+    for bad in ('{"WALK": ["fridge"]}', "no json", '{"WALK": [305, "fridge"]}'):
+        parsed = parse_reply("eai-json", bad, "program")
+        assert parsed.program is None and "EAI" in (parsed.problem or "")

@@ -166,7 +166,8 @@ def prepare(config: RunConfig, *, cache: OutputCache | None = None,
         cache = OutputCache(cache_path(), enabled=config.cache)
     from vheval.models.llm.adapter import configure_predictor
 
-    configure_predictor(predictor, config.llm, cache, num_beams=config.num_beams)
+    configure_predictor(predictor, config.llm, cache, num_beams=config.num_beams,
+                        id_mode=config.id_mode)
     _apply_beams(summarizer, config.num_beams)
     _apply_beams(predictor, config.num_beams)
     _apply_dtype(summarizer, config.dtype)

@@ -148,7 +148,7 @@ class OpenAIPlanner:
                       else _eai_schema())
             params["response_format"] = {"type": "json_schema", "json_schema": {
                 "name": self.template.reply_format.replace("-", "_"), "schema": schema,
-                "strict": True}}
+                "strict": self.template.reply_format == "vh-json"}}
         return params
 
     def fit(self, episodes: Sequence[Episode]) -> None:
@@ -254,12 +254,13 @@ def build(arg: str | None, *, device: str = "cpu", allow_pickle: bool = False,
 
 
 def configure_predictor(predictor: object, settings: LLMSettings | None, store: ReplyStore,
-                        *, num_beams: int = 1) -> None:
+                        *, num_beams: int = 1, id_mode: str = "class") -> None:
     """Give an LLM planner the run's settings and cache (checking its endpoint); refuse LLM
     settings for an APM that does not read them.
 
     Raises:
-        ConfigError: LLM settings with another APM, or ``--num-beams`` with an LLM.
+        ConfigError: LLM settings with another APM, ``--num-beams`` with an LLM, or EAI's
+            reply format (graph node ids) without ``--id-mode node``.
         AdapterError: the endpoint check failed.
     """
     configure = getattr(predictor, "configure", None)
@@ -273,4 +274,10 @@ def configure_predictor(predictor: object, settings: LLMSettings | None, store: 
     if num_beams > 1:
         raise ConfigError("--num-beams does not apply to an LLM endpoint",
                           hint="use --temperature and --seeds for sampled trials")
-    configure(settings or LLMSettings(), store)
+    settings = settings or LLMSettings()
+    template = get_template(settings.prompt)
+    if template.reply_format == "eai-json" and id_mode != "node":
+        raise ConfigError(f"the prompt {template.name!r} asks for EAI's reply format, which "
+                          "names objects by graph node id",
+                          hint="add --id-mode node (EAI's reading of an id)")
+    configure(settings, store)
