@@ -168,3 +168,160 @@ def test_controls_visible_and_long_fields_expand_in_the_browser(make_run, tmp_pa
     assert 'data-raw="0"' in proc.stdout
     assert f'data-long="{len(LONG)}"' in proc.stdout
     assert 'data-isolated="isolate"' in proc.stdout
+
+
+# --- the page at 1280 px on the committed demo runs: what is drawn matches the tables -------
+
+_LAYOUT_PROBE = r"""(function () {
+  function box(el) { var r = el.getBoundingClientRect();
+    return {l: r.left, r: r.right, t: r.top, b: r.bottom, w: r.width, h: r.height}; }
+  function inside(a, b) { return a.w > 0 && a.h > 0 && a.l >= b.l - 0.5 && a.r <= b.r + 0.5 &&
+                                 a.t >= b.t - 0.5 && a.b <= b.b + 0.5; }
+  function overlap(a, b) { return a.l < b.r - 0.5 && b.l < a.r - 0.5 &&
+                                  a.t < b.b - 0.5 && b.t < a.b - 0.5; }
+  var out = {viewport: window.innerWidth};
+  // legend: every entry rendered, inside the legend box, inside the viewport
+  var legend = document.getElementById("plot-legend");
+  var lb = box(legend);
+  out.legend = Array.prototype.map.call(legend.querySelectorAll(".entry"), function (e) {
+    var b = box(e); return {text: e.textContent, ok: inside(b, lb) && b.r <= window.innerWidth};
+  });
+  out.facets = Array.prototype.map.call(document.querySelectorAll("figure.facet"), function (f) {
+    var cap = f.querySelector("figcaption"), svg = f.querySelector("svg");
+    return {ok: inside(box(cap), box(f)) && inside(box(svg), box(f)) &&
+                box(f).r <= window.innerWidth + 0.5};
+  });
+  // text inside every chart: no two labels overlap, none is cut off by the chart's edge
+  out.charts = Array.prototype.map.call(document.querySelectorAll("svg.chart"), function (svg) {
+    var sb = box(svg), texts = Array.prototype.map.call(svg.querySelectorAll("text"), box);
+    var bad = 0, outside = 0;
+    for (var i = 0; i < texts.length; i++) {
+      if (!inside(texts[i], sb)) { outside += 1; }
+      for (var j = i + 1; j < texts.length; j++) { if (overlap(texts[i], texts[j])) { bad += 1; } }
+    }
+    return {label: svg.getAttribute("aria-label"), texts: texts.length, overlaps: bad,
+            outside: outside};
+  });
+  // every bar: what it shows
+  out.bars = Array.prototype.map.call(
+    document.querySelectorAll("#plot-exec_rate rect.bar"), function (r) {
+      return {config: r.getAttribute("data-config"), group: r.getAttribute("data-group"),
+              mean: r.getAttribute("data-mean"), std: r.getAttribute("data-std"),
+              n: r.getAttribute("data-n"), tip: r.parentNode.querySelector("title").textContent};
+    });
+  // Table 1's Execution Rate cells, by block (full label) and row
+  var t1 = document.querySelector("#table1_env_blocks table");
+  var heads = Array.prototype.map.call(t1.tHead.rows[t1.tHead.rows.length - 1].cells,
+                                       function (c) { return c.textContent.trim(); });
+  var col = heads.indexOf("Execution Rate");
+  out.cells = Array.prototype.map.call(t1.tBodies[0].rows, function (row) {
+    return {block: row.cells[0].getAttribute("title"), row: row.cells[1].textContent.trim(),
+            text: row.cells[col].textContent.trim()};
+  });
+  // sticky label columns: scroll the table box, the labels stay at its left edge
+  var tbox = t1.parentNode;  // div.tbox: the table's scroll box
+  var first = t1.tBodies[0].rows[0];
+  var td0 = box(first.cells[2]);
+  out.first_value_visible = td0.r <= window.innerWidth;
+  out.scrollable = tbox.scrollWidth > tbox.clientWidth;
+  tbox.scrollLeft = 400;
+  var tb = box(tbox), l0 = box(first.cells[0]), l1 = box(first.cells[1]), td1 = box(first.cells[2]);
+  out.sticky = {box_left: tb.l, lab0_left: l0.l, lab0_right: l0.r, lab1_left: l1.l,
+                scrolled: td0.l - td1.l};
+  document.body.setAttribute("data-layout", JSON.stringify(out));
+})();"""
+
+
+def _probe(html: str, script: str, tmp_path: Path, *extra: str) -> str:
+    digest = base64.b64encode(hashlib.sha256(script.encode()).digest()).decode()
+    html = html.replace("script-src ", f"script-src 'sha256-{digest}' ", 1)
+    html = html.replace("</body>", f"<script>{script}</script></body>")
+    probe = tmp_path / "probe.html"
+    probe.write_text(html, encoding="utf-8")
+    proc = _chromium(tmp_path, "--window-size=1280,2000", "--virtual-time-budget=5000",
+                     *extra, "--dump-dom", probe.as_uri())
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return proc.stdout
+
+
+@pytest.fixture(scope="module")
+def demo_page(repo_root: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    runs = sorted((repo_root / "reports" / "demo" / "runs").glob("*/scores.json"))
+    if not runs:
+        pytest.skip("reports/demo/runs not present")
+    out = tmp_path_factory.mktemp("demo") / "out"
+    write_report([r.parent for r in runs], out, formats=["html"])
+    return out, (out / "report.html").read_text(encoding="utf-8")
+
+
+def _attr(dom: str, name: str) -> dict:
+    import html as html_mod
+
+    m = re.search(rf'data-{name}="([^"]*)"', dom)
+    assert m, dom[-2000:]
+    return json.loads(html_mod.unescape(m.group(1)))
+
+
+@pytest.mark.slow
+def test_demo_page_layout_at_1280(demo_page: tuple[Path, str], tmp_path: Path) -> None:
+    _, html = demo_page
+    got = _attr(_probe(html, _LAYOUT_PROBE, tmp_path), "layout")
+    assert got["viewport"] == 1280
+    # every legend entry and every small multiple is drawn inside its box and the window
+    assert got["legend"] and all(e["ok"] for e in got["legend"]), got["legend"]
+    assert got["facets"] and all(f["ok"] for f in got["facets"])
+    # no chart has two overlapping labels or a label cut off at its edge
+    assert got["charts"]
+    bad = [c for c in got["charts"] if c["overlaps"] or c["outside"]]
+    assert not bad, bad
+    # bars = Table 1's Execution Rate cells (same configuration, same environment / Average)
+    cells = {(c["block"], c["row"].replace("Environment ", "Env ")): c["text"]
+             for c in got["cells"]}
+    assert got["bars"]
+    for bar in got["bars"]:
+        text = cells[(bar["config"], bar["group"])]
+        assert text.split(" ± ")[0] == bar["mean"], (bar, text)
+        assert (text.split(" ± ")[1] if " ± " in text else "") == bar["std"], (bar, text)
+        assert f"n = {bar['n']} trial" in bar["tip"]
+    # one Average bar per configuration of Table 1 in the overview
+    overview = [b for b in got["bars"] if b["group"] == "Average"]
+    blocks = {c["block"] for c in got["cells"]}
+    assert len(overview) == 2 * len(blocks)  # the overview row and each facet's Average
+    assert {b["config"] for b in overview} == blocks
+    # the table reads at 1280 px: first value column on screen, the rest scrolls inside the
+    # box, and the label columns stay put while it scrolls
+    assert got["first_value_visible"] and got["scrollable"]
+    sticky = got["sticky"]
+    assert sticky["scrolled"] > 100  # the numbers moved
+    assert abs(sticky["lab0_left"] - sticky["box_left"]) <= 2
+    assert abs(sticky["lab1_left"] - sticky["lab0_right"]) <= 2
+
+
+_TRIAL_PROBE = r"""(function () {
+  var config = document.getElementById("ep-config"), trial = document.getElementById("ep-trial");
+  var out = {};
+  var pick = Array.prototype.filter.call(config.options, function (o) {
+    return o.value.indexOf("imitation") !== -1; })[0];
+  config.value = pick ? pick.value : "";
+  config.dispatchEvent(new Event("change"));
+  out.config = config.value;
+  out.per_config = document.getElementById("ep-count").textContent;
+  trial.value = "apm seed-1";
+  trial.dispatchEvent(new Event("change"));
+  out.per_trial = document.getElementById("ep-count").textContent;
+  out.visible_trials = Array.prototype.filter.call(
+    document.querySelectorAll("details.episode"), function (e) { return !e.hidden; })
+    .map(function (e) { return e.getAttribute("data-trial"); });
+  document.body.setAttribute("data-trials", JSON.stringify(out));
+})();"""
+
+
+@pytest.mark.slow
+def test_demo_trials_selectable(demo_page: tuple[Path, str], tmp_path: Path) -> None:
+    _, html = demo_page
+    got = _attr(_probe(html, _TRIAL_PROBE, tmp_path), "trials")
+    # the demo's imitation configuration has three trials; each trial's episodes are listed
+    # and one trial can be picked out
+    n_config, n_trial = int(got["per_config"]), int(got["per_trial"])
+    assert n_config == 3 * n_trial > 0, got
+    assert set(got["visible_trials"]) == {"apm seed-1"}

@@ -406,6 +406,7 @@ def render_report_html(frame: pd.DataFrame, tableset: TableSet, sources: Sequenc
         skipped=tableset.skipped, plots=plots, episodes=views, total_episodes=total,
         per_run=max(1, max_episodes // max(sum(s.records is not None for s in sources), 1)),
         runs=run_list, n_configs=len(cfgs), configs=[(c.label, short[c.label]) for c in cfgs],
+        short_configs=short,
         trials=trials, role_colours=ROLE_COLOURS,
         legend=[(ROLE_COLOURS[r], _ROLE_TEXT[r]) for r in (None, *roles) if r in _ROLE_TEXT],
         css=css, script=script, script_hash=script_hash, thumbs=thumbs.images,
