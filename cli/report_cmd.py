@@ -39,12 +39,16 @@ def report(
         "--separate", help="Runs on different benchmarks, semantics profiles or episode sets "
                            "get their own tables (OUT/<benchmark>-<semantics>/); without it "
                            "such runs are refused (exit 2).")] = False,
+    max_episodes: Annotated[int, typer.Option(
+        "--max-episodes", min=1, help="Most episodes in the HTML episode browser, shared "
+                                      "evenly by the runs.")] = 1000,
 ) -> None:
     """Tables (LaTeX, Markdown, CSV) and the self-contained HTML report from run directories."""
     from vheval.report import write_report
 
     result = write_report(runs, out, formats=format.split(","), title=title,
-                          image_roots=images_from or (), separate=separate)
+                          image_roots=images_from or (), separate=separate,
+                          max_episodes=max_episodes)
     for path in result.files:
         console.print(str(path), highlight=False)
     for table_id, reason in result.skipped:

@@ -36,13 +36,13 @@ pytestmark = [
 _BAD = re.compile(r":CONSOLE[:(]|Uncaught|Refused to")
 
 
-def _chromium(tmp_path: Path, *args: str) -> subprocess.CompletedProcess[str]:
+def _chromium(tmp_path: Path, *args: str, timeout: int = 90) -> subprocess.CompletedProcess[str]:
     assert CHROMIUM is not None
     cmd = [CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu",
            "--disable-background-networking", "--disable-component-update", "--no-first-run",
            "--disable-extensions", "--disable-dev-shm-usage", f"--user-data-dir={tmp_path}/ud",
            "--enable-logging=stderr", "--v=0", *args]
-    return subprocess.run(cmd, capture_output=True, text=True, timeout=90, check=False)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=timeout, check=False)
 
 
 @pytest.fixture
@@ -238,8 +238,9 @@ def _probe(html: str, script: str, tmp_path: Path, *extra: str) -> str:
     html = html.replace("</body>", f"<script>{script}</script></body>")
     probe = tmp_path / "probe.html"
     probe.write_text(html, encoding="utf-8")
-    proc = _chromium(tmp_path, "--window-size=1280,2000", "--virtual-time-budget=5000",
-                     *extra, "--dump-dom", probe.as_uri())
+    # a hang guard, not a speed bound: the demo page is large and the machine may be loaded
+    proc = _chromium(tmp_path, "--window-size=1280,2000", *extra, "--dump-dom", probe.as_uri(),
+                     timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     return proc.stdout
 
@@ -301,7 +302,7 @@ _TRIAL_PROBE = r"""(function () {
   var config = document.getElementById("ep-config"), trial = document.getElementById("ep-trial");
   var out = {};
   var pick = Array.prototype.filter.call(config.options, function (o) {
-    return o.value.indexOf("imitation") !== -1; })[0];
+    return o.title.indexOf("imitation") !== -1; })[0];
   config.value = pick ? pick.value : "";
   config.dispatchEvent(new Event("change"));
   out.config = config.value;

@@ -64,7 +64,7 @@ def write_report(
     formats: Sequence[str] = FORMATS,
     title: str = "vheval report",
     decimals: int = 2,
-    max_episodes: int = 2000,
+    max_episodes: int = 1000,
     image_roots: Sequence[str | Path] = (),
     separate: bool = False,
 ) -> ReportFiles:
@@ -73,7 +73,8 @@ def write_report(
     Args:
         paths: run directories or ``scores.json`` files.
         formats: any of :data:`FORMATS`.
-        max_episodes: most episodes in the HTML episode browser (the page says when it cut).
+        max_episodes: most episodes in the HTML episode browser, shared evenly by the runs (the
+            first ``max_episodes // runs`` records of each; the page says when it cut).
         image_roots: folders besides each run dir that observation images may come from.
         separate: runs on different benchmarks / semantics profiles / episode sets get their
             own report each, under ``out/<benchmark>-<semantics>[-k]/`` (default: refuse them).

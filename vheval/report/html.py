@@ -65,6 +65,8 @@ class EpisodeView:
     """The configuration's label."""
     trial: str
     """The trial (training run) of the configuration, ``""`` when it has one unnamed trial."""
+    config_id: str
+    """The configuration's id in the page (the browser's configuration selector)."""
     episode_id: str
     env: str
     seed: int
@@ -186,6 +188,7 @@ class RunView:
     """What the episode browser needs of one run: its configuration label and trial."""
 
     config: str
+    """The configuration's (short) label."""
     trial: str
     """The trial's name (``apm seed-1``), ``""`` for a configuration's only, unnamed trial."""
 
@@ -193,6 +196,9 @@ class RunView:
     def name(self) -> str:
         """``configuration (trial)``, or the configuration alone."""
         return self.config + (f" ({self.trial})" if self.trial else "")
+
+    config_id: str = ""
+    """The configuration's id in the page (``c3``: the episode browser's selector value)."""
 
 
 def episode_views(sources: Sequence[RunSource], runs: Mapping[str, RunView], *,
@@ -230,7 +236,7 @@ def episode_views(sources: Sequence[RunSource], runs: Mapping[str, RunView], *,
             shown += 1
             success = rec.get("success")
             views.append(EpisodeView(
-                run=run.config, trial=run.trial, episode_id=_str(rec["episode_id"]),
+                run=run.config, trial=run.trial, config_id=run.config_id, episode_id=_str(rec["episode_id"]),
                 env=_str(rec["env_id"]), seed=int(rec["seed"]), split=_str(rec.get("split")),
                 task_title=_str(rec.get("task_title")), summary=_str(rec.get("summary")),
                 reference_summary=_str(rec.get("reference_summary")),
@@ -376,18 +382,20 @@ def _script() -> tuple[Markup, str]:
     return Markup(js), f"'sha256-{digest}'"
 
 
-def _run_views(frame: pd.DataFrame, cfgs: Sequence[Config]) -> dict[str, RunView]:
-    label = {c.key: c.label for c in cfgs}
-    return {run: RunView(label[key], trial) for run, (key, trial) in run_keys(frame).items()}
+def _run_views(frame: pd.DataFrame, cfgs: Sequence[Config],
+               short: Mapping[str, str]) -> dict[str, RunView]:
+    index = {c.key: (short[c.label], f"c{i}") for i, c in enumerate(cfgs)}
+    return {run: RunView(index[key][0], trial, index[key][1])
+            for run, (key, trial) in run_keys(frame).items()}
 
 
 def render_report_html(frame: pd.DataFrame, tableset: TableSet, sources: Sequence[RunSource],
-                       *, title: str = "vheval report", max_episodes: int = 2000,
+                       *, title: str = "vheval report", max_episodes: int = 1000,
                        image_roots: Sequence[Path] = ()) -> str:
     """The whole page as one string (autoescaped template ``report.html.j2``)."""
     cfgs = configs(frame)
     short = short_labels(c.label for c in cfgs)
-    runs = _run_views(frame, cfgs)
+    runs = _run_views(frame, cfgs, short)
     thumbs = Thumbnails(image_roots)
     views, total, lengths = episode_views(sources, runs, max_episodes=max_episodes,
                                           thumbs=thumbs)
@@ -405,8 +413,7 @@ def render_report_html(frame: pd.DataFrame, tableset: TableSet, sources: Sequenc
         title=title, tables=[render_html_table(t) for t in tableset.tables],
         skipped=tableset.skipped, plots=plots, episodes=views, total_episodes=total,
         per_run=max(1, max_episodes // max(sum(s.records is not None for s in sources), 1)),
-        runs=run_list, n_configs=len(cfgs), configs=[(c.label, short[c.label]) for c in cfgs],
-        short_configs=short,
+        runs=run_list, n_configs=len(cfgs), configs=[(f"c{i}", c.label, short[c.label]) for i, c in enumerate(cfgs)],
         trials=trials, role_colours=ROLE_COLOURS,
         legend=[(ROLE_COLOURS[r], _ROLE_TEXT[r]) for r in (None, *roles) if r in _ROLE_TEXT],
         css=css, script=script, script_hash=script_hash, thumbs=thumbs.images,
