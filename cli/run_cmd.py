@@ -94,6 +94,9 @@ TrustRemoteCodeOpt = Annotated[
 CouplingOpt = Annotated[
     str | None, typer.Option(help="How the APM reads the SUM: text (caption) | latent (hidden states).")
 ]
+CiderScopeOpt = Annotated[str | None, typer.Option(
+    "--cider-scope", help="CIDEr IDF scope: split (the whole evaluated split; each cell the mean of "
+    "its episodes) | env (each environment's own episodes; n/a below 5).", show_default="split")]
 NoProgressOpt = Annotated[bool, typer.Option("--no-progress", help="No progress bar.")]
 _LLM = "LLM APM (--apm openai=MODEL)"
 BaseUrlOpt = Annotated[str | None, typer.Option(
@@ -192,6 +195,7 @@ def run(
     max_retries: MaxRetriesOpt = None,
     max_requests: MaxRequestsOpt = None,
     max_tokens_total: MaxTokensTotalOpt = None,
+    cider_scope: CiderScopeOpt = None,
 ) -> None:
     """Run SUM -> APM -> interpreter on a benchmark; write manifest, records and scores."""
     from vheval.pipeline import RunConfig, summary_table
@@ -207,6 +211,7 @@ def run(
         "name": name, "cache": False if no_cache else None,
         "allow_pickle": allow_pickle or None, "trust_remote_code": trust_remote_code or None,
         "progress": False if no_progress else None, "id_mode": id_mode, "coupling": coupling,
+        "cider_scope": cider_scope,
     }
     llm = {"base_url": base_url, "api_key_env": api_key_env, "prompt": prompt, "shots": shots,
            "shots_seed": shots_seed, "temperature": temperature, "top_p": top_p,

@@ -41,17 +41,20 @@ def _rows(scores: dict[str, Any], **where: Any) -> dict[str, Any]:
 @pytest.mark.java
 def test_cells_per_env_and_split_use_their_own_references() -> None:
     recs = _records()
-    cfg = RunConfig(sum="oracle", apm="retrieval", metrics=("Bleu_1", "ROUGE_L", "CIDEr"))
+    cfg = RunConfig(sum="oracle", apm="retrieval", metrics=("Bleu_1", "ROUGE_L", "CIDEr"),
+                    cider_scope="env")
     scores = score_records(recs, cfg, name="t")
-    assert scores["schema_version"] == 1 and scores["cider_scope"] == "per-env"
+    assert scores["schema_version"] == 1 and scores["cider_scope"] == "env"
     assert scores["config"]["sum"] == "oracle" and scores["config"]["seeds"] == [0]
     env1 = [r for r in recs if r["env_id"] == "env1"]
     want = score_text({r["episode_id"]: [program_to_words(r["gold_program"])] for r in env1},
                       {r["episode_id"]: program_to_words(r["predicted_program"]) for r in env1},
                       metrics="Bleu_1,ROUGE_L,CIDEr")
     got = _rows(scores, env="env1", seed=0, split="all", target="program")
-    assert {m: got[m]["value"] for m in want} == pytest.approx(want, abs=1e-12)
-    assert got["CIDEr"]["n"] == 2
+    assert {m: got[m]["value"] for m in want if m != "CIDEr"} == pytest.approx(
+        {m: v for m, v in want.items() if m != "CIDEr"}, abs=1e-12)
+    # two documents are below the env scope's threshold: n/a, never log(2)-weighted noise
+    assert got["CIDEr"]["n"] == 2 and got["CIDEr"]["value"] is None
     # caption: a missing summary scores as the empty string, never dropped
     cap = _rows(scores, env="all", seed=0, split="all", target="caption")
     assert cap["Bleu_1"]["n"] == 4

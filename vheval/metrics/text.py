@@ -5,8 +5,9 @@ input checks, line-separator normalisation, one tokenizer pass and one METEOR JV
 grid of cells, and per-item scores for paired tests. See docs/design/metrics.md.
 
 CIDEr's IDF is computed from the references scored together: in :func:`score_grid` that is *each
-cell's own references* (``CIDER_SCOPE = "cell"``), so a per-environment cell gives the
-per-environment CIDEr of the paper's tables.
+cell's own references* (``CIDER_SCOPE = "cell"``). Which documents form one corpus is the
+caller's choice: a run's scores use the whole evaluated split by default and per-environment
+cells on request (:mod:`vheval.pipeline.cider_scope`).
 """
 
 from __future__ import annotations

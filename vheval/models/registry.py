@@ -85,6 +85,8 @@ PREDICTORS.add(
     "openai", "vheval.models.llm.adapter:build",
     help="any OpenAI-compatible chat-completions endpoint (openai=MODEL --base-url URL)",
 )
+PREDICTORS.add("noop", "vheval.models.noop:build",
+               help="the empty program: the do-nothing baseline (success floor)")
 
 
 def parse_spec(spec: str) -> tuple[str, str | None]:

@@ -140,6 +140,10 @@ class RunConfig:
     """``--apm openai=MODEL``: endpoint, prompt, decoding, concurrency and budgets (a TOML
     ``[llm]`` table); filled with the defaults for that APM, refused for any other. Only
     :meth:`LLMSettings.identity` is part of the run's identity."""
+    cider_scope: str = "split"
+    """CIDEr's IDF scope: ``split`` (document frequencies over the whole evaluated split, each
+    cell the mean of its episodes) or ``env`` (each cell's own references, per environment; n/a
+    below ``MIN_IDF_DOCUMENTS`` episodes). :mod:`vheval.pipeline.cider_scope`."""
 
     def __post_init__(self) -> None:
         # direct construction may pass str paths or lists: normalise to the declared types
@@ -168,6 +172,9 @@ class RunConfig:
         _check_choice("view", self.view, VIEWS)
         _check_choice("id_mode", self.id_mode, ("class", "node"))
         _check_choice("coupling", self.coupling, ("text", "latent"))
+        from vheval.pipeline.cider_scope import CIDER_SCOPES
+
+        _check_choice("cider_scope", self.cider_scope, CIDER_SCOPES)
         for key in ("batch_size", "num_beams", "max_steps", "max_output_chars"):
             value = getattr(self, key)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:

@@ -126,6 +126,13 @@ def _pct(value: Any) -> str:
     return "n/a" if value is None else f"{100 * float(value):.1f}"
 
 
+def _cider_note(scores: Mapping[str, Any]) -> str:
+    from vheval.pipeline.cider_scope import CIDER_SCOPES, describe
+
+    scope = scores.get("cider_scope")
+    return describe(scope) if scope in CIDER_SCOPES else f"IDF scope {scope or 'unrecorded'}"
+
+
 def summary_table(scores: Mapping[str, Any], *, title: str = "") -> Table:
     """Per-environment table (seed-averaged, split ``all``): BLEU-4, ROUGE-L, CIDEr, METEOR of the
     program, caption CIDEr, execution rate, executability, success (all x100)."""
@@ -160,7 +167,7 @@ def summary_table(scores: Mapping[str, Any], *, title: str = "") -> Table:
                 else "authored references or the oracle's scene text")
     table = Table(title=title or None, show_lines=False,
                   caption=f"x100; program metrics: APM vs gold; SUM: captions vs {ref_note}; "
-                  "CIDEr per env; Average = unweighted mean over environments (as in the "
+                  f"CIDEr {_cider_note(scores)}; Average = unweighted mean over environments (as in the "
                   "tables); all (pooled) = every episode counted once; Success: an episode "
                   "with no known goal counts as not successful (as in the tables)")
     table.add_column("env")

@@ -35,7 +35,7 @@ SaveObservation = Callable[[str, str, int, dict[str, Any], str], "str | None"]
 __all__ = [
     "ACTION_ERRORS", "REPEAT_LIMIT", "EpisodeInput", "Models", "SaveObservation",
     "episode_fingerprint",
-    "failure_stage",
+    "failure_stage", "goal_held_initially",
     "rollout_closed", "rollout_open",
 ]
 
@@ -187,6 +187,19 @@ def failure_stage(category: str | None, executable: bool) -> str | None:
     return "execution"
 
 
+def goal_held_initially(inp: EpisodeInput) -> bool | None:
+    """Whether the episode's goal already holds in its initial state, before any step (None when
+    the goal is unknown). Such an episode is a success for any APM whose program stops at once,
+    the empty one included (``noop``): the tables' success floor."""
+    if inp.goal is None:
+        return None
+    from vheval.env.graph import EnvGraph
+
+    held, _gcr, _detail = inp.goal.evaluate(EnvGraph.from_dict(inp.graph,
+                                                               require_character=False), [])
+    return bool(held)
+
+
 def _base_record(inp: EpisodeInput, mode: str) -> dict[str, Any]:
     from vheval.program import format_program
 
@@ -212,6 +225,7 @@ def _base_record(inp: EpisodeInput, mode: str) -> dict[str, Any]:
         "exec_rate": 0.0,
         "success": None if inp.goal is None else False,
         "gcr": None if inp.goal is None else 0.0,
+        "goal_held_initially": goal_held_initially(inp),
         "error_category": None,
         "error": None,
         "gold_error_category": None,

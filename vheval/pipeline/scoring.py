@@ -2,9 +2,11 @@
 
 The pipeline decides *which* texts form a cell (docs/design/interfaces.md, "Run directory");
 :mod:`vheval.metrics` computes every number (one ``score_grid`` call for the whole run, so one
-tokenizer pass and one METEOR JVM). Each cell scores its own references, so CIDEr's IDF is
-per environment in the per-env rows and over all references in the ``all`` rows
-(``cider_scope: "per-env"``).
+tokenizer pass and one METEOR JVM). CIDEr's IDF scope is the run's ``cider_scope``
+(:mod:`vheval.pipeline.cider_scope`): ``split`` (default) scores CIDEr-D once over every episode
+of a seed and gives each cell the mean of its episodes' item scores; ``env`` lets each cell score
+its own references (null below ``MIN_IDF_DOCUMENTS`` episodes). Every other metric scores each
+cell's own texts.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from vheval.pipeline import cider_scope as scope_rules
 from vheval.pipeline.config import RunConfig
 from vheval.pipeline.rundir import SCHEMA_VERSION
 
@@ -142,6 +145,7 @@ def _document(job: ScoreJob, groups: Mapping[tuple[str, int, str], list[Mapping[
     from vheval.metrics import execution_summary
 
     records, config, name, labels = job.records, job.config, job.name, job.labels
+    scope = config.cider_scope
     rows: list[dict[str, Any]] = []
     items: list[dict[str, Any]] = []
     for (env, seed, split), members in groups.items():
@@ -155,6 +159,10 @@ def _document(job: ScoreJob, groups: Mapping[tuple[str, int, str], list[Mapping[
             unavailable.update(result.unavailable)
             for metric in config.metrics:
                 value = result.corpus.get(metric)
+                if metric == "CIDEr" and value is not None:
+                    value = _cider(scope, scored, (env, seed, split, target), members, value)
+                    if value is None:
+                        unavailable["CIDEr"] = scope_rules.env_na_reason()
                 rows.append(_row(env, seed, split, target, metric, value, n))
             if env == "all" and split == "all":
                 for metric, values in result.items.items():
@@ -187,7 +195,8 @@ def _document(job: ScoreJob, groups: Mapping[tuple[str, int, str], list[Mapping[
             **({"coupling": config.coupling}
                if getattr(config, "coupling", "text") != "text" else {}),
         },
-        "cider_scope": "per-env",
+        "cider_scope": scope,
+        "cider_min_documents": scope_rules.MIN_IDF_DOCUMENTS if scope == "env" else None,
         "caption_references": sorted({str(r.get("reference_source") or "authored")
                                       for r in records}),
         "n_records": len(records),
@@ -196,6 +205,21 @@ def _document(job: ScoreJob, groups: Mapping[tuple[str, int, str], list[Mapping[
         "rows": rows,
         "items": items,
     }
+
+
+def _cider(scope: str, scored: Mapping[CellKey, Any], key: CellKey,
+           members: Sequence[Mapping[str, Any]], own: float) -> float | None:
+    """A cell's CIDEr under ``scope``: ``env``, its own value (None below the documents
+    threshold); ``split``, the mean of its episodes' item scores in the seed's whole corpus (the
+    ``all`` / ``all`` cell, whose own value is that mean as pycocoevalcap computes it)."""
+    env, seed, split, target = key
+    if scope == "env":
+        return own if len(members) >= scope_rules.MIN_IDF_DOCUMENTS else None
+    if env == "all" and split == "all":
+        return own
+    corpus = scored[("all", seed, "all", target)]
+    per_item = dict(zip(corpus.ids, corpus.items["CIDEr"], strict=True))
+    return scope_rules.split_cell(per_item, [str(r["episode_id"]) for r in members])
 
 
 def _row(env: str, seed: int, split: str, target: str, metric: str, value: Any,

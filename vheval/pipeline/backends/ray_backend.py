@@ -59,7 +59,7 @@ __all__ = ["GridStats", "RayBackend", "WorkerFailure", "connect", "resources_for
 _log = logging.getLogger(__name__)
 
 #: SUM / APM registry names that run no neural model (they never ask for a GPU)
-_BASELINES = frozenset({"oracle", "precomputed", "retrieval", "gold"})
+_BASELINES = frozenset({"oracle", "precomputed", "retrieval", "gold", "noop"})
 #: how often a killed worker is restarted and its shard retried
 MAX_RETRIES = 3
 
