@@ -78,12 +78,15 @@ def build_cmd(
         "$VHEVAL_BENCHMARKS, else benchmarks/ in vheval's user data dir; never inside --data "
         "unless given). `vheval run --benchmarks OUT` reads it.")] = None,
     as_json: JsonOpt = False,
+    force: Annotated[bool, typer.Option(
+        "--force", help="Write into an existing OUT/<benchmark>/ folder vheval did not write "
+                        "(same-named files are replaced).")] = False,
 ) -> None:
     """Build a benchmark from the data root (vh7: every task in each of the 7 apartments)."""
     from vheval.data.build import build_benchmark
     from vheval.paths import data_root
 
-    report = build_benchmark(benchmark, data_root(data), seed=seed, out=out)
+    report = build_benchmark(benchmark, data_root(data), seed=seed, out=out, force=force)
     if as_json:
         typer.echo(json.dumps(report.to_json(), indent=1))
         return

@@ -9,7 +9,7 @@ from typing import Annotated, Any
 import typer
 from rich.markup import escape
 from rich.table import Table
-from vheval_cli._common import DataOpt, JsonOpt, console
+from vheval_cli._common import DataOpt, JsonOpt, console, err_console
 from vheval_cli.fast_execute import DEFAULT_ID_MODE, DEFAULT_SEMANTICS, execute_files
 
 EquivalenceOpt = Annotated[
@@ -33,16 +33,19 @@ IdModeOpt = Annotated[
 def execute_cmd(
     input: Annotated[Path, typer.Option("--input", help="JSONL: {id, program_text, graph, goal?}.")],
     output: Annotated[Path, typer.Option("--output", help="JSONL verdicts: line k answers "
-                                         "input line k (and carries \"line\": k).")],
+                                         "input line k (and carries \"line\": k); - for stdout.")],
     semantics: SemanticsOpt = DEFAULT_SEMANTICS,
     id_mode: IdModeOpt = DEFAULT_ID_MODE,
     jobs: Annotated[int, typer.Option("--jobs", min=1, help="Worker processes.")] = 1,
     equivalence: EquivalenceOpt = None,
 ) -> None:
     """Execute programs from a JSONL file; bad lines are reported in their output line."""
-    console.print(execute_files(input, output, semantics=semantics, id_mode=id_mode, jobs=jobs,
-                                equivalence=equivalence or None),
-                  highlight=False, markup=False)
+    from vheval.fileio import is_stdout
+
+    summary = execute_files(input, output, semantics=semantics, id_mode=id_mode, jobs=jobs,
+                            equivalence=equivalence or None)
+    # with --output - the verdicts are stdout: the summary goes to stderr
+    (err_console if is_stdout(output) else console).print(summary, highlight=False, markup=False)
 
 
 def check_cmd(

@@ -69,7 +69,7 @@ def execute_files(input: Path, output: Path, *, semantics: str, id_mode: str, jo
 
     eq = load_equivalence(equivalence) if equivalence is not None else None
     s = execute_jsonl(input, output, semantics=semantics, id_mode=id_mode, jobs=jobs,
-                      equivalence=eq)
+                      equivalence=eq, reads=[equivalence] if equivalence is not None else [])
     return (f"{s.n} lines: {s.n_executable} executable, {s.n_input_errors} input errors"
             f" ({semantics}, id mode {id_mode}) -> {output}")
 

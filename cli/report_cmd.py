@@ -23,7 +23,11 @@ from vheval_cli._common import (
 
 __all__ = ["register"]
 
-OutOpt = Annotated[Path, typer.Option("--out", help="Output directory.")]
+OutOpt = Annotated[Path, typer.Option("--out", help="Output directory (a folder vheval did not "
+                                      "write is refused unless --force).")]
+ForceOpt = Annotated[bool, typer.Option(
+    "--force", help="Write into an existing folder vheval did not write (same-named files "
+                    "are replaced).")]
 
 
 def report(
@@ -42,13 +46,14 @@ def report(
     max_episodes: Annotated[int, typer.Option(
         "--max-episodes", min=1, help="Most episodes in the HTML episode browser, shared "
                                       "evenly by the runs.")] = 1000,
+    force: ForceOpt = False,
 ) -> None:
     """Tables (LaTeX, Markdown, CSV) and the self-contained HTML report from run directories."""
     from vheval.report import write_report
 
     result = write_report(runs, out, formats=format.split(","), title=title,
                           image_roots=images_from or (), separate=separate,
-                          max_episodes=max_episodes)
+                          max_episodes=max_episodes, force=force)
     for path in result.files:
         console.print(str(path), highlight=False)
     for table_id, reason in result.skipped:
@@ -63,16 +68,17 @@ def tables(
     backend: BackendOpt = "local",
     address: AddressOpt = None,
     shards: ShardsOpt = None,
+    force: ForceOpt = False,
 ) -> None:
     """Run (or reuse) every run a grid needs, then write all tables, the HTML and the manifest."""
-    from vheval.fileio import check_output_dir
+    from vheval.fileio import claim_output_dir
     from vheval.pipeline.backends import make_backend
     from vheval.report.grid import run_grid
 
+    claim_output_dir(out, kind="report", force=force, inputs=[grid])  # before a backend starts
     where = make_backend(backend, address=address, shards=shards)
-    check_output_dir(out, inputs=[grid])  # before any cell runs
     result = run_grid(grid, out, formats=format.split(","),
-                      backend=None if where.name == "local" else where)
+                      backend=None if where.name == "local" else where, force=force)
     console.print(f"{len(result.cells)} cell(s), {result.n_reused} reused; wrote "
                   f"{len(result.report.files)} file(s) under {result.report.out}", highlight=False)
 
@@ -106,7 +112,9 @@ def compare(
     result = compare_runs(baseline, current, metrics=metric, tolerance=tolerance, alpha=alpha,
                           seed=seed)
     if markdown is not None:
-        _append_atomic(markdown, render_comparison_markdown(result))
+        from vheval.fileio import append_text_atomic
+
+        append_text_atomic(markdown, render_comparison_markdown(result), option="--markdown")
     for part in comparison_tables(result, width=console.width):
         console.print(part)
     if not result.ok:
@@ -131,19 +139,6 @@ def _check_markdown(markdown: Path, sides: tuple[str, ...]) -> None:
         if run.is_dir():
             inputs += [run / "scores.json", run / "records.jsonl", run / "manifest.json"]
     check_output_path(markdown, inputs=inputs, option="--markdown")
-
-
-def _append_atomic(path: Path, text: str) -> None:
-    """Append (as $GITHUB_STEP_SUMMARY expects) by rewriting the whole file atomically."""
-    from vheval.errors import DataError
-    from vheval.fileio import write_text_atomic
-
-    try:
-        old = path.read_text(encoding="utf-8") if path.exists() else ""
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"--markdown {path} exists but cannot be read to append to it: {exc}",
-                        path=path) from None
-    write_text_atomic(path, old + text)
 
 
 #: below this many columns the comparison is one small table per metric (nothing may be cut)

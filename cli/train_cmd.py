@@ -2,22 +2,30 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import ExitStack, contextmanager
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 from vheval_cli._common import DataOpt, JsonOpt, console, finite_in, seed_option
 
-_Out = Annotated[Path, typer.Option("--out", help="Output folder (resumes when it holds a run).")]
+_Out = Annotated[Path, typer.Option("--out", help="Output folder (resumes when it holds a run; a "
+                                    "folder vheval did not write is refused unless --force).")]
 _Init = Annotated[str, typer.Option(help="tiny (random tiny model) or a checkpoint folder.")]
-_Steps = Annotated[int | None, typer.Option(help="Optimiser steps (default: measured per objective).")]
+_Steps = Annotated[int | None, typer.Option(
+    min=1, help="Optimiser steps (default: measured per objective).")]
 _Lr = Annotated[float | None, typer.Option(help="Peak AdamW learning rate.",
                                            callback=finite_in(0, low_open=True))]
-_Batch = Annotated[int | None, typer.Option(help="Examples per step.")]
+_Batch = Annotated[int | None, typer.Option(min=1, help="Examples per step.")]
 _Seed = Annotated[int, seed_option("Seed (data order, init, sampling).")]
 _Bench = Annotated[str, typer.Option(help="Benchmark name (demo, vh7).")]
 _Summ = Annotated[str, typer.Option(help="Summaries: oracle | reference.")]
-_Threads = Annotated[int, typer.Option(help="Torch CPU threads (1 measured fastest).")]
+_Threads = Annotated[int, typer.Option(min=0, help="Torch CPU threads (1 measured fastest; "
+                                                   "0 = torch's choice).")]
+_Force = Annotated[bool, typer.Option(
+    "--force", help="Write into an existing --out folder vheval did not write (same-named "
+                    "files are replaced).")]
 _Quiet = Annotated[bool, typer.Option("--no-progress", help="No progress bar.")]
 _ThroughApm = Annotated[str | None, typer.Option(
     "--apm", help="Train the SUM through this frozen APM (NAME=CKPT, e.g. bert=DIR).")]
@@ -27,16 +35,49 @@ _Seeds = Annotated[str | None, typer.Option(
                     "with its card; an --init folder of trials gives trial N its seed-N.")]
 
 
-def _trials(out: Path, init: str, seed: int, seeds: str | None) -> list[tuple[int, Path, str]]:
-    """(seed, out, init) per training run: one, or one per ``--seeds`` trial."""
-    if seeds is None:
-        return [(seed, out, init)]
-    from vheval.errors import ConfigError
-    from vheval.models.train.loop import parse_seeds, trial_plan
+#: files of a checkpoint folder written before vheval marked its folders (still vheval's)
+_LEGACY = ("training_card.json", "checkpoint-last/trainer_state.json", "seed-*/training_card.json",
+           "seed-*/checkpoint-last/trainer_state.json")
 
-    if seed != 0:
-        raise ConfigError("pass either --seed or --seeds, not both")
-    return [(t.seed, t.out, t.init) for t in trial_plan(out, parse_seeds(seeds), init)]
+
+def _trials(out: Path, init: str, seed: int, seeds: str | None, *, force: bool = False,
+            reads: tuple[str | None, ...] = ()) -> list[tuple[int, Path, str]]:
+    """(seed, out, init) per training run: one, or one per ``--seeds`` trial.
+
+    Every output folder is claimed first (``vheval.fileio.claim_output_dir``): a folder vheval
+    did not write, or one that is an input (``--init``, a ``--sum``/``--apm`` checkpoint), is
+    refused before any work, and each is marked as vheval's before its training writes."""
+    from vheval.fileio import claim_output_dir
+
+    inputs = [init if init != "tiny" else None,
+              *(spec.partition("=")[2] or None for spec in reads if spec)]
+    if seeds is None:
+        plan = [(seed, out, init)]
+    else:
+        from vheval.errors import ConfigError
+        from vheval.models.train.loop import parse_seeds, trial_plan
+
+        if seed != 0:
+            raise ConfigError("pass either --seed or --seeds, not both")
+        claim_output_dir(out, kind="checkpoint", force=force, inputs=inputs, legacy=_LEGACY)
+        plan = [(t.seed, t.out, t.init) for t in trial_plan(out, parse_seeds(seeds), init)]
+    for _seed, t_out, t_init in plan:
+        claim_output_dir(t_out, kind="checkpoint", force=force, legacy=_LEGACY,
+                         inputs=[*inputs, t_init if t_init != "tiny" else None])
+    return plan
+
+
+@contextmanager
+def _start(out: Path, trials_of: Path | None) -> Iterator[Path]:
+    """Mark ``out`` (and ``trials_of``, the ``--seeds`` folder above it) as vheval's while its
+    training writes (see :func:`_trials`); a training that fails before writing leaves no
+    folder behind."""
+    from vheval.fileio import marked_output_dir
+
+    with ExitStack() as stack:
+        if trials_of is not None:
+            stack.enter_context(marked_output_dir(trials_of, kind="checkpoint"))
+        yield stack.enter_context(marked_output_dir(out, kind="checkpoint"))
 
 
 def _report(card: dict[str, Any], out: Path, as_json: bool) -> None:
@@ -83,29 +124,32 @@ def train_sum(
     samples: Annotated[int, typer.Option(help="REINFORCE: captions per observation (k).")] = 4,
     baseline: Annotated[str, typer.Option(help="REINFORCE baseline: greedy | beam-mean.")] = "beam-mean",
     reward: Annotated[str, typer.Option(help="REINFORCE reward: exec | success | gcr.")] = "exec",
+    force: _Force = False,
 ) -> None:
     """Fine-tune a captioner (SUM): captioning cross-entropy, or through a frozen APM."""
     if apm is not None or objective != "ce":
         from vheval.models.train.through_apm import through_settings, train_sum_through_apm
 
-        for t_seed, t_out, t_init in _trials(out, init, seed, seeds):
+        for t_seed, t_out, t_init in _trials(out, init, seed, seeds, force=force, reads=(apm,)):
             through = through_settings(
                 t_out, objective=objective, apm=apm, init=t_init, arch=arch, coupling=coupling,
                 projection=projection, benchmark=benchmark, data=data, view=view, steps=steps,
                 lr=lr, batch_size=batch_size, samples=samples, baseline=baseline, reward=reward,
                 seed=t_seed, threads=threads)
-            report = train_sum_through_apm(through, progress=not no_progress)
+            with _start(t_out, out if seeds else None):
+                report = train_sum_through_apm(through, progress=not no_progress)
             _report(report.card, report.out, as_json)
         return
     from vheval.models.train.sum import sum_settings
     from vheval.models.train.sum import train_sum as run
 
-    for t_seed, t_out, t_init in _trials(out, init, seed, seeds):
+    for t_seed, t_out, t_init in _trials(out, init, seed, seeds, force=force):
         settings = sum_settings(t_out, arch=arch, init=t_init, benchmark=benchmark, data=data,
                                 view=view, summaries=summaries, steps=steps, lr=lr,
                                 batch_size=batch_size, label_smoothing=label_smoothing,
                                 seed=t_seed, threads=threads)
-        report = run(settings, progress=not no_progress)
+        with _start(t_out, out if seeds else None):
+            report = run(settings, progress=not no_progress)
         _report(report.card, report.out, as_json)
 
 
@@ -143,30 +187,32 @@ def train_apm(
     coupling: _Coupling = "text",
     projection: Annotated[str, typer.Option(
         help="--sum with latent coupling: auto | linear | identity (when the SUM has none).")] = "auto",
+    force: _Force = False,
 ) -> None:
     """Fine-tune an APM by imitation or by REINFORCE with interpreter rewards."""
     from vheval.models.train.apm import apm_settings
     from vheval.models.train.apm import train_apm as run
 
-    for t_seed, t_out, t_init in _trials(out, init, seed, seeds):
+    for t_seed, t_out, t_init in _trials(out, init, seed, seeds, force=force, reads=(sum_,)):
         settings = apm_settings(
             t_out, arch=arch, init=t_init, objective=objective, benchmark=benchmark, data=data,
             summaries=summaries, mode=mode, reward=reward, baseline=baseline, samples=samples,
             sampling=sampling, steps=steps, lr=lr, batch_size=batch_size, seed=t_seed,
             label_smoothing=label_smoothing, il_weight=il_weight, grammar=not no_grammar,
             threads=threads, tokenizer=tokenizer, vocab_size=vocab_size)
-        if sum_ is not None:
-            from vheval.models.train.apm_on_sum import train_apm_on_sum
-
-            report = train_apm_on_sum(settings, sum_spec=sum_, coupling=coupling,
-                                      projection=projection, progress=not no_progress)
-        elif coupling != "text":
+        if sum_ is None and coupling != "text":
             from vheval.errors import ConfigError
 
             raise ConfigError("--coupling latent trains the APM on a SUM's hidden states",
                               hint="name the frozen SUM with --sum NAME=CKPT")
-        else:
-            report = run(settings, progress=not no_progress)
+        with _start(t_out, out if seeds else None):
+            if sum_ is not None:
+                from vheval.models.train.apm_on_sum import train_apm_on_sum
+
+                report = train_apm_on_sum(settings, sum_spec=sum_, coupling=coupling,
+                                          projection=projection, progress=not no_progress)
+            else:
+                report = run(settings, progress=not no_progress)
         _report(report.card, report.out, as_json)
 
 

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+from vheval.fileio import MARKER
+
 from .conftest import copy_run, invoke, read_only_folder
 
 GRAPH = {"nodes": [{"id": 1, "class_name": "kitchen", "category": "Rooms"},
@@ -50,7 +52,7 @@ def test_report_out_in_a_read_only_folder(run: Path, tmp_path: Path) -> None:
 def test_report_out_in_missing_folders_is_created(run: Path, tmp_path: Path) -> None:
     out = tmp_path / "a" / "b" / "reports"
     invoke(["report", run, "--out", out, "--format", "md,csv"], code=0, inputs=[run])
-    assert sorted(p.name for p in out.iterdir()) == ["report.md", "tidy.csv"]
+    assert sorted(p.name for p in out.iterdir()) == [MARKER, "report.md", "tidy.csv"]
     assert not [p for p in out.iterdir() if p.name.endswith(".tmp")]
 
 

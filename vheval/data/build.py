@@ -74,27 +74,46 @@ def novel_titles(titles: set[str], seed: int, fraction: float = 0.25) -> frozens
 
 
 def build_benchmark(name: str, root: str | Path, *, seed: int = 0,
-                    out: str | Path | None = None) -> BuildReport:
+                    out: str | Path | None = None, force: bool = False) -> BuildReport:
     """Build a named benchmark from the data ``root`` into ``<out>/<name>/`` (only ``vh7`` is
     built; ``demo`` ships ready). ``out`` is the benchmarks folder (default
-    :func:`vheval.paths.benchmarks_dir`)."""
+    :func:`vheval.paths.benchmarks_dir`); ``force`` writes into an existing ``<out>/<name>/``
+    that vheval did not write."""
     if name != "vh7":
         raise ConfigError(f"cannot build benchmark {name!r}; expected 'vh7' (the demo benchmark "
                           "ships with vheval and needs no build)")
-    return build_vh7(root, seed=seed, out_dir=target_dir(name, out))
+    return build_vh7(root, seed=seed, out_dir=target_dir(name, out, root=root, force=force))
 
 
-def target_dir(name: str, out: str | Path | None = None) -> Path:
-    """``<benchmarks dir>/<name>``, created and checked writable before any work.
+#: files of a benchmark folder written before vheval marked its folders (still vheval's)
+_LEGACY = ("benchmark.json", "counts.json")
+
+
+def target_dir(name: str, out: str | Path | None = None, *, root: str | Path | None = None,
+               force: bool = False) -> Path:
+    """``<benchmarks dir>/<name>``, created, marked as vheval's and checked writable before any
+    work.
 
     Raises:
-        ConfigError: the folder cannot be created or written (named, with the ``--out`` fix).
+        ConfigError: the folder is the data ``root`` (never written) or holds files vheval did
+            not write (unless ``force``); it cannot be created or written (named, with the
+            ``--out`` fix).
     """
+    from vheval.fileio import claim_output_dir, mark_output_dir, same_file
     from vheval.paths import benchmarks_dir
 
     target = benchmarks_dir(out) / name
+    if root is not None:
+        for folder, what in ((benchmarks_dir(out), "--out"), (target, "the benchmark folder")):
+            if same_file(folder, root):
+                raise ConfigError(
+                    f"{what} {folder} is the data root: vheval data build never writes into it",
+                    hint="pass --out DIR outside the data root (`vheval run --benchmarks DIR` "
+                         "then reads it), or leave --out out for vheval's user data dir")
+    claim_output_dir(target, kind="benchmark", force=force, option="--out", legacy=_LEGACY,
+                     inputs=[root])
     try:
-        target.mkdir(parents=True, exist_ok=True)
+        mark_output_dir(target, kind="benchmark")
         probe = target / f".write-probe-{os.getpid()}"
         probe.write_text("")
         probe.unlink()

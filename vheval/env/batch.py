@@ -31,8 +31,8 @@ from vheval.env.goals import Goal
 from vheval.env.graph import EnvGraph
 from vheval.env.grounding import Equivalence
 from vheval.env.semantics import check_id_mode, get_semantics
-from vheval.errors import DataError, VhevalError
-from vheval.fileio import atomic_output, check_output_path
+from vheval.errors import ConfigError, DataError, VhevalError
+from vheval.fileio import atomic_output, check_output_path, file_identity, is_stdout
 
 __all__ = ["WINDOW", "BatchSummary", "execute_jsonl", "execute_request", "load_equivalence",
            "load_graph_file", "parse_graph_bytes", "read_program_file"]
@@ -252,10 +252,18 @@ def execute_request(line: str, *, semantics: str = "vh-dataset", id_mode: str = 
     return _run(got, cache or _GraphCache(), semantics, id_mode, equivalence)
 
 
+class OutputIsInput(Exception):
+    """A graph named in the input is the output file (raised in a worker, picklable)."""
+
+
 def _run_window(args: tuple[list[tuple[int, bytes]], str, str, str | None,
-                            Equivalence | None]) -> list[bytes]:
-    """Run one window of lines grouped by graph; returns output lines in input order."""
-    lines, semantics, id_mode, base, equivalence = args
+                            Equivalence | None, tuple[int, int] | None]) -> list[bytes]:
+    """Run one window of lines grouped by graph; returns output lines in input order.
+
+    Raises:
+        OutputIsInput: a graph file is the output (``guard``: its device and inode).
+    """
+    lines, semantics, id_mode, base, equivalence, guard = args
     cache = _worker_cache()
     base_dir = Path(base) if base else None
     out: list[bytes] = [b""] * len(lines)
@@ -267,6 +275,8 @@ def _run_window(args: tuple[list[tuple[int, bytes]], str, str, str | None,
         else:
             out[pos] = orjson.dumps(_input_error(lineno, got[0], got[1], semantics, id_mode))
     for path, items in groups.items():  # each graph file is read and parsed once per window
+        if guard is not None and file_identity(path) == guard:
+            raise OutputIsInput(f"{path} (input line {items[0][1].line})")
         try:
             graph = cache.get(path)
         except VhevalError as exc:
@@ -343,8 +353,12 @@ def _windows(lines: Iterable[tuple[int, bytes]], size: int
 
 def execute_jsonl(input_path: Path, output_path: Path, *, semantics: str = "vh-dataset",
                   id_mode: str = "node", jobs: int = 1, window: int = WINDOW,
-                  equivalence: Equivalence | None = None) -> BatchSummary:
+                  equivalence: Equivalence | None = None,
+                  reads: Sequence[Path] = ()) -> BatchSummary:
     """Execute every request of a JSONL file into an output JSONL file, line for line.
+
+    ``reads``: other files the command read (``--equivalence``); neither they, the input nor a
+    graph named in it may be the output (same path or inode: exit 2, the output untouched).
 
     Relative graph paths are resolved against the input file's folder. ``jobs > 1`` runs
     windows in worker processes (each caches its graphs). The output is written to a temporary
@@ -361,21 +375,26 @@ def execute_jsonl(input_path: Path, output_path: Path, *, semantics: str = "vh-d
         raise DataError("input is a directory, not a JSONL file", path=input_path)
     if not input_path.is_file():
         raise DataError("input file not found", path=input_path)
-    out = check_output_path(output_path, inputs=[input_path])
+    out = check_output_path(output_path, inputs=[input_path, *reads])
+    guard = file_identity(out) if not is_stdout(out) else None  # no graph may be the output
     base = str(input_path.resolve().parent)
     try:
         data = input_path.read_bytes()
     except OSError as exc:
         raise DataError(f"cannot read input file: {exc.strerror}", path=input_path) from None
-    tasks = ((w, semantics, id_mode, base, equivalence)
+    tasks = ((w, semantics, id_mode, base, equivalence, guard)
              for w in _windows(_split_lines(data), window))
-    with atomic_output(out, "wb", encoding=None) as fout:
-        if jobs > 1:
-            import multiprocessing as mp
+    try:
+        with atomic_output(out, "wb", encoding=None) as fout:
+            if jobs > 1:
+                import multiprocessing as mp
 
-            with mp.get_context("spawn").Pool(jobs) as pool:
-                return _write(pool.imap(_run_window, tasks), fout)
-        return _write(map(_run_window, tasks), fout)
+                with mp.get_context("spawn").Pool(jobs) as pool:
+                    return _write(pool.imap(_run_window, tasks), fout)
+            return _write(map(_run_window, tasks), fout)
+    except OutputIsInput as exc:
+        raise ConfigError(f"--output {out} is also an input: the graph named in {exc}; writing "
+                          "it would destroy the graph", hint="choose another --output path") from None
 
 
 def _write(results: Iterable[Sequence[bytes]], fout: Any) -> BatchSummary:

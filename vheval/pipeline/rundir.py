@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import IO, Any, Self
 
 from vheval.errors import ConfigError, DataError
+from vheval.fileio import atomic_output, open_append, open_lock
 
 __all__ = ["SCHEMA_VERSION", "RecordKey", "RunDir", "read_records", "write_json_atomic"]
 
@@ -27,13 +28,9 @@ _log = logging.getLogger(__name__)
 
 def write_json_atomic(path: Path, obj: Any) -> None:
     """Write JSON through a temp file + rename, so readers never see half a file."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8") as fh:
+    with atomic_output(path, "w") as fh:
         json.dump(obj, fh, indent=2, ensure_ascii=False, sort_keys=False)
         fh.write("\n")
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def read_records(path: Path, *, repair: bool = False) -> list[dict[str, Any]]:
@@ -100,7 +97,7 @@ class RunDir:
         self.path = path
         self.config_hash = config_hash
         self._records: IO[bytes] | None = None
-        self._lock: IO[str] | None = None
+        self._lock: IO[bytes] | None = None
         if path.exists() and not path.is_dir():
             raise ConfigError(f"the run directory {path} is a file",
                               hint="choose another --output directory")
@@ -109,7 +106,8 @@ class RunDir:
             path.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
             raise ConfigError(f"cannot create the run directory {path}: {exc}") from None
-        self._lock = open(path / ".lock", "w")  # noqa: SIM115 - held until close()
+        # O_NOFOLLOW, never truncated, a regular file only (a planted link is refused)
+        self._lock = os.fdopen(open_lock(path / ".lock"), "rb")
         try:
             fcntl.flock(self._lock.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -215,7 +213,7 @@ class RunDir:
     def append(self, record: dict[str, Any]) -> None:
         """Append one record as one line and fsync it (durable before the next episode)."""
         if self._records is None:
-            self._records = open(self.records_path, "ab")  # noqa: SIM115 - held until close()
+            self._records = open_append(self.records_path)  # held until close(); no links
         line = json.dumps(record, ensure_ascii=False, separators=(",", ":")).encode("utf-8")
         self._records.write(line + b"\n")
         self._records.flush()

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from vheval.errors import ConfigError
-from vheval.fileio import check_output_dir, write_text_atomic
+from vheval.fileio import claim_output_dir, mark_output_dir, write_text_atomic
 from vheval.report.frame import group_runs, load_frame, resolve_source
 from vheval.report.layouts import build_tables
 from vheval.report.render import (
@@ -67,6 +67,7 @@ def write_report(
     max_episodes: int = 1000,
     image_roots: Sequence[str | Path] = (),
     separate: bool = False,
+    force: bool = False,
 ) -> ReportFiles:
     """Read runs and write every requested format under ``out``.
 
@@ -78,13 +79,14 @@ def write_report(
         image_roots: folders besides each run dir that observation images may come from.
         separate: runs on different benchmarks / semantics profiles / episode sets get their
             own report each, under ``out/<benchmark>-<semantics>[-k]/`` (default: refuse them).
+        force: write into an existing folder vheval did not write (``vheval.fileio.MARKER``).
 
     Raises:
         ConfigError: no runs, an unknown format, or (without ``separate``) runs that would mix
             benchmarks, semantics profiles or episode sets. DataError: a malformed run file.
     """
     formats = parse_formats(formats)
-    out = check_output_dir(out, inputs=[*paths, *image_roots])
+    out = claim_output_dir(out, kind="report", force=force, inputs=[*paths, *image_roots])
     if separate:
         groups = group_runs(paths)
         if len(groups) > 1:
@@ -100,13 +102,14 @@ def write_report(
                                     title=f"{title} ({info.benchmark}, {info.semantics}, "
                                           f"{info.episodes})",
                                     decimals=decimals, max_episodes=max_episodes,
-                                    image_roots=image_roots)
+                                    image_roots=image_roots, force=force)
                 parts += part.files
                 tables += [f"{sub}/{t}" for t in part.tables]
                 skipped += [(f"{sub}/{t}", r) for t, r in part.skipped]
             return ReportFiles(out, tuple(parts), tuple(tables), tuple(skipped))
     frame = load_frame(paths)
     tableset = build_tables(frame, decimals=decimals)
+    mark_output_dir(out, kind="report")  # the folder is vheval's from now on
     files: list[Path] = []
     if "latex" in formats:
         for table in tableset.tables:

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 from vheval import __version__
 from vheval.errors import ConfigError
+from vheval.fileio import claim_output_dir, mark_output_dir, write_text_atomic
 from vheval.report.build import FORMATS, ReportFiles, parse_formats, write_report
 from vheval.report.frame import trial_name
 
@@ -264,6 +265,7 @@ def run_grid(
     formats: Sequence[str] = FORMATS,
     runner: Callable[[RunConfig], RunOutcome] | None = None,
     backend: Backend | None = None,
+    force: bool = False,
 ) -> GridResult:
     """Run or reuse every cell of ``grid``, then write the tables, HTML and manifest to ``out``.
 
@@ -272,15 +274,17 @@ def run_grid(
             tests.
         backend: runs every config at once (``vheval.pipeline.backends``, e.g. on Ray); the
             loop below then only collects its outcomes.
+        force: write into an existing folder vheval did not write (``vheval.fileio.MARKER``).
 
     Raises:
         ConfigError: a bad grid or setting (before anything runs). Pipeline errors propagate.
     """
     spec = load_grid(grid)
     formats = parse_formats(formats)
-    out = Path(out)
+    out = claim_output_dir(out, kind="report", force=force, inputs=[grid])
     runs_dir = spec.runs_dir or out / "runs"
     configs = expand_grid(spec, runs_dir)
+    mark_output_dir(out, kind="report")  # (the CLI refused a folder vheval did not write)
     do_run = runner or _pipeline_run
     if backend is not None:
         do_run = _outcomes_of(backend, configs)
@@ -309,7 +313,7 @@ def run_grid(
         "skipped": [{"table": t, "reason": r} for t, r in report.skipped],
         "command": f"vheval tables --grid {spec.path} --out {out}",
     }
-    manifest.write_text(json.dumps(doc, indent=2, default=str) + "\n", encoding="utf-8")
+    write_text_atomic(manifest, json.dumps(doc, indent=2, default=str) + "\n")
     return GridResult(tuple(cells), report, manifest)
 
 

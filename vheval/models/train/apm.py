@@ -201,10 +201,10 @@ def apm_settings(
         ConfigError: an invalid choice.
     """
     defaults = IL_DEFAULTS if objective == "il" else RL_DEFAULTS
-    loop = LoopConfig(steps=int(steps or defaults["steps"]), lr=float(lr or defaults["lr"]),
+    loop = LoopConfig(steps=int(defaults["steps"] if steps is None else steps), lr=float(defaults["lr"] if lr is None else lr),
                       warmup_steps=int(defaults["warmup_steps"]), seed=seed, threads=threads,
                       log_every=10, checkpoint_every=50)
-    bs = int(batch_size or defaults["batch_size"])
+    bs = int(defaults["batch_size"] if batch_size is None else batch_size)
     base = {"beam-mean": "mean", "mean": "mean", "greedy": "greedy"}.get(baseline)
     if base is None:
         raise ConfigError(f"baseline must be greedy or beam-mean, got {baseline!r}")

@@ -135,12 +135,12 @@ def sum_settings(
     """
     if summaries not in ("oracle", "reference"):
         raise ConfigError(f"summaries must be oracle or reference, got {summaries!r}")
-    loop = LoopConfig(steps=int(steps or SUM_DEFAULTS["steps"]), lr=float(lr or SUM_DEFAULTS["lr"]),
+    loop = LoopConfig(steps=int(SUM_DEFAULTS["steps"] if steps is None else steps), lr=float(SUM_DEFAULTS["lr"] if lr is None else lr),
                       seed=seed, threads=threads, log_every=10, checkpoint_every=50)
     return SumTrainSettings(out=out, arch=arch, init=init,  # type: ignore[arg-type]
                             benchmark=benchmark, data=data, view=view,
                             summaries=summaries,  # type: ignore[arg-type]
-                            batch_size=int(batch_size or SUM_DEFAULTS["batch_size"]),
+                            batch_size=int(SUM_DEFAULTS["batch_size"] if batch_size is None else batch_size),
                             label_smoothing=label_smoothing, loop=loop)
 
 

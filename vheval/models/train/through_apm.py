@@ -170,13 +170,13 @@ def through_settings(out: Path, *, apm: str | None, init: str, arch: str = "blip
     if base is None:
         raise ConfigError(f"baseline must be greedy or beam-mean, got {baseline!r}")
     defaults = THROUGH_DEFAULTS[objective]
-    loop = LoopConfig(steps=int(steps or defaults["steps"]), lr=float(lr or defaults["lr"]),
+    loop = LoopConfig(steps=int(defaults["steps"] if steps is None else steps), lr=float(defaults["lr"] if lr is None else lr),
                       seed=seed, threads=threads, log_every=10, checkpoint_every=50)
     return ThroughApmSettings(
         out=out, apm=apm, init=init, arch=arch, objective=objective,  # type: ignore[arg-type]
         coupling=coupling, projection=projection,  # type: ignore[arg-type]
         benchmark=benchmark, data=data, view=view,
-        batch_size=int(batch_size or defaults["batch_size"]), samples=samples,
+        batch_size=int(defaults["batch_size"] if batch_size is None else batch_size), samples=samples,
         baseline=base, reward=reward, loop=loop)  # type: ignore[arg-type]
 
 
