@@ -15,11 +15,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any
 
 import typer
-from rich.console import Console
-from rich.markup import escape
 from typer.core import TyperGroup, TyperOption
 
 from vheval.errors import EXIT_RUNTIME, VhevalError
+from vheval.terminal import make_console, styled
 
 if TYPE_CHECKING:  # typer >= 0.29 vendors click; its Context is the supertype's
     from typer._click.core import Context
@@ -27,8 +26,10 @@ if TYPE_CHECKING:  # typer >= 0.29 vendors click; its Context is the supertype's
 __all__ = ["AddressOpt", "BackendOpt", "DataOpt", "JsonOpt", "ShardsOpt", "VhevalGroup", "console",
            "err_console", "fail", "fail_unexpected", "finite", "finite_in", "seed_option"]
 
-console = Console()
-err_console = Console(stderr=True)
+#: no markup is parsed and every control character is shown visibly (vheval.terminal): paths,
+#: names and model output are printed as they are, never as markup or escape sequences
+console = make_console()
+err_console = make_console(stderr=True)
 
 DataOpt = Annotated[
     Path | None,
@@ -107,9 +108,10 @@ TyperOption.display_type_rich = _flag_type  # type: ignore[method-assign]
 
 def fail(exc: VhevalError) -> None:
     """Print one readable paragraph for a user error (no traceback)."""
-    err_console.print(f"[bold red]error:[/] {escape(exc.message)}", highlight=False, soft_wrap=True)
+    err_console.print(styled(("error:", "bold red"), " ", exc.message), highlight=False,
+                      soft_wrap=True)
     if exc.hint:
-        err_console.print(f"[bold]fix:[/] {escape(exc.hint)}", highlight=False, soft_wrap=True)
+        err_console.print(styled(("fix:", "bold"), " ", exc.hint), highlight=False, soft_wrap=True)
 
 
 def fail_unexpected(exc: BaseException) -> None:
@@ -124,13 +126,13 @@ def fail_unexpected(exc: BaseException) -> None:
         last = tb[-1]
         where = f" (at {Path(last.filename).name}:{last.lineno})"
     err_console.print(
-        f"[bold red]internal error:[/] {escape(type(exc).__name__)}: {escape(str(exc))}"
-        f"{escape(where)}",
+        styled(("internal error:", "bold red"), f" {type(exc).__name__}: {exc}{where}"),
         highlight=False, soft_wrap=True,
     )
     err_console.print(
-        "[bold]fix:[/] this is a vheval bug or an environment failure; rerun with VHEVAL_DEBUG=1 "
-        "for the traceback and report it. Finished work in the run directory is kept.",
+        styled(("fix:", "bold"), " this is a vheval bug or an environment failure; rerun with "
+               "VHEVAL_DEBUG=1 for the traceback and report it. Finished work in the run "
+               "directory is kept."),
         highlight=False, soft_wrap=True,
     )
     if os.environ.get("VHEVAL_DEBUG"):

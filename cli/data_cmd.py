@@ -10,6 +10,8 @@ import typer
 from rich.table import Table
 from vheval_cli._common import DataOpt, JsonOpt, console, finite_in, seed_option
 
+from vheval.terminal import styled
+
 
 def info_cmd(data: DataOpt = None, as_json: JsonOpt = False) -> None:
     """Inventory a data root: scenes, programs, goal specs, and files that fail to parse."""
@@ -34,8 +36,9 @@ def info_cmd(data: DataOpt = None, as_json: JsonOpt = False) -> None:
                   f"{', '.join(f'{k} ({v})' for k, v in inv.resources.items()) or '-'}",
                   highlight=False)
     for p in inv.problems:
-        console.print(f"[red]problem:[/] {p.path}{'' if p.line is None else f':{p.line}'}: "
-                      f"{p.reason}", highlight=False)
+        console.print(styled(("problem:", "red"), f" {p.path}"
+                             f"{'' if p.line is None else f':{p.line}'}: {p.reason}"),
+                      highlight=False)
     console.print(f"{len(inv.problems)} problem(s); {inv.seconds:.1f} s", highlight=False)
     _fail_if_unreadable(inv)
 

@@ -8,10 +8,11 @@ from typing import Any
 
 import typer
 from rich.console import RenderableType
-from rich.markup import escape
 from rich.table import Table
 from rich.text import Text
 from vheval_cli._common import DataOpt, JsonOpt, console
+
+from vheval.terminal import styled
 
 #: below this many columns the checks are listed instead of tabled (nothing may be cut)
 NARROW = 110
@@ -40,12 +41,11 @@ def render_checks(checks: Sequence[Any], *, width: int) -> list[RenderableType]:
         for column in table.columns:
             column.overflow = "fold"
         for c in checks:
-            table.add_row(c.name, f"[{_STYLE[c.status]}]{c.status}[/]", escape(c.detail),
-                          escape(c.fix))
+            table.add_row(c.name, Text(c.status, style=_STYLE[c.status]), c.detail, c.fix)
         return [table]
     parts: list[RenderableType] = [Text("vheval doctor", style="bold")]
     for c in checks:
-        line = Text.from_markup(f"[{_STYLE[c.status]}]{c.status:>8}[/] {escape(c.name)}: ")
+        line = styled((f"{c.status:>8}", _STYLE[c.status]), f" {c.name}: ")
         line.append(c.detail)
         if c.fix:
             line.append("\n         fix: ", style="bold")

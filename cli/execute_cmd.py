@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from rich.markup import escape
 from rich.table import Table
 from vheval_cli._common import DataOpt, JsonOpt, console, err_console
 from vheval_cli.fast_execute import DEFAULT_ID_MODE, DEFAULT_SEMANTICS, execute_files
@@ -70,8 +69,8 @@ def check_cmd(
                   title=f"{program.name} ({res.semantics}, id mode {res.id_mode})")
     styles = {"ok": "", "FAILED": "bold red", "not run": "dim"}
     for row in trace_rows(text, parsed, res):
-        table.add_row(str(row.index), str(row.line), escape(row.text), row.verdict,
-                      escape(row.why), style=styles[row.verdict])
+        table.add_row(str(row.index), str(row.line), row.text, row.verdict, row.why,
+                      style=styles[row.verdict])
     console.print(table)
     for w in res.warnings:
         console.print(f"warning: {w}", highlight=False, markup=False)

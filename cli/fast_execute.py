@@ -89,9 +89,9 @@ def run_if_plain(argv: Sequence[str]) -> int | None:
                              id_mode=opts.get("--id-mode", DEFAULT_ID_MODE),
                              jobs=int(opts.get("--jobs", "1")),
                              equivalence=Path(eq_path) if eq_path is not None else None)
-        from rich.console import Console
+        from vheval.terminal import make_console
 
-        Console().print(line, highlight=False, markup=False)
+        make_console().print(line, highlight=False, markup=False)
     except VhevalError as exc:
         from vheval_cli._common import fail
 

@@ -21,6 +21,8 @@ from vheval_cli._common import (
     seed_option,
 )
 
+from vheval.terminal import styled
+
 __all__ = ["register"]
 
 OutOpt = Annotated[Path, typer.Option("--out", help="Output directory (a folder vheval did not "
@@ -119,7 +121,7 @@ def compare(
         console.print(part)
     if not result.ok:
         listed = ", ".join(f"{r.target}.{r.metric}@{r.env}" for r in result.regressions)
-        err_console.print(f"[bold red]regression:[/] {listed}", highlight=False)
+        err_console.print(styled(("regression:", "bold red"), " ", listed), highlight=False)
         raise typer.Exit(1)
     console.print("no significant regression", highlight=False)
 

@@ -7,7 +7,6 @@ from pathlib import Path
 from typing import Annotated, Any
 
 import typer
-from rich.markup import escape
 from vheval_cli._common import (
     AddressOpt,
     BackendOpt,
@@ -17,6 +16,8 @@ from vheval_cli._common import (
     console,
     err_console,
 )
+
+from vheval.terminal import styled
 
 # Every option defaults to None so that a --config TOML value is only overridden by a flag the
 # user gave; ``show_default`` states the RunConfig default (tests/pipeline/test_cli.py checks that
@@ -235,11 +236,11 @@ def run(
                       f"{u['cached_replies']} replies from the cache), {u['prompt_tokens']} prompt "
                       f"+ {u['completion_tokens']} completion tokens", highlight=False)
     for warning in result.warnings:
-        err_console.print(f"[bold yellow]warning:[/] {escape(warning)}", highlight=False,
+        err_console.print(styled(("warning:", "bold yellow"), " ", warning), highlight=False,
                           soft_wrap=True)
     for metric, why in sorted(result.scores.get("unavailable", {}).items()):
         console.print(f"n/a {metric}: {why}", highlight=False, markup=False)
-    console.print(f"run directory: [bold]{result.run_dir}[/]", highlight=False)
+    console.print(styled("run directory: ", (str(result.run_dir), "bold")), highlight=False)
 
 
 def bench_pipeline(

@@ -94,7 +94,10 @@ def _report(card: dict[str, Any], out: Path, as_json: bool) -> None:
     for key, value in card["final_validation"].items():
         table.add_row(key, f"{value:.4f}" if isinstance(value, float) else str(value))
     console.print(table)
-    console.print(f"checkpoint: [bold]{out}[/] ({card['elapsed_s']:.1f}s)", highlight=False)
+    from vheval.terminal import styled
+
+    console.print(styled("checkpoint: ", (str(out), "bold"), f" ({card['elapsed_s']:.1f}s)"),
+                  highlight=False)
 
 
 def train_sum(

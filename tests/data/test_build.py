@@ -132,9 +132,9 @@ def test_unwritable_out_is_a_config_error(mini_root: Path, tmp_path: Path) -> No
     locked = tmp_path / "locked"
     locked.mkdir()
     (locked / "vh7").write_text("a file where the folder would go")
-    with pytest.raises(ConfigError, match="cannot write the vh7 benchmark") as exc:
+    with pytest.raises(ConfigError, match="vh7 is a file, not a folder") as exc:
         build_benchmark("vh7", mini_root, out=locked)
-    assert exc.value.hint and "--out" in exc.value.hint
+    assert exc.value.message.startswith("--out") and exc.value.hint
 
 
 def test_vh7_not_built_names_the_command(tmp_path: Path) -> None:

@@ -24,6 +24,8 @@ from rich.progress import (
 from rich.table import Table
 from rich.text import Text
 
+from vheval.terminal import make_console
+
 __all__ = ["RunProgress", "announce", "phase", "summary_table"]
 
 _STDERR: Console | None = None
@@ -32,7 +34,7 @@ _STDERR: Console | None = None
 def _stderr() -> Console:
     global _STDERR
     if _STDERR is None:
-        _STDERR = Console(stderr=True)
+        _STDERR = make_console(stderr=True)
     return _STDERR
 
 
@@ -102,9 +104,9 @@ class RunProgress:
         self._task: Any = None
         if self.enabled:
             self._progress = Progress(
-                TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                _RateColumn(), TimeElapsedColumn(), TextColumn("eta"), _EtaColumn(),
-                console=Console(stderr=True), transient=False,
+                TextColumn("{task.description}", style="bold", markup=False), BarColumn(),
+                MofNCompleteColumn(), _RateColumn(), TimeElapsedColumn(), TextColumn("eta"),
+                _EtaColumn(), console=make_console(stderr=True), transient=False,
             )
             self._task = self._progress.add_task(description, total=total)
 
@@ -176,8 +178,9 @@ def summary_table(scores: Mapping[str, Any], *, title: str = "") -> Table:
         if any((e, target, metric) in acc for e in envs):
             table.add_column(label, justify="right")
     for env in envs:
-        label = {"all": "all (pooled)", "Average": "[bold]Average[/]"}.get(env, env)
-        cells = [label, str(ns.get(env, 0)) if env != "Average" else ""]
+        name: str | Text = (Text("Average", style="bold") if env == "Average"
+                            else "all (pooled)" if env == "all" else env)
+        cells: list[str | Text] = [name, str(ns.get(env, 0)) if env != "Average" else ""]
         for target, metric, _ in columns:
             if not any((e, target, metric) in acc for e in envs):
                 continue

@@ -383,10 +383,12 @@ class _Progress:
         if self.enabled:
             from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
 
+            from vheval.terminal import make_console
+
             self._progress = Progress(
-                TextColumn("[bold]{task.description}"), BarColumn(),
+                TextColumn("{task.description}", style="bold", markup=False), BarColumn(),
                 TextColumn("{task.completed}/{task.total}"), TextColumn("{task.fields[info]}"),
-                TimeRemainingColumn(), transient=False,
+                TimeRemainingColumn(), transient=False, console=make_console(),
             )
             self._progress.__enter__()
             self._task = self._progress.add_task(self.description, total=self.total,

@@ -6,11 +6,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Self
 
-from rich.console import Console, Group
+from rich.console import Group
 from rich.live import Live
-from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
+from rich.text import Text
+
+from vheval.terminal import make_console
 
 __all__ = ["GridProgress", "WorkerStats"]
 
@@ -34,9 +36,9 @@ class GridProgress:
 
     def __init__(self, n_runs: int, n_episodes: int, *, enabled: bool) -> None:
         self.workers: dict[str, WorkerStats] = {}
-        self._console = Console(stderr=True)
+        self._console = make_console(stderr=True)
         self._progress = Progress(
-            TextColumn("[bold]{task.description:>8}"), BarColumn(), MofNCompleteColumn(),
+            TextColumn("{task.description:>8}", style="bold", markup=False), BarColumn(), MofNCompleteColumn(),
             TimeElapsedColumn(), console=self._console)
         self._runs = self._progress.add_task("runs", total=n_runs)
         self._episodes = self._progress.add_task("episodes", total=n_episodes)
@@ -64,7 +66,7 @@ class GridProgress:
 
     def failure(self, message: str) -> None:
         if self._live is not None:
-            self._live.console.print(f"[bold red]{escape(message)}[/]", highlight=False)
+            self._live.console.print(Text(message, style="bold red"), highlight=False)
 
     def table(self) -> Table:
         """One row per worker process: episodes, rollout seconds, episodes/s."""

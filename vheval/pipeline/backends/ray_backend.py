@@ -53,6 +53,7 @@ from vheval.pipeline.runner import (
 )
 from vheval.pipeline.scoring import ScoreJob, score_many
 from vheval.pipeline.selection import Selection, select
+from vheval.terminal import make_console
 
 __all__ = ["GridStats", "RayBackend", "WorkerFailure", "connect", "resources_for"]
 
@@ -441,9 +442,7 @@ def _plan_view(config: RunConfig, selection: Selection, report: ShardReport) -> 
 
 
 def _stderr(message: str) -> None:
-    from rich.console import Console
-
-    Console(stderr=True).print(message, highlight=False, markup=False)
+    make_console(stderr=True).print(message, highlight=False, markup=False)
 
 
 def _capacity() -> dict[str, int]:
