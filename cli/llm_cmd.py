@@ -6,7 +6,6 @@ import json
 from typing import Annotated
 
 import typer
-from rich.markup import escape
 from rich.table import Table
 from vheval_cli._common import JsonOpt, console, err_console
 
@@ -34,7 +33,7 @@ def bench_llm(
     if as_json:
         typer.echo(json.dumps([r.to_json() for r in rows], indent=2))
         return
-    table = Table(title=f"vheval bench llm ({escape(rows[0].server)})")
+    table = Table(title=f"vheval bench llm ({rows[0].server})")  # no markup is parsed
     for col in ("mode", "in flight", "requests", "wall s", "req/s", "completion tok/s",
                 "total tok/s", "speedup", "equal"):
         table.add_column(col)
