@@ -44,9 +44,10 @@ def safe(text: object) -> str:
 
 
 def styled(*parts: str | tuple[str, str]) -> Text:
-    """A line of plain and styled pieces, no markup parsed: ``styled(("error:", "bold red"),
-    " ", message)``."""
-    return Text.assemble(*parts)
+    """A line of plain and styled pieces, no markup parsed, controls made visible:
+    ``styled(("error:", "bold red"), " ", message)``."""
+    return Text.assemble(*(visible(p) if isinstance(p, str) else (visible(p[0]), p[1])
+                           for p in parts))
 
 
 class SafeConsole(Console):
@@ -57,6 +58,10 @@ class SafeConsole(Console):
     def __init__(self, *args: Any, **kwargs: Any) -> None:
         kwargs.setdefault("markup", False)
         super().__init__(*args, **kwargs)
+
+    def render_str(self, text: str, **kwargs: Any) -> Text:
+        # before Rich builds a Text, which would silently drop BEL, BS, VT, FF and CR
+        return super().render_str(visible(text), **kwargs)
 
     def _render_buffer(self, buffer: Iterable[Segment]) -> str:
         return super()._render_buffer(
