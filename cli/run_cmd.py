@@ -97,7 +97,7 @@ CouplingOpt = Annotated[
 ]
 CiderScopeOpt = Annotated[str | None, typer.Option(
     "--cider-scope", help="CIDEr IDF scope: split (the whole evaluated split; each cell the mean of "
-    "its episodes) | env (each environment's own episodes; n/a below 5).", show_default="split")]
+    "its episodes) | env (each environment's own episodes; n/a below 10).", show_default="split")]
 NoProgressOpt = Annotated[bool, typer.Option("--no-progress", help="No progress bar.")]
 _LLM = "LLM APM (--apm openai=MODEL)"
 BaseUrlOpt = Annotated[str | None, typer.Option(

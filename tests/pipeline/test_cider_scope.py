@@ -1,7 +1,7 @@
 """CIDEr's IDF scope in scores.json (``cider_scope = split | env``), on real VirtualHome programs.
 
 Records: the original programs of ``reference_verdicts_vh_dataset.jsonl`` as gold, spread over
-environments of 1, 2, 4, 6 and 12 episodes (the demo's test partition has environments of one
+environments of 1, 2, 4, 9 and 12 episodes (the demo's test partition has environments of one
 episode), each scored behind four APMs: ``gold`` (the gold program), ``noop`` (empty), the real
 mutated program of the same file, and another episode's program. pycocoevalcap is called
 directly (PTBTokenizer, then ``Cider``) for the reference values.
@@ -22,7 +22,7 @@ from vheval.program import program_to_words
 
 pytestmark = [pytest.mark.java, pytest.mark.slow]
 
-ENV_SIZES = (1, 2, 4, 6, 12)
+ENV_SIZES = (1, 2, 4, 9, 12)
 TOL = 1e-12
 
 

@@ -10,10 +10,11 @@ CIDEr-D weights each n-gram by ``log(N / df)`` over the N reference documents sc
   (x100: 1000) like any other, instead of ``log(1) = 0``.
 - ``env``: each cell's own references (per environment in the per-environment rows), the
   paper's per-environment reading. A cell with fewer than :data:`MIN_IDF_DOCUMENTS` documents
-  is ``null`` (tables: n/a with a footnote): with N documents an n-gram's weight is one of
-  ``log(N/df)``, so at N = 1 every weight is 0 (CIDEr 0 for the gold program) and at N <= 4 one
-  other episode sharing an n-gram halves or zeroes its weight: the cell measures which few
-  episodes share the environment, not the hypothesis (docs/design/metrics.md).
+  is ``null`` (tables: n/a with a footnote): at N = 1 every IDF is ``log(1) = 0`` (CIDEr 0 for
+  the gold program), and below 10 documents the set's own IDF moves the cell's CIDEr by more
+  than half of its value (median over random sets of vh7 env1 episodes,
+  ``scripts/cider_idf_documents.py``): the cell then says which few episodes share the
+  environment more than how good the hypothesis is (docs/design/metrics.md).
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ __all__ = ["CIDER_SCOPES", "DEFAULT_CIDER_SCOPE", "MIN_IDF_DOCUMENTS", "describe
 CIDER_SCOPES: tuple[str, ...] = ("split", "env")
 DEFAULT_CIDER_SCOPE = "split"
 #: ``env`` scope: fewest reference documents (episodes) a cell needs for a CIDEr value
-MIN_IDF_DOCUMENTS = 5
+MIN_IDF_DOCUMENTS = 10
 
 _DESCRIPTION = {
     "split": "IDF over the whole evaluated split; each cell the mean of its episodes' CIDEr-D",
