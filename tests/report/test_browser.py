@@ -218,6 +218,10 @@ _LAYOUT_PROBE = r"""(function () {
     return {block: row.cells[0].getAttribute("title"), row: row.cells[1].textContent.trim(),
             text: row.cells[col].textContent.trim()};
   });
+  // no label spills out of its cell (over the numbers) in any table
+  out.spilled = Array.prototype.filter.call(
+    document.querySelectorAll("table.sortable th.lab0, table.sortable th.lab1"), function (th) {
+      return th.scrollWidth > th.clientWidth + 1; }).map(function (th) { return th.textContent; });
   // sticky label columns: scroll the table box, the labels stay at its left edge
   var tbox = t1.parentNode;  // div.tbox: the table's scroll box
   var first = t1.tBodies[0].rows[0];
@@ -289,6 +293,7 @@ def test_demo_page_layout_at_1280(demo_page: tuple[Path, str], tmp_path: Path) -
     blocks = {c["block"] for c in got["cells"]}
     assert len(overview) == 2 * len(blocks)  # the overview row and each facet's Average
     assert {b["config"] for b in overview} == blocks
+    assert not got["spilled"], got["spilled"]
     # the table reads at 1280 px: first value column on screen, the rest scrolls inside the
     # box, and the label columns stay put while it scrolls
     assert got["first_value_visible"] and got["scrollable"]

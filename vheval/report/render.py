@@ -195,8 +195,10 @@ def _html_marks(table: Table) -> list[tuple[str, str, str]]:
         marks.append(("best", "bold", f"best in its column{where}"))
     if table.has_top:
         marks.append(("top", "orange bold", table.top_legend or "best across blocks"))
-    if any(r.role for b in table.blocks for r in b.rows):
-        marks.append(("ctx", "grey rows", "references and baselines: context, never marked"))
+    roles = sorted({r.role for b in table.blocks for r in b.rows if r.role})
+    if roles:
+        marks.append(("ctx", "grey italic rows",
+                      f"{' and '.join(f'{r}s' for r in roles)}: context, never marked"))
     return marks
 
 
@@ -206,8 +208,9 @@ def render_html_table(table: Table) -> Markup:
     labels = [b.label for b in table.blocks if b.label is not None]
     rows = [r.label for b in table.blocks for r in b.rows]
     short = {**short_labels(labels), **short_labels(rows)}
+    wide = max((len(short[r]) for r in rows), default=0) > 20  # row labels get the room
     return Markup(_env("html").get_template("table.html.j2").render(
-        table=table, short=short, marks=_html_marks(table)))
+        table=table, short=short, marks=_html_marks(table), wide_rows=wide))
 
 
 def html_env() -> jinja2.Environment:
