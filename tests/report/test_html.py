@@ -190,3 +190,55 @@ def test_any_output_text_stays_text(make_run, tmp_path_factory, text: str) -> No
     assert len(page.scripts) == 1
     assert not any(a.lower().startswith("on") for _, attrs in page.tags for a in attrs)
     assert not any(t in ("img", "iframe", "textarea") for t, _ in page.tags)
+
+
+def test_plot_values_are_the_table_cells(make_run, tmp_path: Path) -> None:
+    """Trials pool into one bar per configuration and environment, equal to Table 1's cell
+    (mean, std across trials, n), and the page draws exactly those bars."""
+    from vheval.report import build_tables, load_frame
+    from vheval.report.plotdata import env_facets
+
+    runs = [make_run(f"il{k}", sum="blip", apm=f"bart=ck/il/seed-{k}", seed=k, quality=0.3 + k / 5)
+            for k in range(3)]
+    runs.append(make_run("gold", sum="blip", apm="gold", seed=9))
+    frame = load_frame(runs)
+    table1 = next(t for t in build_tables(frame).tables if t.id == "table1_env_blocks")
+    col = [c.key for c in table1.columns].index("exec_rate")
+    cells = {(b.label, r.label.replace("Environment ", "Env ")): r.cells[col]
+             for b in table1.blocks for r in b.rows}
+    facets = env_facets(frame, "exec_rate")
+    assert [len(f.config.trials) for f in facets] == [3, 1]
+    for facet in facets:
+        for group, cell in facet.items:
+            want = cells[(facet.config.label, group)]
+            assert (cell.mean_text, cell.std_text, cell.n_trials) == \
+                (want.mean_text, want.std_text, want.n_trials)
+    assert facets[0].items[0][1].std_text is not None  # three different trials: a whisker
+    write_report(runs, tmp_path / "out", formats=["html"])
+    html = (tmp_path / "out" / "report.html").read_text()
+    section = html[html.index('id="plot-exec_rate"'):html.index('id="plot-success"')]
+    drawn = re.findall(r'<rect [^>]*class="bar" data-mean="([^"]*)" data-std="([^"]*)" '
+                       r'data-n="(\d+)" data-config="([^"]*)" data-group="([^"]*)"', section)
+    expected = [(c.mean_text, c.std_text or "", str(c.n_trials), f.config.label, g)
+                for f in facets for g, c in f.items]
+    overview = [(c.mean_text, c.std_text or "", str(c.n_trials), f.config.label, "Average")
+                for f in facets for g, c in f.items if g == "Average"]
+    assert sorted(drawn) == sorted(overview + expected)
+
+
+def test_short_labels_stay_distinct_and_keep_the_whole_label_on_hover(make_run,
+                                                                      tmp_path: Path) -> None:
+    runs = [make_run("a", sum="blip=ck/sum-a", apm="bart=ck/apm-il", seed=1),
+            make_run("b", sum="blip=ck/sum-b", apm="bart=ck/apm-il", seed=2)]
+    write_report(runs, tmp_path / "out", formats=["html"])
+    html = (tmp_path / "out" / "report.html").read_text()
+    # the SUM's checkpoint tells the rows apart and stays; nothing else varies
+    assert 'title="blip (sum-a)"><span class="l"><bdi>blip (sum-a)</bdi>' in html or \
+        'title="blip (sum-a)"><bdi>blip (sum-a)</bdi>' in html
+    from vheval.report.shorten import short_labels
+
+    short = short_labels(["blip (sum-a) / bart (apm-il)", "blip (sum-b) / bart (apm-il)",
+                          "oracle / bart (apm-il) [reference]"])
+    assert list(short.values()) == ["blip (sum-a) / bart", "blip (sum-b) / bart",
+                                    "oracle / bart [reference]"]
+    assert len(set(short.values())) == 3

@@ -260,6 +260,7 @@ class FacetView:
     label: str
     full_label: str
     role: str | None
+    mark: str
     n_trials: int
     svg: Markup
 
@@ -287,6 +288,7 @@ _ROLE_TEXT: dict[str | None, str] = {
     "reference": "reference (gold program, oracle summary): an upper bound, not a competitor",
     "baseline": "baseline (retrieval, empty program): what a learned model should beat",
     "collapsed": "collapsed: (nearly) one program for every episode",
+    "untrained": "untrained (random init): nothing learned",
 }
 
 
@@ -316,14 +318,15 @@ def _facet_views(facets: Sequence[Facet], short: Mapping[str, str], x_label: str
                     note=(notes or {}).get((cfg.label, group), ""),
                     data=(("config", cfg.label), ("group", group)))
                 for group, cell in facet.items]
-        out.append(FacetView(short[cfg.label], cfg.label, cfg.role, len(cfg.trials),
+        out.append(FacetView(short[cfg.label], cfg.label, cfg.role, cfg.mark, len(cfg.trials),
                              hbar_chart(bars, title="", x_label=x_label, width=380,
                                         label_width=label_w)))
     return tuple(out)
 
 
-def _env_plot(frame: pd.DataFrame, metric: str, short: Mapping[str, str]) -> PlotView | None:
-    facets = env_facets(frame, metric)
+def _env_plot(frame: pd.DataFrame, metric: str, short: Mapping[str, str],
+              cfgs: Sequence[Config]) -> PlotView | None:
+    facets = env_facets(frame, metric, cfgs=cfgs)
     if not facets:
         return None
     what = METRIC_LABELS[metric]
@@ -335,8 +338,9 @@ def _env_plot(frame: pd.DataFrame, metric: str, short: Mapping[str, str]) -> Plo
                     _facet_views(facets, short, f"{what} ×100", 70))
 
 
-def _error_plot(frame: pd.DataFrame, short: Mapping[str, str]) -> PlotView | None:
-    facets = error_facets(frame)
+def _error_plot(frame: pd.DataFrame, short: Mapping[str, str],
+                cfgs: Sequence[Config]) -> PlotView | None:
+    facets = error_facets(frame, cfgs=cfgs)
     if not facets:
         return None
     longest = max(len(g) for f in facets for g, _ in f.items)
@@ -348,7 +352,7 @@ def _error_plot(frame: pd.DataFrame, short: Mapping[str, str]) -> PlotView | Non
 
 
 def _length_plot(frame: pd.DataFrame, lengths: Mapping[str, Mapping[int, Sequence[float]]],
-                 short: Mapping[str, str]) -> PlotView | None:
+                 short: Mapping[str, str], cfgs: Sequence[Config]) -> PlotView | None:
     keys = run_keys(frame)
     by_trial: dict[tuple[tuple[str, ...], str], dict[int, list[float]]] = {}
     for run, per_len in lengths.items():
@@ -356,7 +360,7 @@ def _length_plot(frame: pd.DataFrame, lengths: Mapping[str, Mapping[int, Sequenc
             slot = by_trial.setdefault(keys[run], {})
             for k, vals in per_len.items():
                 slot.setdefault(k, []).extend(vals)
-    facets = length_facets(frame, by_trial)
+    facets = length_facets(frame, by_trial, cfgs=cfgs)
     if not facets:
         return None
     views = []
@@ -365,7 +369,7 @@ def _length_plot(frame: pd.DataFrame, lengths: Mapping[str, Mapping[int, Sequenc
         counts = {k: sum(len(by_trial.get((cfg.key, t), {}).get(k, ())) for t in cfg.trials)
                   for k in {int(g) for g, _ in facet.items}}
         points = [Point(float(g), cell, f"{counts[int(g)]} records") for g, cell in facet.items]
-        views.append(FacetView(short[cfg.label], cfg.label, cfg.role, len(cfg.trials),
+        views.append(FacetView(short[cfg.label], cfg.label, cfg.role, cfg.mark, len(cfg.trials),
                                line_chart(points, x_label="gold program length (steps)",
                                           y_label="Execution Rate ×100", colour=_colour(cfg),
                                           label=cfg.label)))
@@ -382,6 +386,16 @@ def _script() -> tuple[Markup, str]:
     return Markup(js), f"'sha256-{digest}'"
 
 
+def _table1_marks(tableset: TableSet) -> dict[str, tuple[str | None, str]]:
+    """Table 1's block label -> (its rows' role, its mark): what the tables concluded about a
+    configuration (collapsed, untrained) colours and captions its plots alike."""
+    for table in tableset.tables:
+        if table.id == "table1_env_blocks":
+            return {b.label: (b.rows[0].role if b.rows else None, str(getattr(b, "mark", "")))
+                    for b in table.blocks if b.label is not None}
+    return {}
+
+
 def _run_views(frame: pd.DataFrame, cfgs: Sequence[Config],
                short: Mapping[str, str]) -> dict[str, RunView]:
     index = {c.key: (short[c.label], f"c{i}") for i, c in enumerate(cfgs)}
@@ -393,15 +407,16 @@ def render_report_html(frame: pd.DataFrame, tableset: TableSet, sources: Sequenc
                        *, title: str = "vheval report", max_episodes: int = 1000,
                        image_roots: Sequence[Path] = ()) -> str:
     """The whole page as one string (autoescaped template ``report.html.j2``)."""
-    cfgs = configs(frame)
+    cfgs = configs(frame, _table1_marks(tableset))
     short = short_labels(c.label for c in cfgs)
     runs = _run_views(frame, cfgs, short)
     thumbs = Thumbnails(image_roots)
     views, total, lengths = episode_views(sources, runs, max_episodes=max_episodes,
                                           thumbs=thumbs)
-    plots = [p for p in (_env_plot(frame, "exec_rate", short), _env_plot(frame, "success", short),
-                         _error_plot(frame, short), _length_plot(frame, lengths, short))
-             if p is not None]
+    plots = [p for p in (_env_plot(frame, "exec_rate", short, cfgs),
+                         _env_plot(frame, "success", short, cfgs),
+                         _error_plot(frame, short, cfgs),
+                         _length_plot(frame, lengths, short, cfgs)) if p is not None]
     script, script_hash = _script()
     css = Markup((TEMPLATES / "report.css").read_text(encoding="utf-8"))
     run_list = [{"label": runs.get(str(s.run_dir or s.scores), RunView(str(s.scores), "")).name,

@@ -53,6 +53,8 @@ class Config:
     """``reference``, ``baseline`` or ``None`` (a learned model)."""
     trials: tuple[str, ...]
     """Its trial names (``apm seed-0``; ``""`` for a single unnamed trial)."""
+    mark: str = ""
+    """What Table 1 says its block is beyond the label (``[collapsed: ...]``), if anything."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -70,9 +72,12 @@ def _label(values: Mapping[str, str], fields: Sequence[str]) -> str:
     return " / ".join(parts) + (f" [{role}]" if role else "")
 
 
-def configs(frame: pd.DataFrame) -> list[Config]:
+def configs(frame: pd.DataFrame,
+            table_marks: Mapping[str, tuple[str | None, str]] | None = None) -> list[Config]:
     """Every configuration of the frame, in Table 1's block order (sorted by the varying
-    fields), labelled as Table 1 labels its blocks."""
+    fields), labelled as Table 1 labels its blocks. ``table_marks`` (block label -> (row role,
+    mark), from Table 1) overrides the role and adds the mark where a block has one (a
+    collapsed configuration is only known from its records)."""
     fields = [f for f in CONFIG_FIELDS if frame[f].nunique() > 1] or ["sum"]
     keys = frame[list(CONFIG_FIELDS)].drop_duplicates()
     keys = keys.sort_values(fields, kind="stable")
@@ -83,8 +88,10 @@ def configs(frame: pd.DataFrame) -> list[Config]:
         for f in CONFIG_FIELDS:
             sub = sub[sub[f] == values[f]]
         trials = tuple(sorted({str(t) for t in sub["trial"]}))
-        out.append(Config(tuple(values[f] for f in CONFIG_FIELDS), _label(values, fields),
-                          row_role(values), trials))
+        label = _label(values, fields)
+        role, mark = (table_marks or {}).get(label, (None, ""))
+        out.append(Config(tuple(values[f] for f in CONFIG_FIELDS), label,
+                          role or row_role(values), trials, mark))
     return out
 
 
@@ -110,7 +117,8 @@ def _execution(frame: pd.DataFrame, metric: str) -> pd.DataFrame:
 AVERAGE = "Average"
 
 
-def env_facets(frame: pd.DataFrame, metric: str, *, decimals: int = 2) -> list[Facet]:
+def env_facets(frame: pd.DataFrame, metric: str, *, decimals: int = 2,
+               cfgs: Sequence[Config] | None = None) -> list[Facet]:
     """Per configuration: ``metric`` per environment, then the Average over environments
     (Table 1's rows), each a cell over trials. Empty when no run has the metric."""
     sel = _execution(frame, metric)
@@ -121,7 +129,7 @@ def env_facets(frame: pd.DataFrame, metric: str, *, decimals: int = 2) -> list[F
     cells = _cells(per_env, "env", decimals)
     avg = _cells(env_mean(sel).assign(_avg=AVERAGE), "_avg", decimals)
     out = []
-    for cfg in configs(frame):
+    for cfg in (configs(frame) if cfgs is None else cfgs):
         items = [(env_label(e).replace("Environment ", "Env "), cells[(cfg.key, e)])
                  for e in envs if (cfg.key, e) in cells]
         if (cfg.key, AVERAGE) in avg:
@@ -136,7 +144,8 @@ def overview(facets: Iterable[Facet]) -> list[tuple[Config, Cell]]:
     return [(f.config, cell) for f in facets for group, cell in f.items if group == AVERAGE]
 
 
-def error_facets(frame: pd.DataFrame, *, decimals: int = 2) -> list[Facet]:
+def error_facets(frame: pd.DataFrame, *, decimals: int = 2,
+                 cfgs: Sequence[Config] | None = None) -> list[Facet]:
     """Per configuration: the share of all episodes in each error category (env ``all``)."""
     sel = frame[(frame["target"] == "execution") & frame["metric"].str.startswith("error:")
                 & (frame["split"] == "all") & (frame["env"] == "all")]
@@ -145,7 +154,7 @@ def error_facets(frame: pd.DataFrame, *, decimals: int = 2) -> list[Facet]:
     cats = sorted(sel["metric"].unique())
     cells = _cells(sel, "metric", decimals)
     out = []
-    for cfg in configs(frame):
+    for cfg in (configs(frame) if cfgs is None else cfgs):
         items = [(c[len("error:"):], cells[(cfg.key, c)]) for c in cats if (cfg.key, c) in cells]
         if items:
             out.append(Facet(cfg, tuple(items)))
@@ -167,13 +176,13 @@ def run_keys(frame: pd.DataFrame) -> dict[str, tuple[ConfigKey, str]]:
 Lengths = Mapping[tuple[ConfigKey, str], Mapping[int, Sequence[float]]]
 
 
-def length_facets(frame: pd.DataFrame, lengths: Lengths, *,
-                  decimals: int = 2) -> list[Facet]:
+def length_facets(frame: pd.DataFrame, lengths: Lengths, *, decimals: int = 2,
+                  cfgs: Sequence[Config] | None = None) -> list[Facet]:
     """Per configuration: execution rate per gold program length. Per trial the mean over all
     its records of that length (every decoding seed), then a cell across trials; the group label
     is the length, ``n`` episodes per trial in :func:`length_counts`."""
     out = []
-    for cfg in configs(frame):
+    for cfg in (configs(frame) if cfgs is None else cfgs):
         by_len: dict[int, list[float]] = defaultdict(list)
         for trial in cfg.trials:
             for k, vals in lengths.get((cfg.key, trial), {}).items():

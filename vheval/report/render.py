@@ -186,6 +186,12 @@ def render_md_template(name: str, **context: object) -> str:
     return _env("md").get_template(name).render(**context)
 
 
+#: how the marks line names each row role (Row.role)
+_ROLE_NAMES = {"reference": "references", "baseline": "baselines",
+               "collapsed": "collapsed configurations (one program for nearly every episode)",
+               "untrained": "untrained models"}
+
+
 def _html_marks(table: Table) -> list[tuple[str, str, str]]:
     """(CSS class, word, meaning) of each mark the table uses: the legend line under it."""
     cells = [c for b in table.blocks for r in b.rows for c in r.cells]
@@ -197,8 +203,8 @@ def _html_marks(table: Table) -> list[tuple[str, str, str]]:
         marks.append(("top", "orange bold", table.top_legend or "best across blocks"))
     roles = sorted({r.role for b in table.blocks for r in b.rows if r.role})
     if roles:
-        marks.append(("ctx", "grey italic rows",
-                      f"{' and '.join(f'{r}s' for r in roles)}: context, never marked"))
+        names = ", ".join(_ROLE_NAMES.get(r, r) for r in roles)
+        marks.append(("ctx", "grey italic rows", f"{names}: shown for context, never marked"))
     return marks
 
 

@@ -30,9 +30,11 @@ def escape(text: object) -> Markup:
 
 
 #: bar colour per row role (Okabe-Ito: colour-blind safe): learned models blue, references
-#: (gold program, oracle summary) grey, baselines (retrieval, the empty program) orange
+#: (gold program, oracle summary) grey, baselines (retrieval, the empty program) orange,
+#: collapsed configurations purple, untrained models light blue
 ROLE_COLOURS: dict[str | None, str] = {None: "#0072B2", "reference": "#8C8C8C",
-                                       "baseline": "#E69F00", "collapsed": "#CC79A7"}
+                                       "baseline": "#E69F00", "collapsed": "#CC79A7",
+                                       "untrained": "#56B4E9"}
 
 #: a generous average advance of an 11 px sans-serif character: labels are cut to fit with it
 CHAR_W = 6.6
