@@ -55,8 +55,8 @@ def _vheval(args: list[str], env: dict[str, str]) -> subprocess.CompletedProcess
 
 def _run_args(model: str, url: str, out: Path, *extra: str) -> list[str]:
     return ["run", "--sum", "oracle", "--apm", f"openai={model}", "--base-url", url,
-            "--limit", "6", "--metrics", "Bleu,ROUGE_L", "--output", str(out), "--no-progress",
-            *extra]
+            "--limit", "6", "--max-tokens", "48", "--metrics", "Bleu,ROUGE_L", "--output", str(out),
+            "--no-progress", *extra]
 
 
 def _nowhere(key: str, *roots: Path, texts: tuple[str, ...] = ()) -> None:
@@ -131,29 +131,81 @@ def test_budget_stops_cleanly_and_the_rerun_resumes(
         assert manifest["sessions"][-1]["llm_usage"]["cached_replies"] == 1
 
 
+def _in_process(args: list[str], env: dict[str, str], monkeypatch: pytest.MonkeyPatch
+                ) -> tuple[int, str]:
+    """The CLI in this process (the checks that stop before any episode: no import cost)."""
+    from typer.testing import CliRunner
+    from vheval_cli.app import app
+
+    for key in ("OPENAI_API_KEY", "VHEVAL_CACHE"):
+        monkeypatch.setenv(key, env[key])
+    result = CliRunner().invoke(app, args)
+    return result.exit_code, result.output  # stdout and stderr
+
+
 def test_wrong_url_unknown_model_refused_key_and_lost_endpoint(
-        server: tuple[str, str], env: dict[str, str], tmp_path: Path) -> None:
+        server: tuple[str, str], env: dict[str, str], tmp_path: Path,
+        monkeypatch: pytest.MonkeyPatch) -> None:
     from vheval.models.llm.serve import free_port
 
     url, model = server
     nothing = f"http://127.0.0.1:{free_port()}/v1"
-    wrong = _vheval(_run_args(model, nothing, tmp_path / "a"), env)
-    assert wrong.returncode == 2 and nothing in wrong.stderr and model in wrong.stderr
-    unknown = _vheval(_run_args("no-such-model", url, tmp_path / "b"), env)
-    assert unknown.returncode == 2 and "'no-such-model'" in unknown.stderr
-    assert model in unknown.stderr  # what it does serve
-    root = _vheval(_run_args(model, url.removesuffix("/v1"), tmp_path / "c"), env)
-    assert root.returncode == 2 and "/v1" in root.stderr
+    outputs = []
+    code, out = _in_process(_run_args(model, nothing, tmp_path / "a"), env, monkeypatch)
+    outputs.append(out)
+    assert code == 2 and nothing in out and model in out
+    code, out = _in_process(_run_args("no-such-model", url, tmp_path / "b"), env, monkeypatch)
+    outputs.append(out)
+    assert code == 2 and "'no-such-model'" in out and model in out  # and what it does serve
+    code, out = _in_process(_run_args(model, url.removesuffix("/v1"), tmp_path / "c"), env,
+                            monkeypatch)
+    outputs.append(out)
+    assert code == 2 and "/v1" in out
     with CountingProxy(url) as proxy:
         proxy.refuse_key = True
-        refused = _vheval(_run_args(model, proxy.base_url, tmp_path / "d"), env)
-        assert refused.returncode == 2 and "refused the API key" in refused.stderr
-        assert proxy.base_url in refused.stderr and "OPENAI_API_KEY" in refused.stderr
+        code, out = _in_process(_run_args(model, proxy.base_url, tmp_path / "d"), env,
+                                monkeypatch)
+        outputs.append(out)
+        assert code == 2 and "refused the API key" in out
+        assert proxy.base_url in out and "OPENAI_API_KEY" in out
+        assert proxy.keys_seen == {f"Bearer {KEY}"}  # echoed back by the server, redacted here
         proxy.refuse_key = False
         proxy.fail_next = 10**6  # the endpoint goes away mid-run: stop, do not score it
         lost = _vheval(_run_args(model, proxy.base_url, tmp_path / "e", "--max-retries", "1"),
                        env)
+        outputs.append(lost.stdout + lost.stderr)
         assert lost.returncode == 3 and "did not answer" in lost.stderr
+        assert proxy.chat_requests == 0 and proxy.failed_on_purpose == 2 * 6  # 1 retry each
         assert json.loads((tmp_path / "e" / "manifest.json").read_text())["status"] == "stopped"
-    _nowhere(KEY, tmp_path, texts=tuple(r.stdout + r.stderr for r in
-                                        (wrong, unknown, root, refused, lost)))
+    _nowhere(KEY, tmp_path, texts=tuple(outputs))
+
+
+def test_closed_loop_asks_for_one_step_at_a_time(server: tuple[str, str], tmp_path: Path
+                                                 ) -> None:
+    from vheval.models.llm.adapter import OpenAIPlanner
+    from vheval.models.llm.settings import LLMSettings
+    from vheval.models.types import ActionRequest
+
+    url, model = server
+    with CountingProxy(url) as proxy:
+        planner = OpenAIPlanner(model)
+        planner.configure(LLMSettings(base_url=proxy.base_url, max_tokens=16), None)
+        ask = ActionRequest("e", "env1", "Watch TV", "Sit and watch.", "I am in the living room.",
+                            ("[WALK] <living_room> (1)",), "next_step")
+        [step] = planner.predict([ask])
+        assert proxy.chat_requests == 1
+    assert "\n" not in step or step.startswith("# parse_error:")  # one step, [END], or why not
+    assert "[WALK] <living_room> (1)" in planner.messages(ask)[-1]["content"]
+
+
+def test_bench_llm_against_the_same_server(server: tuple[str, str]) -> None:
+    from vheval.bench.llm import bench_llm
+
+    url, model = server
+    rows = bench_llm(base_url=url, model=model, requests=3, concurrency=3, repeats=1,
+                     max_tokens=8)
+    assert [(r.mode, r.concurrency, r.requests) for r in rows] == [
+        ("one-at-a-time", 1, 3), ("concurrent", 3, 3)]
+    assert rows[0].speedup == 1.0 and rows[1].speedup > 0
+    assert all(r.outputs_equal and r.requests_per_s > 0 and r.completion_tokens_per_s > 0
+               for r in rows)  # greedy: the same replies either way

@@ -88,12 +88,18 @@ class OpenAIPlanner:
         self._store: ReplyStore = _NoStore()
         self._client: ChatClient | None = None
         self._rejected: dict[str, str] = {}
+        self._memo: dict[str, str] = {}
+        """Replies of the latest batch: the pipeline retries a failed batch item by item, and
+        with ``--no-cache`` nothing else would keep those items from being asked again."""
 
     # -- setup -------------------------------------------------------------------------------
 
     def configure(self, settings: LLMSettings, store: ReplyStore | None, *,
-                  preflight: bool = True) -> None:
+                  preflight: bool = True, client: ChatClient | None = None) -> None:
         """Use ``settings`` and cache replies in ``store``; check URL, key and model.
+
+        ``client`` replaces the :class:`ChatClient` built from ``settings`` (anything with its
+        ``complete``, ``preflight``, ``usage`` and ``base_url``).
 
         Raises:
             ConfigError: a bad prompt, or ``--guided json-schema`` with a line-format prompt.
@@ -108,7 +114,7 @@ class OpenAIPlanner:
         self.decoding = self._decoding()
         self.output_depends_on = template_inputs(self.template)
         self._store = store if store is not None else _NoStore()
-        self._client = ChatClient(self.model, self.settings)
+        self._client = client if client is not None else ChatClient(self.model, self.settings)
         if preflight:
             self._client.preflight()
 
@@ -181,13 +187,15 @@ class OpenAIPlanner:
 
     def _replies(self, client: ChatClient, asks: list[list[dict[str, str]]], keys: list[str],
                  params: Mapping[str, Any]) -> dict[str, str]:
-        found = self._store.get_many(keys)
-        texts: dict[str, str] = {}
+        if not set(keys) <= set(self._memo) | set(self._rejected):
+            self._memo = {}  # a new batch, not the item-by-item retry of the last one
+        texts = {k: self._memo[k] for k in keys if k in self._memo}
+        found = self._store.get_many([k for k in keys if k not in texts])
         for key in keys:
             value = found.get(key)
             if isinstance(value, dict) and isinstance(value.get("text"), str):
                 texts[key] = value["text"]
-        client.usage.cached_replies += len(texts)
+        client.usage.cached_replies += len(found)
         todo = {k: m for k, m in zip(keys, asks, strict=True) if k not in texts}
         if not todo:
             return texts
@@ -208,7 +216,7 @@ class OpenAIPlanner:
                     except BaseException as exc:  # noqa: BLE001 - kept; raised once all are in
                         stop = stop or exc
                         continue
-                    texts[key] = reply.text
+                    texts[key] = self._memo[key] = reply.text
                     # stored as each reply arrives (in this thread: one SQLite connection)
                     self._store.put_many({key: reply.to_json()}, adapter=self.name)
         if stop is not None:
