@@ -234,7 +234,9 @@ def run(
         u = result.usage
         console.print(f"LLM: {u['requests']} requests ({u['retries']} retries, "
                       f"{u['cached_replies']} replies from the cache), {u['prompt_tokens']} prompt "
-                      f"+ {u['completion_tokens']} completion tokens", highlight=False)
+                      f"+ {u['completion_tokens']} completion tokens"
+                      + (f"; {u['cut_at_max_tokens']} replies cut at --max-tokens"
+                         if u.get("cut_at_max_tokens") else ""), highlight=False)
     for warning in result.warnings:
         err_console.print(styled(("warning:", "bold yellow"), " ", warning), highlight=False,
                           soft_wrap=True)

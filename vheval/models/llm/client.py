@@ -154,6 +154,9 @@ class Usage:
     """Prompt tokens of the replies received."""
     completion_tokens: int = 0
     """Completion tokens of the replies received."""
+    cut_at_max_tokens: int = 0
+    """Replies the server ended at ``max_tokens`` (``finish_reason: length``): their last step
+    may be cut off (raise ``--max-tokens``)."""
     max_in_flight: int = 0
     """Most requests in flight at once."""
     in_flight: int = 0
@@ -165,6 +168,7 @@ class Usage:
                 "prompt_tokens": self.prompt_tokens,
                 "completion_tokens": self.completion_tokens,
                 "total_tokens": self.prompt_tokens + self.completion_tokens,
+                "cut_at_max_tokens": self.cut_at_max_tokens,
                 "max_in_flight": self.max_in_flight}
 
 
@@ -326,6 +330,7 @@ class ChatClient:
             self.usage.replies += 1
             self.usage.prompt_tokens += reply.prompt_tokens
             self.usage.completion_tokens += reply.completion_tokens
+            self.usage.cut_at_max_tokens += int(reply.finish_reason == "length")
         return reply
 
     def _clean(self, exc: BaseException) -> str:

@@ -43,7 +43,7 @@ class LocalServer:
     """
 
     def __init__(self, model_dir: str | Path, *, log: Path | None = None,
-                 startup_timeout_s: float = 180.0, extra_args: tuple[str, ...] = ()) -> None:
+                 startup_timeout_s: float = 600.0, extra_args: tuple[str, ...] = ()) -> None:
         self.model = str(model_dir)
         self.port = free_port()
         self.base_url = f"http://127.0.0.1:{self.port}/v1"

@@ -59,7 +59,10 @@ def build_tiny_chat_lm(train: Sequence[Episode], out_dir: str | Path, *, steps: 
 
     tf: Any = importlib.import_module("transformers")  # untyped: its signatures vary
 
+    from vheval.models.threads import apply_threads
     from vheval.models.tiny import train_tokenizer
+
+    apply_threads()  # one thread by default: measured fastest on a shared machine
 
     pairs = _examples(train)
     tok: Any = train_tokenizer([p + " " + a for p, a in pairs])
