@@ -120,19 +120,20 @@ def _measure(base_url: str, model: str, asks: Sequence[Any], concurrency: int, r
     from vheval.models.llm.adapter import OpenAIPlanner
     from vheval.models.llm.settings import LLMSettings
 
-    sides: dict[int, Any] = {}
-    for c in (1, concurrency):
-        planner = OpenAIPlanner(model)
-        planner.configure(LLMSettings(base_url=base_url, max_tokens=max_tokens,
-                                      max_concurrency=c), None)
-        sides[c] = planner
-    sides[1].predict(list(asks[:1]))  # warm-up (model load, first-request costs)
+    def planner(c: int, *, check: bool = False) -> Any:
+        """A fresh planner per pass: nothing cached or remembered from an earlier pass."""
+        p = OpenAIPlanner(model)
+        p.configure(LLMSettings(base_url=base_url, max_tokens=max_tokens, max_concurrency=c),
+                    None, preflight=check)
+        return p
+
+    planner(1, check=True).predict(list(asks[:1]))  # warm-up (model load, first request)
     walls: dict[int, list[float]] = {1: [], concurrency: []}
     usage: dict[int, list[dict[str, int]]] = {1: [], concurrency: []}
     outputs: dict[int, list[str]] = {}
     for r in range(repeats):
         for c in (1, concurrency) if r % 2 == 0 else (concurrency, 1):
-            wall, texts, used = _pass(sides[c], asks)
+            wall, texts, used = _pass(planner(c), asks)
             walls[c].append(wall)
             usage[c].append(used)
             outputs.setdefault(c, texts)

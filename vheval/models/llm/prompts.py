@@ -19,6 +19,7 @@ keys exactly what the prompt shows; :func:`template_inputs`):
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import random
@@ -126,7 +127,9 @@ def _env() -> Any:
                                 lstrip_blocks=True)
 
 
+@functools.lru_cache(maxsize=64)
 def _compile(text: str, name: str) -> Any:
+    """The compiled template (memoised: every request renders the same few texts)."""
     from jinja2 import TemplateSyntaxError, meta
 
     env = _env()
