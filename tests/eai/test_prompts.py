@@ -92,4 +92,6 @@ def test_prompt_lists_every_relevant_object_and_goal(shared_vh: Path) -> None:
     prompt = build_prompt(task)
     assert "washing_machine, id: 1001" in prompt and "clothes_jacket is ON to washing_machine" in prompt
     assert "<object_in_scene>" not in prompt and prompt.endswith("Output:\n")
-    assert {"washing_machine_1001", "character_65", "dining_room_201"} <= task.view.relevant_keys
+    view = task.view()
+    assert {"washing_machine_1001", "character_65", "dining_room_201"} <= view.relevant_keys
+    assert {i for _, i, _ in view.objects} == task.relevant  # the fast path, the same set

@@ -61,11 +61,13 @@ class PeerRun:
 
 
 def run_eai_eval(mode: str, llm_response_path: Path | None, output_dir: Path, *,
-                 hash_seed: str | None = "0", timeout_s: float | None = None) -> PeerRun:
+                 hash_seed: str | None = "0", timeout_s: float | None = None,
+                 log_dir: Path | None = None) -> PeerRun:
     """Run eai-eval's ``evaluate`` or ``prompts`` path in a child; logs go to a temp folder.
 
     ``llm_response_path`` is EAI's ``--llm-response-path`` (the folder holding
-    ``virtualhome/action_sequencing/<model>_outputs.json``).
+    ``virtualhome/action_sequencing/<model>_outputs.json``). Its log (``logs/*.log``) is kept
+    in ``log_dir`` when given, else deleted.
     """
     import resource
     import time
@@ -75,7 +77,8 @@ def run_eai_eval(mode: str, llm_response_path: Path | None, output_dir: Path, *,
     env["PYTHONPATH"] = os.pathsep.join([str(path), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     if hash_seed is not None:
         env["PYTHONHASHSEED"] = hash_seed
-    logs = tempfile.mkdtemp(prefix="vheval-eai-eval-")
+    logs = str(log_dir) if log_dir is not None else tempfile.mkdtemp(prefix="vheval-eai-eval-")
+    Path(logs).mkdir(parents=True, exist_ok=True)
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
     try:
@@ -84,7 +87,8 @@ def run_eai_eval(mode: str, llm_response_path: Path | None, output_dir: Path, *,
              str(output_dir.resolve())],
             cwd=logs, env=env, capture_output=True, text=True, timeout=timeout_s, check=False)
     finally:
-        shutil.rmtree(logs, ignore_errors=True)
+        if log_dir is None:
+            shutil.rmtree(logs, ignore_errors=True)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)

@@ -17,6 +17,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
+from vheval.eai.scene import SceneView
 from vheval.eai.tasks import EaiTask, TaskSet, iter_tasks
 
 __all__ = ["PromptTemplate", "action_goal_block", "build_prompt", "default_template",
@@ -47,19 +48,19 @@ def default_template() -> PromptTemplate:
     return PromptTemplate(doc["name"], doc["template"])
 
 
-def objects_block(task: EaiTask) -> str:
+def objects_block(view: SceneView) -> str:
     """``Objects in the scene:`` with one ``name, id: N, properties: [...]`` line per object."""
-    lines = "".join(f"{n}, id: {i}, properties: {list(p)}\n" for n, i, p in task.view.objects)
+    lines = "".join(f"{n}, id: {i}, properties: {list(p)}\n" for n, i, p in view.objects)
     return "Objects in the scene:\n" + lines + _RULE
 
 
-def change_block(task: EaiTask) -> str:
+def change_block(view: SceneView) -> str:
     """The initial side of what the task changes: nodes, then edges (``CLOSE`` read ``NEAR``)."""
     out = "Nodes:\n"
-    for name, states, props in task.view.changed_nodes:
+    for name, states, props in view.changed_nodes:
         out += f"{name}, states: {list(states)}, properties:{list(props)}\n"
     out += "\nEdges:\n"
-    for frm, rel, to in task.view.changed_edges:
+    for frm, rel, to in view.changed_edges:
         out += f"{frm} is {'NEAR' if rel == 'CLOSE' else rel} to {to}\n"
     return out + _RULE
 
@@ -93,11 +94,12 @@ def build_prompt(task: EaiTask, template: PromptTemplate | None = None) -> str:
     """The prompt EAI's ``generate_prompts`` writes for one task."""
     t = (template or default_template()).text
     nodes, edges, actions = task.spec.split_goals()
+    view = task.view()
     for key, value in (
-        ("<object_in_scene>", objects_block(task)),
-        ("<cur_change>", change_block(task)),
+        ("<object_in_scene>", objects_block(view)),
+        ("<cur_change>", change_block(view)),
         ("<node_goals>", node_goal_block(nodes)),
-        ("<edge_goals>", edge_goal_block(edges, task.view.id_to_name)),
+        ("<edge_goals>", edge_goal_block(edges, view.id_to_name)),
         ("<action_goals>", action_goal_block(actions)),
     ):
         t = t.replace(key, value)

@@ -19,7 +19,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-__all__ = ["SceneView", "scene_view"]
+__all__ = ["SceneView", "relevant_ids", "scene_view"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -135,3 +135,33 @@ def scene_view(init_graph: Mapping[str, Any], final_graph: Mapping[str, Any]) ->
     for d in final_graph["nodes"]:
         id_to_name.setdefault(d["id"], d["class_name"])
     return SceneView(objects, changed, edges, id_to_name)
+
+
+_EDGE_KEYS = ("from_id", "relation_type", "to_id")
+
+
+def relevant_ids(init_graph: Mapping[str, Any], final_graph: Mapping[str, Any]) -> set[int]:
+    """The ids of :func:`scene_view`'s objects, without its string forms and orders.
+
+    Edges are compared as (from, relation, to) when every final-graph edge has EAI's key order
+    and integer ids (then the string forms are equal exactly when these are); otherwise, and
+    for the few hundred nodes always, the string forms themselves are compared.
+    """
+    nodes: dict[int, _Node] = {}
+    for raw in {n["id"]: n for n in init_graph["nodes"]}.values():
+        nodes[raw["id"]] = _Node(raw)
+    na, nb = _diff([n.to_dict() for n in nodes.values()], list(final_graph["nodes"]), nodes=True)
+    final_edges = final_graph["edges"]
+    fast = all(tuple(e) == _EDGE_KEYS and type(e["from_id"]) is int and type(e["to_id"]) is int
+               and type(e["relation_type"]) is str for e in final_edges)
+    if fast and all(type(e["from_id"]) is int and type(e["to_id"]) is int
+                    for e in init_graph["edges"]):
+        a = {(e["from_id"], str(e["relation_type"]).upper(), e["to_id"])
+             for e in init_graph["edges"]}
+        b = {(e["from_id"], e["relation_type"], e["to_id"]) for e in final_edges}
+        ends = {x for f, _, t in a ^ b for x in (f, t)}
+    else:
+        _, init_edges = _state_dict(init_graph)
+        ea, eb = _diff(init_edges, list(final_edges), nodes=False)
+        ends = {x for d in ea + eb for x in (d["from_id"], d["to_id"])}
+    return {d["id"] for d in na + nb} | ends

@@ -18,7 +18,7 @@ from typing import Any
 
 from vheval.data.layout import find_layout
 from vheval.data.sources import open_source
-from vheval.eai.scene import SceneView, scene_view
+from vheval.eai.scene import SceneView, relevant_ids, scene_view
 from vheval.errors import DataError
 
 __all__ = [
@@ -78,11 +78,16 @@ class EaiTask:
     """Line 1 of the program file."""
     gold_actions: tuple[str, ...]
     """The gold program as EAI compares plans with it (``[WALK] <name> (id)``)."""
-    view: SceneView
+    relevant: frozenset[int]
+    """Ids of EAI's relevant objects (what its hallucination check accepts, with their class)."""
     gold_passes: bool
     """EAI's gold filter (its edge-goal loop included): False drops the task from its rates."""
     init_graph: Mapping[str, Any]
     final_graph: Mapping[str, Any]
+
+    def view(self) -> SceneView:
+        """EAI's objects and changes in its own orders (for prompts; slower than ``relevant``)."""
+        return scene_view(self.init_graph, self.final_graph)
 
 
 def _load_json(path: Path) -> Any:
@@ -181,7 +186,7 @@ def _build(spec: TaskSpec, text: str, graphs: bytes, where: str) -> EaiTask:
         raise DataError(f"not an init_and_final_graphs file ({exc})", path=where) from None
     title, gold = reformat_gold(text)
     nodes, edges, _ = spec.split_goals()
-    return EaiTask(spec, title, gold, scene_view(init, final),
+    return EaiTask(spec, title, gold, frozenset(relevant_ids(init, final)),
                    gold_filter(final, dedupe(nodes), dedupe(edges)), init, final)
 
 
