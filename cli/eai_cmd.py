@@ -51,6 +51,7 @@ def evaluate_cmd(
     from vheval.eai.runner import evaluate_models, find_outputs, load_inputs
     from vheval.eai.tasks import load_task_set
     from vheval.eai.view import side_by_side
+    from vheval.terminal import styled
     from vheval.fileio import check_output_dir
     from vheval.paths import data_root
 
@@ -69,9 +70,10 @@ def evaluate_cmd(
     for m in models:
         crash = ev.results["compat"][m.model].crash
         if crash is not None:
-            console.print(f"[bold yellow]warning:[/] eai-eval 1.0.5 aborts on {m.model} "
-                          f"({crash}); no EAI summary.json is written for it, only vheval's "
-                          "corrected one.", highlight=False)
+            console.print(styled(("warning:", "bold yellow"),
+                                 f" eai-eval 1.0.5 aborts on {m.model} ({crash}); no EAI "
+                                 "summary.json is written for it, only vheval's corrected one."),
+                          highlight=False)
     console.print(f"wrote {root}")
 
 
@@ -112,7 +114,7 @@ def bench_eai_cmd(
         write_text_atomic(out, json.dumps(r.to_json(), indent=2))
     if r.mismatches:
         for m in r.mismatches[:20]:
-            console.print(f"  {m}", highlight=False, markup=False)
+            console.print(f"  {m}", highlight=False)
         raise CheckFailed(f"{len(r.mismatches)} difference(s) between eai-eval and vheval's "
                           "compat evaluation")
 

@@ -6,7 +6,6 @@ import json
 from pathlib import Path
 
 from typer.testing import CliRunner
-
 from vheval_cli.app import get_app
 
 PLAN = ('{"WALK": ["dining_room", 201], "WALK": ["food_food", 1000], '
