@@ -51,9 +51,9 @@ def evaluate_cmd(
     from vheval.eai.runner import evaluate_models, find_outputs, load_inputs
     from vheval.eai.tasks import load_task_set
     from vheval.eai.view import side_by_side
-    from vheval.terminal import styled
     from vheval.fileio import check_output_dir
     from vheval.paths import data_root
+    from vheval.terminal import styled
 
     paths = find_outputs(llm_response_path)
     check_output_dir(output_dir, inputs=paths, option="--output-dir")
