@@ -40,7 +40,9 @@ def test_sum_trained_through_an_apm_labels_the_run(tmp_path: Path) -> None:
 
 
 def test_plain_pair_with_latent_coupling_says_so(tmp_path: Path) -> None:
-    apm = _model(tmp_path / "apm", {"objective": "il", "regime": "fine-tuned"})
-    ce_sum = _model(tmp_path / "ce", {"objective": "ce", "regime": "fine-tuned"})
-    assert run_labels(None, None, apm, ce_sum) == ("il", "fine-tuned")
-    assert run_labels(None, None, apm, ce_sum, "latent") == ("il", "fine-tuned, latent coupling")
+    tiny = {"checkpoint": "tiny"}
+    apm = _model(tmp_path / "apm", {"objective": "il", "regime": "fine-tuned", "init": tiny})
+    ce_sum = _model(tmp_path / "ce", {"objective": "ce", "regime": "fine-tuned", "init": tiny})
+    assert run_labels(None, None, apm, ce_sum) == ("il", "trained from scratch")
+    assert run_labels(None, None, apm, ce_sum, "latent") == (
+        "il", "trained from scratch, latent coupling")

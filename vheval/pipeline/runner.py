@@ -347,7 +347,9 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
             records = [r for k, r in finished.items() if k in wanted] + new
             records.sort(key=lambda r: (int(r["seed"]), order.get(str(r["episode_id"]), 0)))
             digest = stable_hash(records)
-            scores = _previous_scores(rd, old, digest) if not new else None
+            labels = run_labels(config.objective, config.regime, plan.models.predictor,
+                                plan.models.summarizer, config.coupling)
+            scores = _previous_scores(rd, old, digest, labels) if not new else None
             if scores is not None:
                 # reused as it is (e.g. another commit, or files copied with new mtimes):
                 # read-only, its manifest still says how and when it was made
@@ -356,8 +358,6 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
                                  time.perf_counter() - t0, time.perf_counter() - started,
                                  len(plan.train))
             if scores is None:
-                labels = run_labels(config.objective, config.regime, plan.models.predictor,
-                                    plan.models.summarizer, config.coupling)
                 with phase(f"scoring {len(records)} records (text metrics, execution)...",
                            enabled=show):
                     scores = score_records(records, config, name=name, labels=labels)
@@ -464,8 +464,11 @@ def spec_fingerprints(config: RunConfig) -> dict[str, Any]:
     return out
 
 
-def _previous_scores(rd: RunDir, old: dict[str, Any], digest: str) -> dict[str, Any] | None:
-    """scores.json of a complete run over exactly these records (a rerun re-scores nothing)."""
+def _previous_scores(rd: RunDir, old: dict[str, Any], digest: str,
+                     labels: tuple[str, str]) -> dict[str, Any] | None:
+    """scores.json of a complete run over exactly these records (a rerun re-scores nothing),
+    unless its objective / regime labels are not the ones derived now (a relabelled regime
+    vocabulary rescores, so no table keeps a stale label)."""
     if old.get("status") != "complete" or old.get("records_digest") != digest:
         return None
     try:
@@ -474,6 +477,9 @@ def _previous_scores(rd: RunDir, old: dict[str, Any], digest: str) -> dict[str, 
         return None
     if not isinstance(scores, dict) or scores.get("text_scored") is False:
         return None  # scored without Java last time: try again
+    config = scores.get("config") if isinstance(scores.get("config"), dict) else {}
+    if (config.get("objective"), config.get("regime")) != labels:
+        return None
     return scores
 
 
