@@ -20,8 +20,10 @@ GOLD = "[WALK] <kitchen> (1)\n[GRAB] <cup> (1)\n[PUTIN] <cup> (1) <sink> (1)"
 
 
 def make_records(envs: Sequence[str], seeds: Sequence[int], episodes_per_env: int,
-                 rng: random.Random, *, quality: float = 0.6) -> list[dict[str, Any]]:
-    """Records for every (episode, seed); ``quality`` shifts success / exec rate."""
+                 rng: random.Random, *, quality: float = 0.6,
+                 vary: bool = True) -> list[dict[str, Any]]:
+    """Records for every (episode, seed); ``quality`` shifts success / exec rate; ``vary``
+    False: the same predicted program for every episode (a collapsed APM)."""
     out = []
     for env in envs:
         for k in range(episodes_per_env):
@@ -40,7 +42,7 @@ def make_records(envs: Sequence[str], seeds: Sequence[int], episodes_per_env: in
                     "schema_version": 1, "episode_id": ep, "env_id": env, "seed": seed,
                     "split": split, "task_title": f"Task {k}", "mode": "open",
                     "summary": "a kitchen with a cup", "reference_summary": "a kitchen",
-                    "predicted_program": GOLD, "gold_program": gold,
+                    "predicted_program": gold if vary else GOLD, "gold_program": gold,
                     "steps": [{"index": i, "text": line, "ok": fail is None or i < fail,
                                "error_category": cat if i == fail else None,
                                "error": "not close" if i == fail else None}
@@ -109,11 +111,11 @@ def build_run(root: Path, name: str, *, sum: str = "oracle", apm: str = "retriev
               episodes_per_env: int = 6, quality: float = 0.6, seed: int = 0,
               records: list[dict[str, Any]] | None = None, spice: bool = False,
               items: bool = False, benchmark: str = "demo",
-              semantics: str = "vh-dataset") -> Path:
+              semantics: str = "vh-dataset", collapsed: bool = False) -> Path:
     """Write ``root/name/{records.jsonl,scores.json,manifest.json}`` and return the run dir."""
     rng = random.Random(seed)
     recs = records if records is not None else make_records(
-        envs, seeds, episodes_per_env, rng, quality=quality)
+        envs, seeds, episodes_per_env, rng, quality=quality, vary=not collapsed)
     config = {"name": name, "benchmark": benchmark, "sum": sum, "apm": apm,
               "objective": objective, "regime": regime, "mode": "open", "view": "auto",
               "seeds": sorted({r["seed"] for r in recs})}

@@ -94,7 +94,7 @@ def test_never_runs_a_cell_twice(tmp_path: Path) -> None:
     assert manifest["cells"][0]["run_dir"].startswith("runs/")
     assert "table3_exec_apm_sum" in manifest["tables"]
     # only gold / retrieval APMs: no trained APM, so no regime comparison
-    assert "table5_zero_shot_exec" in {s["table"] for s in manifest["skipped"]}
+    assert "table5_regimes_exec" in {s["table"] for s in manifest["skipped"]}
 
 
 def test_cells_pair_a_checkpoint_with_its_objective(tmp_path: Path) -> None:

@@ -16,6 +16,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from vheval.pipeline.labels import FINE_TUNED, FROM_SCRATCH, ZERO_SHOT
 from vheval.report.frame import load_frame
 from vheval.report.layouts import UNTRAINED, build_tables, table1, table2
 from vheval.report.render import (
@@ -87,9 +88,12 @@ def test_mean_std_across_trials_ddof1_times_100(hand_table: Table) -> None:
     # both trials 50 % exactly: one value, no ±0.00, and the caption says why
     c = _cell(hand_table, NASTY, "Environment 1", "exec_rate")
     assert (c.mean_text, c.std_text, c.identical) == ("50.00", None, True)
-    assert "n = 2 trials per configuration" in hand_table.caption
-    assert "identical" in hand_table.caption and "ddof=1" in hand_table.caption
-    assert "Episodes per environment: 3." in hand_table.caption
+    notes = " ".join(hand_table.notes)
+    assert "n = 2 trials per configuration" in notes
+    assert "identical" in notes and "ddof=1" in notes
+    assert "episodes per environment and split: all 3." in notes
+    # the caption says what the table shows; the rest is in the notes
+    assert "ddof" not in hand_table.caption and "trials" not in hand_table.caption
     # equal only to the printed precision (BLEU of 0 vs 1e-9): still one value, never ±0.00
     near = make_cell([0.0, 1e-11, 2e-11])
     assert (near.mean_text, near.std_text, near.identical) == ("0.00", None, True)
@@ -136,7 +140,7 @@ def test_partial_ties_all_marked() -> None:
 def test_latex_escapes_every_name(hand_table: Table) -> None:
     tex = render_latex(hand_table)
     escaped = r"blip\_v2 \& co \#1 \{x\} 50\% \$\textasciitilde{}\textasciicircum{}\textbackslash{}"
-    assert rf"\multirow{{3}}{{*}}{{{escaped}}}" in tex
+    assert rf"\multicolumn{{11}}{{l}}{{\textbf{{{escaped}}}}}" in tex
     assert NASTY not in tex
     assert tex_escape("a_b") == r"a\_b"
 
@@ -188,7 +192,7 @@ def test_success_by_split_matches_records(make_run) -> None:
         assert cell.n_trials == 3
         assert cell.mean == pytest.approx(mean, abs=1e-9)
         assert cell.std == pytest.approx(std, abs=1e-9)
-    assert "mean over decoding seeds [0, 1]" in t4.caption
+    assert "mean over decoding seeds [0, 1]" in " ".join(t4.notes)
 
 
 def test_layouts_skip_with_reason(make_run) -> None:
@@ -229,23 +233,28 @@ def test_reference_and_baseline_rows_never_best(make_run) -> None:
         values = [r.cells[j].mean for r in learned]
         if values[0] != values[1]:
             assert learned[values.index(max(values))].cells[j].best
-    assert "[reference]" in methods.caption and "never highlighted" in methods.caption
+    notes = " ".join(methods.notes)
+    assert "[reference]" in notes and "never highlighted" in notes
 
 
-def test_zero_shot_table_compares_trained_apms_only(make_run) -> None:
+def test_regime_table_compares_trained_apms_only(make_run) -> None:
     """Table 5 compares APM regimes: gold / retrieval rows (no regime of their own) are left
-    out, and a frame with one regime has nothing to compare."""
-    runs = [make_run("gold", sum="blip", apm="gold", regime="fine-tuned SUM", seed=1),
-            make_run("retr", sum="blip", apm="retrieval", regime="fine-tuned SUM", seed=2),
-            make_run("ft", sum="blip", apm="bart=ck/il", regime="fine-tuned", seed=3),
+    out, and a frame with one regime has nothing to compare. With no pretrained weights its
+    name and title say untrained vs trained from scratch."""
+    scratch = FROM_SCRATCH
+    runs = [make_run("gold", sum="blip", apm="gold", regime=f"{scratch} SUM", seed=1),
+            make_run("retr", sum="blip", apm="retrieval", regime=f"{scratch} SUM", seed=2),
+            make_run("ft", sum="blip", apm="bart=ck/il", regime=scratch, seed=3),
             make_run("un", sum="blip", apm="bart=ck/un",
-                     regime=f"fine-tuned SUM, {UNTRAINED} APM", seed=4)]
+                     regime=f"{scratch} SUM, {UNTRAINED} APM", seed=4)]
     frame = load_frame(runs)
-    t5 = next(t for t in build_tables(frame).tables if t.id == "table5_zero_shot_exec")
-    # a row per architecture: its untrained and fine-tuned checkpoints side by side; columns
+    t5 = next(t for t in build_tables(frame).tables
+              if t.id == "table5_untrained_vs_trained_exec")
+    assert t5.title.startswith("Untrained vs trained from scratch")
+    # a row per architecture: its untrained and trained checkpoints side by side; columns
     # are the APM's own regime with its objective (the SUM is the column group)
     assert [r.label for r in t5.blocks[0].rows] == ["bart"]
-    assert [c.label for c in t5.columns] == [UNTRAINED, "fine-tuned (imitation)"]
+    assert [c.label for c in t5.columns] == [UNTRAINED, f"{scratch} (imitation)"]
     assert {c.group for c in t5.columns} == {"blip"}
     per_env = frame[(frame["metric"] == "exec_rate") & (frame["env"] != "all")
                     & (frame["split"] == "all")]  # each cell: the unweighted mean over envs
@@ -253,34 +262,41 @@ def test_zero_shot_table_compares_trained_apms_only(make_run) -> None:
               for a in ("bart=ck/un", "bart=ck/il"))
     cells = t5.blocks[0].rows[0].cells
     assert (cells[0].mean, cells[1].mean) == pytest.approx((100 * un, 100 * ft))
-    assert "left out" in t5.caption
-    assert "bart untrained (random init): bart (un)" in t5.caption
-    assert "bart fine-tuned (imitation): bart (il)" in t5.caption
+    notes = " ".join(t5.notes)
+    assert "left out" in notes and "No pretrained weights were used" in notes
+    assert "bart untrained (random init): bart (un)" in notes
+    assert f"bart {scratch} (imitation): bart (il)" in notes
     only_ft = build_tables(load_frame(runs[:3])).skipped
-    assert ("table5_zero_shot_exec", "one regime only (fine-tuned): nothing to compare") in only_ft
+    assert ("table5_regimes_exec", f"one regime only ({scratch}): nothing to compare") in only_ft
+    # pretrained weights in play: the vocabulary says zero-shot vs fine-tuned
+    pre = [make_run("z", sum="blip", apm="bart=ck/z", regime=ZERO_SHOT, seed=5),
+           make_run("f", sum="blip", apm="bart=ck/f", regime=FINE_TUNED, seed=6)]
+    ids = {t.id for t in build_tables(load_frame(pre)).tables}
+    assert "table5_zero_shot_vs_fine_tuned_exec" in ids
 
 
-def test_zero_shot_table_keeps_a_row_per_configuration_when_cells_would_mix(make_run) -> None:
-    """Two fine-tuned imitation checkpoints of one architecture would share a cell: rows stay
+def test_regime_table_keeps_a_row_per_configuration_when_cells_would_mix(make_run) -> None:
+    """Two trained imitation checkpoints of one architecture would share a cell: rows stay
     per APM configuration rather than one cell silently averaging two models."""
-    runs = [make_run("a", sum="blip", apm="bart=ck/il-a", seed=1),
-            make_run("b", sum="blip", apm="bart=ck/il-b", seed=2),
+    runs = [make_run("a", sum="blip", apm="bart=ck/il-a", regime=FROM_SCRATCH, seed=1),
+            make_run("b", sum="blip", apm="bart=ck/il-b", regime=FROM_SCRATCH, seed=2),
             make_run("un", sum="blip", apm="bart=ck/un", regime=UNTRAINED, seed=3)]
     t5 = next(t for t in build_tables(load_frame(runs)).tables
-              if t.id == "table5_zero_shot_exec")
+              if t.id == "table5_untrained_vs_trained_exec")
     assert [r.label for r in t5.blocks[0].rows] == ["bart (il-a)", "bart (il-b)", "bart (un)"]
-    assert [c.label for c in t5.columns] == [UNTRAINED, "fine-tuned"]
-    assert "more than one configuration per regime and objective" in t5.caption
+    assert [c.label for c in t5.columns] == [UNTRAINED, FROM_SCRATCH]
+    assert "more than one configuration per regime and objective" in " ".join(t5.notes)
 
 
 def test_success_captions_say_what_an_unknown_goal_counts_as(make_run) -> None:
-    runs = [make_run("ft", sum="blip", apm="bart=ck/il", seed=3),
+    runs = [make_run("ft", sum="blip", apm="bart=ck/il", regime=FROM_SCRATCH, seed=3),
             make_run("un", sum="blip", apm="bart=ck/un", regime=UNTRAINED, seed=4)]
     tables = {t.id: t for t in build_tables(load_frame(runs)).tables}
     for tid in ("table4_success_methods", "table4_success_objectives",
-                "table5_zero_shot_success"):
-        assert "goal is unknown" in tables[tid].caption, tid
-    assert "goal is unknown" not in tables["table5_zero_shot_exec"].caption
+                "table5_untrained_vs_trained_success"):
+        assert "goal is unknown" in " ".join(tables[tid].notes), tid
+        assert "an empty program" in tables[tid].caption, tid
+    assert "goal is unknown" not in " ".join(tables["table5_untrained_vs_trained_exec"].notes)
 
 
 def test_markdown_escapes_and_marks(hand_table: Table) -> None:

@@ -104,8 +104,88 @@ def data_hash(episodes: Sequence[Episode], extra_files: Iterable[str] = ()) -> s
 
 
 def describe_models(summarizer: Any, predictor: Any) -> dict[str, Any]:
-    """The adapters' ``describe()`` output (name, args, checkpoint digest, decoding)."""
-    return {"sum": _safe_describe(summarizer), "apm": _safe_describe(predictor)}
+    """The adapters' ``describe()`` output (name, args, checkpoint digest, decoding), plus
+    ``training``: what the checkpoint's training card says (:func:`training_summary`), so the
+    report's hyper-parameter table and notes build from the run directory alone."""
+    out = {"sum": _safe_describe(summarizer), "apm": _safe_describe(predictor)}
+    for role, model in (("sum", summarizer), ("apm", predictor)):
+        summary = training_summary(model)
+        if summary is not None and isinstance(out[role], dict):
+            out[role]["training"] = summary
+    return out
+
+
+#: training-card settings the hyper-parameter table shows: (section, key)
+_CARD_SETTINGS = (("loop", "steps"), ("loop", "lr"), ("loop", "weight_decay"),
+                  ("loop", "warmup_steps"), ("loop", "grad_clip"), ("imitation", "batch_size"),
+                  ("imitation", "label_smoothing"), ("reinforce", "batch_size"),
+                  ("reinforce", "samples"), ("reinforce", "baseline"), ("reinforce", "il_weight"))
+
+
+def _parameters(folder: Path) -> int | None:
+    """Parameter count from ``model.safetensors``' header (shapes only; no tensor is read)."""
+    import struct
+
+    path = folder / "model.safetensors"
+    try:
+        with path.open("rb") as fh:
+            (size,) = struct.unpack("<Q", fh.read(8))
+            if size > 100_000_000:
+                return None
+            header = json.loads(fh.read(size))
+    except (OSError, ValueError, struct.error):
+        return None
+    total = 0
+    for name, entry in header.items():
+        if name != "__metadata__" and isinstance(entry, dict):
+            n = 1
+            for dim in entry.get("shape", []):
+                n *= int(dim)
+            total += n
+    return total
+
+
+def _section(card: dict[str, Any], key: str) -> dict[str, Any]:
+    value = card.get(key)
+    return value if isinstance(value, dict) else {}
+
+
+def training_summary(model: Any) -> dict[str, Any] | None:
+    """A checkpoint's training, from its card: kind, arch, objective, the derived regime
+    (:func:`vheval.pipeline.labels.card_regime`), init, budget and optimiser settings, data
+    sizes, parameter count. None for a model without a checkpoint or a card."""
+    from vheval.errors import AdapterError
+    from vheval.models.train.card import read_card
+    from vheval.pipeline.labels import card_regime
+
+    path = getattr(getattr(model, "checkpoint", None), "path", None)
+    if path is None:
+        return None
+    folder = Path(path)
+    try:
+        card = read_card(folder)
+    except AdapterError:  # an unreadable card is reported by the adapter, not here
+        return None
+    if card is None:
+        return None
+    settings: dict[str, Any] = _section(card, "settings")
+    init: dict[str, Any] = _section(card, "init")
+    data: dict[str, Any] = _section(card, "data")
+    objective = str(card.get("objective") or "none")
+    picked: dict[str, Any] = {}
+    for section, key in _CARD_SETTINGS:
+        block = settings.get(section)
+        wanted = section == "loop" or (section == "imitation") == (objective != "reinforce")
+        if isinstance(block, dict) and key in block and wanted:
+            picked[key if section == "loop" else f"{section}.{key}"] = block[key]
+    return {
+        "kind": card.get("kind"), "arch": card.get("arch"), "objective": objective,
+        "regime": card_regime(card, folder), "init": init.get("checkpoint"),
+        "seed": card.get("seed"), "settings": picked,
+        "n_train": data.get("n_train"), "n_val": data.get("n_val"),
+        "summaries": data.get("summaries"), "parameters": _parameters(folder),
+        "trained_through_apm": card.get("trained_through_apm"),
+    }
 
 
 def _safe_describe(model: Any) -> Any:

@@ -477,8 +477,8 @@ def _previous_scores(rd: RunDir, old: dict[str, Any], digest: str,
         return None
     if not isinstance(scores, dict) or scores.get("text_scored") is False:
         return None  # scored without Java last time: try again
-    config = scores.get("config") if isinstance(scores.get("config"), dict) else {}
-    if (config.get("objective"), config.get("regime")) != labels:
+    config = scores.get("config")
+    if not isinstance(config, dict) or (config.get("objective"), config.get("regime")) != labels:
         return None
     return scores
 

@@ -1,6 +1,7 @@
 """Write a report directory: LaTeX tables, Markdown, CSV of the tidy frame, the HTML report.
 
-Layout of ``OUT/``: ``tables/<table id>.tex`` (one ``table`` environment each), ``tables.tex``
+Layout of ``OUT/``: ``tables/<table id>.tex`` (the table's float(s): caption, label, notes),
+``tables/<table id>_tabular.tex`` (the bare tabular a paper ``\\input``-s), ``tables.tex``
 (a standalone document with all of them, for pdflatex), ``report.md``, ``tidy.csv``,
 ``report.html``. Reading is from scores.json / records.jsonl only: nothing is re-scored.
 """
@@ -13,6 +14,7 @@ from pathlib import Path
 
 from vheval.errors import ConfigError
 from vheval.fileio import claim_output_dir, mark_output_dir, write_text_atomic
+from vheval.report.facts import gather_facts
 from vheval.report.frame import group_runs, load_frame, resolve_source
 from vheval.report.layouts import build_tables
 from vheval.report.render import (
@@ -20,6 +22,7 @@ from vheval.report.render import (
     render_latex,
     render_latex_document,
     render_markdown,
+    render_tabular,
 )
 
 __all__ = ["FORMATS", "ReportFiles", "parse_formats", "write_report"]
@@ -108,15 +111,17 @@ def write_report(
                 skipped += [(f"{sub}/{t}", r) for t, r in part.skipped]
             return ReportFiles(out, tuple(parts), tuple(tables), tuple(skipped))
     frame = load_frame(paths)
-    tableset = build_tables(frame, decimals=decimals)
+    tableset = build_tables(frame, decimals=decimals, facts=gather_facts(frame))
     mark_output_dir(out, kind="report")  # the folder is vheval's from now on
     files: list[Path] = []
     if "latex" in formats:
         for table in tableset.tables:
             _write(out / "tables" / f"{table.id}.tex", render_latex(table), files)
+            _write(out / "tables" / f"{table.id}_tabular.tex", render_tabular(table), files)
         _write(out / "tables.tex", render_latex_document(tableset.tables), files)
     if "md" in formats:
-        _write(out / "report.md", render_markdown(tableset.tables, title=title), files)
+        _write(out / "report.md", render_markdown(tableset.tables, title=title,
+                                                            usage="latex" in formats), files)
     if "csv" in formats:
         _write(out / "tidy.csv", frame_to_csv(frame), files)
     if "html" in formats:

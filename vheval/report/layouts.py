@@ -4,8 +4,12 @@ Every builder is a pure function ``frame -> Table | str`` (a reason when the fra
 runs the layout needs). Aggregation: a trial's value is its mean over decoding seeds; an
 "Average" (or "averaged over environments") value is, per trial and decoding seed, the
 unweighted mean over environments; cells show mean ± std *across trials* (independent training
-runs of one configuration; ddof=1), ×100. Reference rows (gold program, oracle summary) and
-baselines (retrieval) are marked and never highlighted.
+runs of one configuration; ddof=1), ×100. Reference rows and columns (gold program, oracle
+summary), baselines (retrieval, noop), collapsed configurations (see
+:mod:`vheval.report.collapse`) and untrained models are marked and never highlighted.
+
+A caption says what the table shows; everything else a reader needs (benchmark, budget, trials,
+seeds, selection, metric definitions, floors and ceilings) goes into the table's ``notes``.
 """
 
 from __future__ import annotations
@@ -17,7 +21,17 @@ from typing import Literal
 
 import pandas as pd
 
-from vheval.pipeline.labels import apm_regime
+from vheval.pipeline.labels import (
+    FINE_TUNED,
+    FROM_SCRATCH,
+    REGIMES,
+    UNTRAINED,
+    ZERO_SHOT,
+    apm_regime,
+    sum_regime,
+)
+from vheval.report.collapse import COLLAPSE_RULE
+from vheval.report.facts import ReportFacts
 from vheval.report.frame import CONFIG_FIELDS
 from vheval.report.table import DDOF, Block, Cell, Column, Row, Table, highlight, make_cell
 
@@ -25,6 +39,7 @@ __all__ = [
     "LAYOUTS",
     "METRIC_LABELS",
     "TEXT_METRICS",
+    "UNTRAINED",
     "TableSet",
     "build_tables",
     "env_label",
@@ -52,10 +67,9 @@ _GROUP_KEYS = (*CONFIG_FIELDS, "trial", "split", "seed", "target", "metric")
 #: baselines are what a learned model should beat; neither competes for best / top
 _REFERENCE_SUMS = {"oracle"}
 _REFERENCE_APMS = {"gold"}
-_BASELINE_APMS = {"retrieval"}
-#: regimes in column order; "untrained (random init)" is a model that never saw an optimiser
-#: step, "zero-shot" a pretrained checkpoint used without fine-tuning
-UNTRAINED = "untrained (random init)"
+_BASELINE_APMS = {"retrieval", "noop"}
+#: the do-nothing baseline: its success is the floor of every success table
+NOOP = "noop"
 #: what every success-rate caption says about its denominator (metrics/execution.py)
 SUCCESS_NOTE = ("Every episode counts: one whose goal is unknown (no EAI goal specification and "
                 "no final graph to derive one from) counts as not successful, in every row "
@@ -63,7 +77,23 @@ SUCCESS_NOTE = ("Every episode counts: one whose goal is unknown (no EAI goal sp
                 "unknown). "
                 "Success is judged on the state where execution stopped, as EAI's evaluation "
                 "does.")
-_REGIME_ORDER = {UNTRAINED: 0, "zero-shot": 1, "fine-tuned": 2}
+#: regimes in column order (labels.REGIMES): not trained before trained
+_REGIME_ORDER = {r: i for i, r in enumerate(REGIMES)}
+#: what each regime means, for the notes
+REGIME_NOTE = (f"Regimes (from each checkpoint's training card and its init chain): "
+               f"'{FROM_SCRATCH}' = random initialisation, then trained; '{FINE_TUNED}' = "
+               f"pretrained initialisation, then trained; '{UNTRAINED}' = random weights, no "
+               f"optimiser step; '{ZERO_SHOT}' = a pretrained checkpoint used as it is.")
+#: metric definitions, for the notes (docs/design/metrics.md)
+METRIC_NOTES = {
+    "exec_rate": "Execution Rate = mean over episodes of the share of a program's steps the "
+                 "interpreter executed before the first failing step.",
+    "executable": "Executable = share of episodes whose whole program executed.",
+    "success": "Success Rate = share of episodes whose goal holds in the state where "
+               "execution stopped.",
+    "text": "Text metrics compare the predicted program (or caption) with the reference "
+            "(pycocoevalcap: BLEU-n, ROUGE-L, METEOR, CIDEr-D, SPICE), ×100.",
+}
 
 
 @dataclass(frozen=True, slots=True)
@@ -133,14 +163,60 @@ def _seed_cells(frame: pd.DataFrame, keys: Sequence[str],
     return out
 
 
-def row_role(values: dict[str, str]) -> str | None:
-    """``reference`` (gold APM or oracle SUM), ``baseline`` (retrieval APM) or None."""
+def row_role(values: dict[str, str], facts: ReportFacts | None = None) -> str | None:
+    """``reference`` (gold APM or oracle SUM), ``baseline`` (retrieval / noop APM),
+    ``collapsed`` (the configuration emits (nearly) one program), ``untrained`` (an APM no
+    optimiser step touched) or None (a learned configuration that competes for marks)."""
     names = {f: values[f].partition("=")[0].lower() for f in ("sum", "apm") if f in values}
+    if "apm" not in names and "arch" in values:
+        names["apm"] = values["arch"].lower()
     if names.get("apm") in _REFERENCE_APMS or names.get("sum") in _REFERENCE_SUMS:
         return "reference"
     if names.get("apm") in _BASELINE_APMS:
         return "baseline"
+    if facts is not None and facts.collapse_of(values) is not None:
+        return "collapsed"
+    if "regime" in values and apm_regime(values["regime"]).startswith(UNTRAINED):
+        return "untrained"
     return None
+
+
+def _mark(values: dict[str, str], facts: ReportFacts | None) -> str:
+    """The label suffix of a context row: `` [reference]``, `` [collapsed: ...]``."""
+    role = row_role(values, facts)
+    if role == "collapsed" and facts is not None:
+        collapse = facts.collapse_of(values)
+        return f" [{collapse.label}]" if collapse else ""
+    return f" [{role}]" if role in ("reference", "baseline") else ""
+
+
+def _row(values: dict[str, str], fields: Sequence[str], cells: Sequence[Cell],
+         facts: ReportFacts | None, *, kind: Literal["item", "average"] = "item",
+         label: str | None = None, pool: pd.DataFrame | None = None) -> Row:
+    """A row labelled by ``fields`` of ``values`` (or ``label``); its role comes from every
+    config value known for it, marked in the label. ``pool``: the frame rows a row pools
+    from several configurations (a row per architecture): it is collapsed when any is."""
+    role = row_role(values, facts)
+    text = _label(values, fields) + _mark(values, facts) if label is None else label
+    if role is None and pool is not None and facts is not None:
+        flagged = []
+        for cfg in _configs(pool, CONFIG_FIELDS):
+            collapse = facts.collapse_of(cfg)
+            if collapse is not None:
+                flagged.append(f"{model_label(cfg['apm'])} {objective_label(cfg['objective'])}"
+                               f" {collapse.label}")
+        if flagged:
+            role = "collapsed"
+            text += f" [{'; '.join(flagged)}]" if label is None else ""
+    return Row(text, tuple(cells), kind, role)  # type: ignore[arg-type]
+
+
+def _column_role(spec: str) -> Literal["reference", "baseline"] | None:
+    """A SUM / APM column that is a reference or baseline (the oracle SUM column)."""
+    name = spec.partition("=")[0].lower()
+    if name in _REFERENCE_SUMS | _REFERENCE_APMS:
+        return "reference"
+    return "baseline" if name in _BASELINE_APMS else None
 
 
 def _varying(frame: pd.DataFrame, fields: Sequence[str]) -> list[str]:
@@ -169,16 +245,6 @@ def _label(values: dict[str, str], fields: Sequence[str]) -> str:
     return " / ".join(parts)
 
 
-def _row(values: dict[str, str], fields: Sequence[str], cells: Sequence[Cell], *,
-         kind: Literal["item", "average"] = "item", label: str | None = None) -> Row:
-    """A row labelled by ``fields`` of ``values`` (or ``label``); its role (reference /
-    baseline) comes from every config value known for it, marked in the label."""
-    role = row_role(values)
-    text = _label(values, fields) if label is None else label
-    return Row(text + (f" [{role}]" if role and label is None else ""), tuple(cells), kind,
-               role)  # type: ignore[arg-type]
-
-
 def _known(frame: pd.DataFrame, cfg: dict[str, str]) -> dict[str, str]:
     """The config fields of the rows matching ``cfg`` that are the same for all of them (a
     row's role needs its SUM and APM even when the table labels it by other fields)."""
@@ -191,17 +257,6 @@ def _known(frame: pd.DataFrame, cfg: dict[str, str]) -> dict[str, str]:
 def _configs(frame: pd.DataFrame, fields: Sequence[str]) -> list[dict[str, str]]:
     rows = frame[list(fields)].drop_duplicates().sort_values(list(fields))
     return [dict(zip(fields, map(str, r), strict=True)) for r in rows.itertuples(index=False)]
-
-
-def _metric_columns() -> list[Column]:
-    return [Column(m, METRIC_LABELS[m]) for m in TEXT_METRICS] + [
-        Column("exec_rate", METRIC_LABELS["exec_rate"])]
-
-
-def _select(frame: pd.DataFrame, text_target: str, split: str = "all") -> pd.DataFrame:
-    text = (frame["target"] == text_target) & frame["metric"].isin(TEXT_METRICS)
-    execution = (frame["target"] == "execution") & (frame["metric"] == "exec_rate")
-    return frame[(frame["split"] == split) & (text | execution)]
 
 
 def _trial_counts(frame: pd.DataFrame) -> str:
@@ -224,37 +279,6 @@ def _trial_counts(frame: pd.DataFrame) -> str:
             + ("; one trial: no ±." if 1 in by_n else "."))
 
 
-def _caption(what: str, frame: pd.DataFrame, averaged: bool, cider: bool = False,
-             blocks: Sequence[Block] = ()) -> str:
-    seeds = sorted(frame["seed"].unique().tolist())
-    parts = [what, (f"Values ×100, mean ± std across trials (independent training runs of a "
-                   f"configuration; sample std, ddof={DDOF})."), _trial_counts(frame)]
-    if len(seeds) > 1:
-        parts.append(f"Each trial's value is its mean over decoding seeds {seeds}.")
-    else:
-        parts.append(f"Decoding seed {seeds[0]}.")
-    identical = sum(c.identical for b in blocks for r in b.rows for c in r.cells)
-    if identical:
-        parts.append(f"{identical} cell(s) print one value without ±: all their trials gave "
-                     "identical values (to the printed precision).")
-    per_env = frame.loc[frame["env"] != "all", "n"]
-    ns = per_env if len(per_env) else frame["n"]
-    lo, hi = int(ns.min()), int(ns.max())
-    evals = frame.attrs.get("eval_sets") or []
-    where = f" ({', '.join(evals)} episodes)" if evals and evals != ["unknown"] else ""
-    parts.append(f"Episodes per environment{where}: {lo if lo == hi else f'{lo}–{hi}'}.")
-    if averaged:
-        parts.append("Average = unweighted mean over environments, per trial.")
-    roles = {r.role for b in blocks for r in b.rows if r.role}
-    if roles:
-        parts.append("Rows marked [reference] (gold program, oracle summary) or [baseline] "
-                     "(retrieval) are context and never highlighted.")
-    scope = frame.attrs.get("cider_scope")
-    if scope and cider:
-        parts.append(f"CIDEr document frequencies: {scope}.")
-    return " ".join(parts)
-
-
 def _cfg_fields(frame: pd.DataFrame) -> list[str]:
     return _varying(frame, CONFIG_FIELDS) or ["sum"]
 
@@ -267,8 +291,170 @@ def _header(fields: Sequence[str]) -> str:
     return " / ".join(_FIELD_NAMES[f] for f in fields)
 
 
-def table1(frame: pd.DataFrame, *, text_target: str = "program",
-           decimals: int = 2) -> Table | str:
+def _metric_columns() -> list[Column]:
+    return [Column(m, METRIC_LABELS[m]) for m in TEXT_METRICS] + [
+        Column("exec_rate", METRIC_LABELS["exec_rate"]),
+        Column("executable", METRIC_LABELS["executable"])]
+
+
+def _select(frame: pd.DataFrame, text_target: str, split: str = "all") -> pd.DataFrame:
+    text = (frame["target"] == text_target) & frame["metric"].isin(TEXT_METRICS)
+    execution = (frame["target"] == "execution") & frame["metric"].isin(
+        ("exec_rate", "executable"))
+    return frame[(frame["split"] == split) & (text | execution)]
+
+
+def _pct(value: float) -> str:
+    return f"{100 * value:.2f}%"
+
+
+def _split_mean(frame: pd.DataFrame, apm: str, metric: str = "success") -> dict[str, float]:
+    """Split -> env-averaged ``metric`` of the runs whose APM adapter is ``apm`` (mean over
+    their trials and seeds), for the floor / ceiling notes."""
+    sel = frame[(frame["apm"].map(lambda a: a.partition("=")[0].lower()) == apm)
+                & (frame["target"] == "execution") & (frame["metric"] == metric)]
+    if sel.empty:
+        return {}
+    avg = env_mean(sel)
+    return {str(k): float(v) for k, v in avg.groupby("split")["value"].mean().items()}
+
+
+def success_floor(frame: pd.DataFrame, facts: ReportFacts | None) -> str:
+    """The caption sentence naming the do-nothing floor."""
+    floor = _split_mean(frame, NOOP)
+    splits = [s for s in (*_SPLITS, "all") if s in floor]
+    if splits:
+        parts = ", ".join(f"{_pct(floor[s])} ({s})" for s in splits)
+        return (f"The {NOOP} baseline row is the floor: an empty program succeeds on {parts} "
+                f"of these episodes (goals that already hold initially).")
+    goals = facts.goals if facts is not None else {}
+    held = [(s, g) for s in (*_SPLITS, "all") if (g := goals.get(s)) and
+            g.held_initially is not None]
+    if held:
+        parts = ", ".join(f"{_pct(g.held_initially / g.episodes)} ({s})"  # type: ignore[operator]
+                          for s, g in held)
+        return (f"No {NOOP} run here; from the records, an empty program would succeed on "
+                f"{parts} of these episodes (goal held initially; pooled, not env-averaged).")
+    return (f"No {NOOP} baseline run and no goal_held_initially in the records: the floor an "
+            "empty program reaches is not shown.")
+
+
+def _ceiling(frame: pd.DataFrame, facts: ReportFacts | None) -> str | None:
+    gold = _split_mean(frame, "gold")
+    splits = [s for s in (*_SPLITS, "all") if s in gold]
+    if not splits:
+        return None
+    text = "Success ceiling: the gold program succeeds on " + ", ".join(
+        f"{_pct(gold[s])} ({s})" for s in splits) + "."
+    goals = facts.goals if facts is not None else {}
+    why = [f"{g.unknown} of {g.episodes} {s} episodes" for s in splits
+           if (g := goals.get(s)) and g.unknown]
+    if why:
+        text += (" It is below 100 because episodes whose goal is unknown count as failures "
+                 f"({'; '.join(why)} have no known goal), and execution can stop early.")
+    return text
+
+
+def _training_note(facts: ReportFacts | None) -> str | None:
+    if facts is None or not facts.trained:
+        return None
+    parts = []
+    for t in facts.trained:
+        s = t.summary
+        settings = s.get("settings") or {}
+        size = f"{s['parameters']:,} parameters" if s.get("parameters") else "size unknown"
+        budget = (f"{settings['steps']} steps" if "steps" in settings else "no training steps")
+        parts.append(f"{t.role.upper()} {model_label(t.spec)}: {s.get('arch')}, {size}, "
+                     f"{s.get('regime')}, objective {s.get('objective')}, {budget}"
+                     + (f", {s['n_train']} training episodes" if s.get("n_train") else ""))
+    return "Models and training budget (from the training cards in the run manifests): " + (
+        "; ".join(sorted(set(parts)))) + "."
+
+
+def _notes(frame: pd.DataFrame, facts: ReportFacts | None, blocks: Sequence[Block], *,
+           metrics: Sequence[str], averaged: bool, cider: bool = False,
+           extra: Sequence[str] = ()) -> tuple[str, ...]:
+    """The notes block under a table: everything a reader needs besides what it shows."""
+    seeds = sorted(frame["seed"].unique().tolist())
+    bench = frame.attrs.get("benchmark") or "unknown"
+    evals = [e for e in (frame.attrs.get("eval_sets") or []) if e != "unknown"]
+    per_env = frame[frame["env"] != "all"]
+    ns = per_env if len(per_env) else frame
+    counts = []
+    for split in ("all", *_SPLITS):
+        sub = ns.loc[ns["split"] == split, "n"]
+        if len(sub):
+            lo, hi = int(sub.min()), int(sub.max())
+            counts.append(f"{split} {lo if lo == hi else f'{lo}–{hi}'}")
+    envs = sorted(per_env["env"].unique(), key=env_sort_key)
+    notes = [f"Benchmark: {bench}" + (f" ({', '.join(evals)} episodes)" if evals else "")
+             + f"; {len(envs)} environments; episodes per environment and split: "
+             + ", ".join(counts) + "."]
+    training = _training_note(facts)
+    if training:
+        notes.append(training)
+    notes.append(f"Values ×100, mean ± std across trials (independent training runs of a "
+                 f"configuration; sample std, ddof={DDOF}). " + _trial_counts(frame))
+    notes.append(f"Each trial's value is its mean over decoding seeds {seeds}." if len(seeds) > 1
+                 else f"Decoding seed {seeds[0]} (greedy decoding: one seed per trial).")
+    notes.append("Selection: training settings were chosen on the validation partition only, "
+                 "never on these evaluation episodes; each configuration is evaluated with the "
+                 "checkpoint its training run wrote.")
+    if facts is not None and facts.grammar:
+        notes.append(f"The APM reads the task title and description (and the SUM's summary) and "
+                     f"decodes under {facts.grammar}, so SUMs of different quality can give "
+                     f"similar execution.")
+    identical = sum(c.identical for b in blocks for r in b.rows for c in r.cells)
+    if identical:
+        notes.append(f"{identical} cell(s) print one value without ±: all their trials gave "
+                     "identical values (to the printed precision).")
+    if averaged:
+        text = "Average = unweighted mean over environments, per trial."
+        novel = sorted(frame.loc[(frame["split"] == "novel") & (frame["env"] != "all"),
+                                 "env"].unique())
+        if "novel" in set(frame["split"]) and len(novel) < len(envs):
+            text += (f" The novel split's Average covers only the {len(novel)} environments "
+                     f"with novel episodes ({', '.join(sorted(novel, key=env_sort_key))}).")
+        notes.append(text)
+    for m in metrics:
+        if m in METRIC_NOTES:
+            notes.append(METRIC_NOTES[m])
+    if "success" in metrics:
+        notes.append(SUCCESS_NOTE)
+        ceiling = _ceiling(frame, facts)
+        if ceiling:
+            notes.append(ceiling)
+    scope = frame.attrs.get("cider_scope")
+    if cider:
+        notes.append(f"CIDEr document frequencies (IDF scope): {scope}." if scope else
+                     "CIDEr IDF scope: not recorded by these runs.")
+    roles = {r.role for b in blocks for r in b.rows if r.role}
+    if roles & {"reference", "baseline"}:
+        notes.append("Rows marked [reference] (gold program, oracle summary) or [baseline] "
+                     "(retrieval, noop = empty program) are context and never highlighted.")
+    if "untrained" in roles:
+        notes.append(f"Untrained APMs ({UNTRAINED}) are shown but never highlighted: nothing "
+                     "was learned to compare.")
+    if facts is not None:
+        flagged = sorted(
+            f"{model_label(cfg['sum'])} + {model_label(cfg['apm'])} "
+            f"({objective_label(cfg['objective'])}, {cfg['regime']}): {collapse.label}"
+            for cfg in _configs(frame, CONFIG_FIELDS)
+            if (collapse := facts.collapse_of(cfg)) is not None)
+        if flagged:
+            notes.append(f"Collapsed configurations, never highlighted ({COLLAPSE_RULE}): "
+                         + "; ".join(flagged) + ".")
+        if facts.unchecked_runs:
+            notes.append(f"{facts.unchecked_runs} run(s) have no records.jsonl: not checked "
+                         "for collapse.")
+    notes.extend(extra)
+    return tuple(notes)
+
+
+
+
+def table1(frame: pd.DataFrame, *, text_target: str = "program", decimals: int = 2,
+           facts: ReportFacts | None = None) -> Table | str:
     """Per-SUM (per-configuration) blocks, rows Environment 1..N + Average, metric columns."""
     sel = _select(frame, text_target)
     if sel.empty:
@@ -284,25 +470,28 @@ def table1(frame: pd.DataFrame, *, text_target: str = "program",
         base = tuple(cfg[f] for f in fields)
         known = {**_known(sel, cfg), **cfg}
         rows = [_row(known, fields, [cells.get((*base, e, c.key), Cell("absent"))
-                                     for c in columns], label=env_label(e)) for e in envs]
+                                     for c in columns], facts, label=env_label(e))
+                for e in envs]
         rows.append(_row(known, fields, [avg.get((*base, c.key), Cell("absent"))
-                                         for c in columns], kind="average", label="Average"))
-        role = row_role(known)
-        blocks.append(Block(_label(cfg, fields) + (f" [{role}]" if role else ""), tuple(rows)))
+                                         for c in columns], facts, kind="average",
+                         label="Average"))
+        blocks.append(Block(_label(cfg, fields), tuple(rows), _mark(known, facts).strip()))
     header = _header(fields)
     blocks = list(highlight(blocks, columns, top_rows="average"))
     return Table(
         "table1_env_blocks", "Per-environment results per SUM" + (
             "" if fields == ["sum"] else " (and the other varying settings)"),
-        _caption(f"Text metrics ({text_target} target) and execution rate per environment.",
-                 sel, averaged=True, cider=True, blocks=blocks),
+        f"Text metrics ({text_target} target), execution rate and executable share per "
+        "environment.",
         header, "Environment", tuple(columns), tuple(blocks),
         top_legend="best Average across blocks",
+        notes=_notes(sel, facts, blocks, metrics=("text", "exec_rate", "executable"),
+                     averaged=True, cider=True),
     )
 
 
-def table2(frame: pd.DataFrame, *, text_target: str = "program",
-           decimals: int = 2) -> Table | str:
+def table2(frame: pd.DataFrame, *, text_target: str = "program", decimals: int = 2,
+           facts: ReportFacts | None = None) -> Table | str:
     """APM blocks × SUM rows, metric columns averaged over environments."""
     sel = _select(frame, text_target)
     if sel.empty:
@@ -318,78 +507,134 @@ def table2(frame: pd.DataFrame, *, text_target: str = "program",
         for cfg in _configs(sub, row_fields):
             base = (apm, *(cfg[f] for f in row_fields))
             rows.append(_row({**_known(sub, cfg), **cfg, "apm": apm}, row_fields,
-                             [avg.get((*base, c.key), Cell("absent")) for c in columns]))
+                             [avg.get((*base, c.key), Cell("absent")) for c in columns],
+                             facts))
         blocks.append(Block(model_label(apm), tuple(rows)))
     blocks = list(highlight(blocks, columns, top_rows="all"))
     return Table(
         "table2_apm_sum", "APM × SUM, averaged over environments",
-        _caption(f"Text metrics ({text_target} target) and execution rate.", sel,
-                 averaged=True, cider=True, blocks=blocks),
+        f"Text metrics ({text_target} target), execution rate and executable share, averaged "
+        "over environments.",
         "APM", _header(row_fields), tuple(columns), tuple(blocks),
         top_legend="best in its column across all blocks",
+        notes=_notes(sel, facts, blocks, metrics=("text", "exec_rate", "executable"),
+                     averaged=True, cider=True),
     )
 
 
-def _exec(frame: pd.DataFrame, metric: str = "exec_rate", split: str = "all") -> pd.DataFrame:
-    return frame[(frame["target"] == "execution") & (frame["metric"] == metric)
+def _exec(frame: pd.DataFrame, metric: str | Sequence[str] = "exec_rate",
+          split: str = "all") -> pd.DataFrame:
+    metrics = (metric,) if isinstance(metric, str) else tuple(metric)
+    return frame[(frame["target"] == "execution") & frame["metric"].isin(metrics)
                  & (frame["split"] == split)]
 
 
+def _through(frame: pd.DataFrame) -> pd.Series:
+    """Rows of runs whose SUM was trained through a frozen APM (their objective is the SUM's)."""
+    return frame["regime"].str.startswith("SUM trained through")
+
+
 def _reinforce(frame: pd.DataFrame) -> pd.DataFrame:
-    return frame[frame["objective"].str.lower().isin(_REINFORCE)]
+    """Runs of REINFORCE-trained APMs (not SUMs trained by REINFORCE through an APM)."""
+    return frame[frame["objective"].str.lower().isin(_REINFORCE) & ~_through(frame)]
 
 
-def table3_matrix(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
-    """Execution rate under REINFORCE: APM rows × SUM columns (averaged over environments)."""
-    sel = _exec(_reinforce(frame))
+def table3_matrix(frame: pd.DataFrame, *, decimals: int = 2,
+                  facts: ReportFacts | None = None) -> Table | str:
+    """Execution rate and executable share under REINFORCE: APM rows × SUM column pairs
+    (averaged over environments)."""
+    sel = _exec(_reinforce(frame), ("exec_rate", "executable"))
     if sel.empty:
         return "no REINFORCE runs (objective 'reinforce') with exec_rate"
     others = _varying(sel, ("regime",))
     row_fields = ["apm", *others]
     sums = sorted(sel["sum"].unique())
-    columns = [Column(s, model_label(s), group="SUM") for s in sums]
-    avg = _seed_cells(env_mean(sel), [*row_fields, "sum"], decimals)
-    rows = [_row(cfg, row_fields,
-                 [avg.get((*(cfg[f] for f in row_fields), s), Cell("absent")) for s in sums])
-            for cfg in _configs(sel, row_fields)]
+    columns = [Column(f"{s}|{m}", METRIC_LABELS[m], group=model_label(s), role=_column_role(s))
+               for s in sums for m in ("exec_rate", "executable")]
+    avg = _seed_cells(env_mean(sel), [*row_fields, "sum", "metric"], decimals)
+    rows = []
+    for cfg in _configs(sel, row_fields):
+        base = tuple(cfg[f] for f in row_fields)
+        vals = [avg.get((*base, *c.key.split("|", 1)), Cell("absent")) for c in columns]
+        rows.append(_row({**_known(sel, cfg), **cfg}, row_fields, vals, facts))
     blocks = highlight([Block(None, tuple(rows))], columns, top_rows="none")
     return Table(
-        "table3_exec_apm_sum", "Execution rate under REINFORCE, APM × SUM",
-        _caption("Execution rate of REINFORCE-trained APMs.", sel, averaged=True,
-                 blocks=blocks),
+        "table3_exec_apm_sum", "Execution under REINFORCE, APM × SUM",
+        "Execution rate and executable share of REINFORCE-trained APMs (columns grouped by "
+        "SUM), averaged over environments.",
         None, _header(row_fields), tuple(columns), blocks,
+        notes=_notes(sel, facts, blocks, metrics=("exec_rate", "executable"), averaged=True,
+                     extra=(("A column under the oracle SUM (a reference) is never "
+                            "highlighted."),) if any(c.role for c in columns) else ()),
     )
 
 
-def table3_envs(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
-    """Execution rate under REINFORCE: APM blocks, SUM rows × Environment columns + Average."""
-    sel = _exec(_reinforce(frame))
-    if sel.empty:
-        return "no REINFORCE runs (objective 'reinforce') with exec_rate"
-    others = _varying(sel, ("regime",))
-    row_fields = ["sum", *others]
-    per_env = sel[sel["env"] != "all"]
+def _env_table(sel: pd.DataFrame, block_field: str, row_fields: list[str], decimals: int,
+               facts: ReportFacts | None) -> tuple[list[Column], list[Block]]:
+    """Blocks by ``block_field``, rows by ``row_fields``; Environment columns + Average
+    execution rate + Average executable share."""
+    rate = sel[sel["metric"] == "exec_rate"]
+    per_env = rate[rate["env"] != "all"]
     envs = sorted(per_env["env"].unique(), key=env_sort_key)
     columns = [Column(e, env_label(e).replace("Environment ", "Env-")) for e in envs]
     columns.append(Column("__average__", "Average", kind="average"))
-    cells = _seed_cells(per_env, ["apm", *row_fields, "env"], decimals)
-    avg = _seed_cells(env_mean(sel), ["apm", *row_fields], decimals)
+    columns.append(Column("__executable__", "Executable (Avg.)", kind="average"))
+    cells = _seed_cells(per_env, [block_field, *row_fields, "env"], decimals)
+    avg = _seed_cells(env_mean(sel), [block_field, *row_fields, "metric"], decimals)
     blocks = []
-    for apm in sorted(sel["apm"].unique()):
+    for head in sorted(sel[block_field].unique()):
+        sub = sel[sel[block_field] == head]
         rows = []
-        for cfg in _configs(sel[sel["apm"] == apm], row_fields):
-            base = (apm, *(cfg[f] for f in row_fields))
+        for cfg in _configs(sub, row_fields):
+            base = (head, *(cfg[f] for f in row_fields))
             vals = [cells.get((*base, e), Cell("absent")) for e in envs]
-            vals.append(avg.get(base, Cell("absent")))
-            rows.append(_row({**cfg, "apm": apm}, row_fields, vals))
-        blocks.append(Block(model_label(apm), tuple(rows)))
-    blocks = list(highlight(blocks, columns, top_rows="all", top_columns="average"))
+            vals.append(avg.get((*base, "exec_rate"), Cell("absent")))
+            vals.append(avg.get((*base, "executable"), Cell("absent")))
+            rows.append(_row({**_known(sub, cfg), **cfg, block_field: head}, row_fields, vals,
+                             facts))
+        blocks.append(Block(model_label(head), tuple(rows)))
+    return columns, list(highlight(blocks, columns, top_rows="all", top_columns="average"))
+
+
+def table3_envs(frame: pd.DataFrame, *, decimals: int = 2,
+                facts: ReportFacts | None = None) -> Table | str:
+    """Execution rate under REINFORCE: APM blocks, SUM rows × Environment columns + Average."""
+    sel = _exec(_reinforce(frame), ("exec_rate", "executable"))
+    if sel.empty:
+        return "no REINFORCE runs (objective 'reinforce') with exec_rate"
+    others = _varying(sel, ("regime",))
+    columns, blocks = _env_table(sel, "apm", ["sum", *others], decimals, facts)
     return Table(
         "table3_exec_sum_env", "Execution rate under REINFORCE, SUM × environment",
-        _caption("Execution rate of REINFORCE-trained APMs per environment.", sel, averaged=True,
-                 blocks=blocks),
+        "Execution rate of REINFORCE-trained APMs per environment, with the averaged "
+        "executable share.",
         "APM", "SUM", tuple(columns), tuple(blocks),
         top_legend="best Average across blocks",
+        notes=_notes(sel, facts, blocks, metrics=("exec_rate", "executable"), averaged=True),
+    )
+
+
+def table3_reinforce_sum(frame: pd.DataFrame, *, decimals: int = 2,
+                         facts: ReportFacts | None = None) -> Table | str:
+    """The paper's REINFORCE-SUM table: SUMs trained by REINFORCE through a frozen APM
+    (BERT in the paper), execution rate per environment."""
+    sel = _exec(frame[_through(frame) & frame["objective"].str.lower().isin(_REINFORCE)],
+                ("exec_rate", "executable"))
+    if sel.empty:
+        return ("no SUM trained by REINFORCE through a frozen APM (`vheval train sum "
+                "--objective reinforce --apm ...`) in these runs")
+    columns, blocks = _env_table(sel, "apm", ["sum"], decimals, facts)
+    through = sorted({r.removeprefix("SUM trained through ").partition(",")[0]
+                      for r in sel["regime"].unique()})
+    return Table(
+        "table3_reinforce_sum_env", "Execution rate of SUMs trained by REINFORCE",
+        "Execution rate per environment of SUMs trained by REINFORCE through a frozen APM "
+        f"({', '.join(through)}), with the averaged executable share.",
+        "APM", "SUM", tuple(columns), tuple(blocks),
+        top_legend="best Average across blocks",
+        notes=_notes(sel, facts, blocks, metrics=("exec_rate", "executable"), averaged=True,
+                     extra=(("The APM is frozen: only the SUM was trained, with the APM's "
+                            "execution reward."),)),
     )
 
 
@@ -399,7 +644,8 @@ def _splits(frame: pd.DataFrame) -> pd.DataFrame:
     return sel
 
 
-def table4_methods(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
+def table4_methods(frame: pd.DataFrame, *, decimals: int = 2,
+                   facts: ReportFacts | None = None) -> Table | str:
     """Success rate, in-distribution vs novel tasks, one row per method (configuration)."""
     sel = _splits(frame)
     if sel.empty:
@@ -409,49 +655,59 @@ def table4_methods(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
     columns = [Column(s, s, group="Success Rate") for s in splits]
     avg = _seed_cells(env_mean(sel), [*fields, "split"], decimals)
     rows = [_row({**_known(sel, cfg), **cfg}, fields,
-                 [avg.get((*(cfg[f] for f in fields), s), Cell("absent")) for s in splits])
+                 [avg.get((*(cfg[f] for f in fields), s), Cell("absent")) for s in splits],
+                 facts)
             for cfg in _configs(sel, fields)]
     blocks = highlight([Block(None, tuple(rows))], columns, top_rows="none")
     return Table(
         "table4_success_methods", "Success rate, in-distribution vs novel tasks",
-        _caption(f"Episode success rate per method. {SUCCESS_NOTE}", sel, averaged=True,
-                 blocks=blocks),
+        f"Episode success rate per method. {success_floor(sel, facts)}",
         None, _header(fields), tuple(columns), blocks,
+        notes=_notes(sel, facts, blocks, metrics=("success",), averaged=True),
     )
 
 
-def table4_objectives(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
-    """Success rate per SUM/APM configuration × {REINFORCE, imitation} × split."""
+def _arch(spec: str) -> str:
+    return spec.partition("=")[0]
+
+
+def table4_objectives(frame: pd.DataFrame, *, decimals: int = 2,
+                      facts: ReportFacts | None = None) -> Table | str:
+    """The appendix success table: a row per SUM × APM architecture, columns objective ×
+    split (each cell that architecture's checkpoint trained with that objective); rows stay
+    per APM configuration when a cell would mix two checkpoints."""
     sel = _splits(frame)
-    sel = sel[sel["objective"].str.lower().isin(_REINFORCE | _IMITATION)]
+    sel = sel[sel["objective"].str.lower().isin(_REINFORCE | _IMITATION) & ~_through(sel)]
     if sel.empty:
         return "no success rows by split for REINFORCE / imitation runs"
-    others = _varying(sel, ("regime",))
-    row_fields = ["sum", "apm", *others]
+    sel = sel.assign(arch=sel["apm"].map(_arch))
+    by_arch = sel.groupby(["sum", "arch", "objective"])["apm"].nunique().max() == 1
+    others = _varying(sel, ("regime",)) if not by_arch else []
+    row_fields = ["sum", "arch" if by_arch else "apm", *others]
     objectives = sorted(sel["objective"].unique(),
                         key=lambda o: (objective_label(o) != "REINFORCE", o))
     splits = [s for s in _SPLITS if s in set(sel["split"])]
     columns = [Column(f"{o}|{s}", s, group=objective_label(o)) for o in objectives for s in splits]
-    avg = _seed_cells(env_mean(sel), [*row_fields, "objective", "split"], decimals)
-    blocks = highlight([_pivot_block(sel, row_fields, columns, avg)], columns, top_rows="none")
-    return Table(
-        "table4_success_objectives", "Success rate per configuration, objective and split",
-        _caption(f"Episode success rate. {SUCCESS_NOTE}", sel, averaged=True, blocks=blocks),
-        None, _header(row_fields), tuple(columns), blocks,
-    )
-
-
-def _pivot_block(sel: pd.DataFrame, row_fields: list[str], columns: list[Column],
-                 avg: dict[tuple[str, ...], Cell]) -> Block:
-    """One block: a row per configuration of ``row_fields``, a cell per ``field|value`` column
-    (``absent`` where no run covers it)."""
+    avg = _seed_cells(env_mean(sel.drop(columns="arch")).assign(
+        arch=lambda f: f["apm"].map(_arch)), [*row_fields, "objective", "split"], decimals)
     rows = []
     for cfg in _configs(sel, row_fields):
         base = tuple(cfg[f] for f in row_fields)
-        rows.append(_row(cfg, row_fields,
-                         [avg.get((*base, *c.key.split("|", 1)), Cell("absent"))
-                          for c in columns]))
-    return Block(None, tuple(rows))
+        vals = [avg.get((*base, *c.key.split("|", 1)), Cell("absent")) for c in columns]
+        rows.append(_row({**_known(sel, cfg), **cfg}, row_fields, vals, facts,
+                         pool=_matching(sel, cfg)))
+    blocks = highlight([Block(None, tuple(rows))], columns, top_rows="none")
+    cells = "; ".join(
+        f"{a} {objective_label(o)}: {', '.join(sorted(model_label(x) for x in g.unique()))}"
+        for (a, o), g in sel.groupby(["arch", "objective"])["apm"]) if by_arch else ""
+    return Table(
+        "table4_success_objectives", "Success rate per SUM × APM, objective and split",
+        f"Episode success rate of every SUM × APM pair, by training objective and split. "
+        f"{success_floor(frame, facts)}",
+        None, _header(row_fields).replace("arch", "APM"), tuple(columns), blocks,
+        notes=_notes(sel.drop(columns="arch"), facts, blocks, metrics=("success",),
+                     averaged=True, extra=(f"Checkpoint per cell: {cells}.",) if cells else ()),
+    )
 
 
 def _apm_is_context(spec: str) -> bool:
@@ -461,42 +717,55 @@ def _apm_is_context(spec: str) -> bool:
 
 def _regime_column(regime: str, objective: str) -> str:
     """A Table 5 column: the APM's regime, with the training objective when it had one
-    (``fine-tuned (imitation)``, ``fine-tuned (REINFORCE)``; ``untrained (random init)``)."""
-    if objective in ("", "none") or regime == UNTRAINED:
+    (``trained from scratch (imitation)``; ``untrained (random init)``)."""
+    if objective in ("", "none") or regime in (UNTRAINED, ZERO_SHOT):
         return regime
     return f"{regime} ({objective_label(objective)})"
 
 
-def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
+def _regime_names(regimes: set[str]) -> tuple[str, str, str]:
+    """(id stem, title, note) of a regime comparison, in the vocabulary of labels.py."""
+    if regimes & {ZERO_SHOT, FINE_TUNED}:
+        return ("zero_shot_vs_fine_tuned", "Zero-shot vs fine-tuned",
+                ("Pretrained weights were used: zero-shot = pretrained, not trained; "
+                "fine-tuned = pretrained, then trained."))
+    return ("untrained_vs_trained", "Untrained vs trained from scratch",
+            ("No pretrained weights were used (none are reachable offline): the untrained "
+            "models are random initialisations, and the trained ones started from random "
+            "weights too. This compares untrained with trained, not the paper's zero-shot "
+            "(pretrained) with fine-tuned."))
+
+
+def _table5(frame: pd.DataFrame, metric: str, decimals: int,
+            facts: ReportFacts | None) -> Table | str:
     # regimes compare trained APMs: a gold / retrieval row has no regime of its own (its label
     # would be the SUM's), so it is left out rather than shown under a regime it does not have
     sel = _exec(frame, metric)
-    sel = sel[~sel["apm"].map(_apm_is_context)].copy()
+    sel = sel[~sel["apm"].map(_apm_is_context) & ~_through(sel)].copy()
     # columns are grouped by SUM already: each column is the APM's own regime
     sel["regime"] = sel["regime"].map(apm_regime)
     regimes = set(sel["regime"])
-    if not regimes & {UNTRAINED, "zero-shot", "fine-tuned"}:
-        return f"no trained APM with regime '{UNTRAINED}', 'zero-shot' or 'fine-tuned'"
+    if not regimes & set(REGIMES):
+        return f"no trained APM with a regime of {', '.join(REGIMES)}"
     if len(regimes) < 2:
         return f"one regime only ({min(regimes)}): nothing to compare"
-    order = sorted(regimes, key=lambda r: (_REGIME_ORDER.get(r, 3), r))
+    stem, title, vocab_note = _regime_names(regimes)
     sums = sorted(sel["sum"].unique())
     avg_frame = env_mean(sel)
     what = METRIC_LABELS[metric]
-    what_note = f"{what}. {SUCCESS_NOTE}" if metric == "success" else f"{what}."
-    regime_note = (f"each column is the APM's regime, from its checkpoint's training card: "
-                   f"'{UNTRAINED}' is a model no optimiser step touched, 'zero-shot' a "
-                   "pretrained checkpoint used without fine-tuning. Reference and baseline "
-                   "APMs (gold, retrieval) have no regime and are left out.")
+    regime_note = ("each column is the APM's regime (and objective), from its checkpoint's "
+                   "training card. Reference and baseline APMs (gold, retrieval, noop) have "
+                   "no regime and are left out.")
     by_arch = _by_architecture(sel)
     if by_arch is not None:
         # a row per architecture, a column per (regime, objective): one checkpoint
-        # configuration per cell, so untrained and fine-tuned sit side by side
+        # configuration per cell, so untrained and trained sit side by side
         sel, cells = by_arch
         avg_frame = _with_arch_columns(avg_frame)
         row_fields = ["arch"]
         col_order = _column_order(sel)
-        columns = [Column(f"{s}|{c}", c, group=model_label(s)) for s in sums for c in col_order]
+        columns = [Column(f"{s}|{c}", c, group=model_label(s), role=_column_role(s))
+                   for s in sums for c in col_order]
         avg = _seed_cells(avg_frame, ["arch", "sum", "regime_col"], decimals)
         layout_note = (f"Rows: the APM's architecture; columns grouped by SUM; {regime_note} "
                        f"Each cell is one checkpoint configuration: {cells}.")
@@ -504,19 +773,47 @@ def _table5(frame: pd.DataFrame, metric: str, decimals: int) -> Table | str:
         # two configurations of one architecture share a regime and objective: a row each
         others = _varying(sel, ("objective",))
         row_fields = ["apm", *others]
-        columns = [Column(f"{s}|{r}", r, group=model_label(s)) for s in sums for r in order]
+        order = sorted(regimes, key=lambda r: (_REGIME_ORDER.get(r, 9), r))
+        columns = [Column(f"{s}|{r}", r, group=model_label(s), role=_column_role(s))
+                   for s in sums for r in order]
         avg = _seed_cells(avg_frame, [*row_fields, "sum", "regime"], decimals)
         layout_note = (f"Rows: the APM configuration (an architecture has more than one "
                        f"configuration per regime and objective here); columns grouped by "
                        f"SUM; {regime_note}")
-    blocks = highlight([_pivot_block(sel, row_fields, columns, avg)], columns, top_rows="none")
-    first = " / ".join(r for r in order if r != "fine-tuned" and r in _REGIME_ORDER) or "other"
+    block = _pivot_block(sel, row_fields, columns, avg, facts)
+    blocks = highlight([block], columns, top_rows="none")
+    caption = f"{what} by APM regime, averaged over environments."
+    if metric == "success":
+        caption += " " + success_floor(frame, facts)
+    extra = [vocab_note, layout_note, REGIME_NOTE]
+    if any(c.role for c in columns):
+        extra.append("Columns under the oracle SUM (a reference) are never highlighted.")
     return Table(
-        f"table5_zero_shot_{'exec' if metric == 'exec_rate' else metric}",
-        f"{first[0].upper() + first[1:]} vs fine-tuned: {what.lower()}",
-        _caption(f"{what_note} {layout_note}", sel, averaged=True, blocks=blocks),
+        f"table5_{stem}_{'exec' if metric == 'exec_rate' else metric}",
+        f"{title}: {what.lower()}", caption,
         None, _header(row_fields), tuple(columns), blocks,
+        notes=_notes(sel, facts, blocks, metrics=(metric,), averaged=True, extra=extra),
     )
+
+
+def _pivot_block(sel: pd.DataFrame, row_fields: list[str], columns: list[Column],
+                 avg: dict[tuple[str, ...], Cell], facts: ReportFacts | None) -> Block:
+    """One block: a row per configuration of ``row_fields``, a cell per ``field|value`` column
+    (``absent`` where no run covers it)."""
+    rows = []
+    for cfg in _configs(sel, row_fields):
+        base = tuple(cfg[f] for f in row_fields)
+        rows.append(_row({**_known(sel, cfg), **cfg}, row_fields,
+                         [avg.get((*base, *c.key.split("|", 1)), Cell("absent"))
+                          for c in columns], facts, pool=_matching(sel, cfg)))
+    return Block(None, tuple(rows))
+
+
+def _matching(frame: pd.DataFrame, cfg: dict[str, str]) -> pd.DataFrame:
+    sub = frame
+    for f, v in cfg.items():
+        sub = sub[sub[f] == v]
+    return sub
 
 
 #: Table 5 columns of one regime: imitation before REINFORCE (the suffix of the column label)
@@ -524,7 +821,7 @@ _OBJECTIVE_ORDER = {" (imitation)": 0, " (REINFORCE)": 1}
 
 
 def _with_arch_columns(frame: pd.DataFrame) -> pd.DataFrame:
-    return frame.assign(arch=frame["apm"].map(lambda spec: spec.partition("=")[0]),
+    return frame.assign(arch=frame["apm"].map(_arch),
                         regime_col=[_regime_column(r, o) for r, o in
                                     zip(frame["regime"], frame["objective"], strict=True)])
 
@@ -546,44 +843,176 @@ def _by_architecture(sel: pd.DataFrame) -> tuple[pd.DataFrame, str] | None:
 
 
 def _column_order(frame: pd.DataFrame) -> list[str]:
-    """Table 5's regime columns in order: untrained, zero-shot, fine-tuned; imitation before
-    REINFORCE within a regime."""
-    key = {c: (_REGIME_ORDER.get(r, 3), r, _OBJECTIVE_ORDER.get(c[len(r):], 3), c)
+    """Table 5's regime columns in order (labels.REGIMES); imitation before REINFORCE within
+    a regime."""
+    key = {c: (_REGIME_ORDER.get(r, 9), r, _OBJECTIVE_ORDER.get(c[len(r):], 3), c)
            for c, r in zip(frame["regime_col"], frame["regime"], strict=True)}
     return sorted(key, key=key.__getitem__)
 
 
-def table5_exec(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
-    """Zero-shot vs fine-tuned APM × SUM, execution rate."""
-    return _table5(frame, "exec_rate", decimals)
+def table5_exec(frame: pd.DataFrame, *, decimals: int = 2,
+                facts: ReportFacts | None = None) -> Table | str:
+    """APM regimes (untrained / zero-shot vs trained) × SUM, execution rate."""
+    return _table5(frame, "exec_rate", decimals, facts)
 
 
-def table5_success(frame: pd.DataFrame, *, decimals: int = 2) -> Table | str:
-    """Zero-shot vs fine-tuned APM × SUM, success rate."""
-    return _table5(frame, "success", decimals)
+def table5_success(frame: pd.DataFrame, *, decimals: int = 2,
+                   facts: ReportFacts | None = None) -> Table | str:
+    """APM regimes × SUM, success rate."""
+    return _table5(frame, "success", decimals, facts)
 
 
-#: every layout in output order: (table id, builder)
+def table5_square(frame: pd.DataFrame, *, decimals: int = 2,
+                  facts: ReportFacts | None = None) -> Table | str:
+    """The paper's 2×2: SUM regime rows × APM regime columns (execution rate and success),
+    one block per APM architecture; needs an untrained and a trained SUM, each in front of an
+    untrained and a trained APM."""
+    sel = frame[(frame["target"] == "execution") & frame["metric"].isin(("exec_rate", "success"))
+                & (frame["split"] == "all") & ~frame["apm"].map(_apm_is_context)
+                & ~frame["sum"].map(lambda s: _column_role(s) is not None) & ~_through(frame)]
+    if sel.empty:
+        return "no learned SUM in front of a learned APM"
+    sel = sel.assign(sum_regime=[sum_regime(r) or apm_regime(r) for r in sel["regime"]],
+                     apm_col=[_regime_column(apm_regime(r), o)
+                              for r, o in zip(sel["regime"], sel["objective"], strict=True)],
+                     arch=sel["apm"].map(_arch))
+    have = sorted(set(zip(sel["sum_regime"], sel["apm_col"], strict=True)))
+    sum_regs = sorted(set(sel["sum_regime"]), key=lambda r: (_REGIME_ORDER.get(r, 9), r))
+    apm_cols = sorted(set(sel["apm_col"]), key=lambda c: (
+        _REGIME_ORDER.get(next((r for r in REGIMES if c.startswith(r)), ""), 9), c))
+    if len(sum_regs) < 2 or len(apm_cols) < 2:
+        return ("needs an untrained and a trained SUM, each in front of an untrained and a "
+                "trained APM; these runs have (SUM regime, APM regime): "
+                + "; ".join(f"({a}, {b})" for a, b in have))
+    if sel.groupby(["arch", "sum_regime", "apm_col"])["apm"].nunique().max() > 1 or \
+            sel.groupby(["arch", "sum_regime", "apm_col"])["sum"].nunique().max() > 1:
+        return ("a (SUM regime, APM regime) cell would pool two checkpoints of one "
+                "architecture: the 2×2 needs one SUM and one APM checkpoint per regime")
+    stem, title, vocab_note = _regime_names(set(sel["sum_regime"]) | {
+        apm_regime(r) for r in sel["regime"]})
+    columns = [Column(f"{c}|{m}", METRIC_LABELS[m], group=f"APM {c}")
+               for c in apm_cols for m in ("exec_rate", "success")]
+    avg = _seed_cells(env_mean(sel.drop(columns=["sum_regime", "apm_col", "arch"])).assign(
+        sum_regime=lambda f: [sum_regime(r) or apm_regime(r) for r in f["regime"]],
+        apm_col=lambda f: [_regime_column(apm_regime(r), o)
+                           for r, o in zip(f["regime"], f["objective"], strict=True)],
+        arch=lambda f: f["apm"].map(_arch)), ["arch", "sum_regime", "apm_col", "metric"],
+        decimals)
+    blocks = []
+    for arch in sorted(sel["arch"].unique()):
+        rows = []
+        for reg in sum_regs:
+            vals = [avg.get((arch, reg, *c.key.split("|", 1)), Cell("absent")) for c in columns]
+            rows.append(Row(f"SUM {reg}", tuple(vals)))
+        blocks.append(Block(arch, tuple(rows)))
+    blocks = list(highlight(blocks, columns, top_rows="none"))
+    cells = "; ".join(sorted({f"{a}: SUM {model_label(s)} ({r}), APM {model_label(p)} ({c})"
+                              for a, s, r, p, c in zip(sel["arch"], sel["sum"], sel["sum_regime"],
+                                                       sel["apm"], sel["apm_col"], strict=True)}))
+    return Table(
+        f"table5_{stem}_2x2", f"{title}, SUM × APM",
+        "Execution rate and success rate by SUM regime (rows) and APM regime (columns), "
+        "averaged over environments.",
+        "APM", "SUM regime", tuple(columns), tuple(blocks),
+        notes=_notes(sel.drop(columns=["sum_regime", "apm_col", "arch"]), facts, blocks,
+                     metrics=("exec_rate", "success"), averaged=True,
+                     extra=(vocab_note, REGIME_NOTE, f"Checkpoints per cell: {cells}.")),
+    )
+
+
+#: hyper-parameter table columns: (key in the manifest's training summary, header)
+_HPARAMS = (("arch", "arch"), ("parameters", "parameters"), ("regime", "regime"),
+            ("objective", "objective"), ("init", "init"), ("steps", "steps"), ("lr", "lr"),
+            ("weight_decay", "weight decay"), ("warmup_steps", "warm-up"),
+            ("batch_size", "batch"), ("samples", "samples"), ("n_train", "train episodes"),
+            ("seed", "seed"))
+
+
+def table6_hyperparameters(frame: pd.DataFrame, *, decimals: int = 2,
+                           facts: ReportFacts | None = None) -> Table | str:
+    """The training settings of every checkpoint the runs used, from the training cards the
+    run manifests record (``models.<role>.training``)."""
+    del frame, decimals
+    if facts is None or not facts.trained:
+        return ("no run manifest records a training card (models.sum/apm.training: runs made "
+                "before vheval recorded it, or only baselines)")
+    columns = [Column(k, h) for k, h in _HPARAMS]
+    blocks = []
+    for role in ("sum", "apm"):
+        rows = []
+        for t in sorted((t for t in facts.trained if t.role == role), key=lambda t: t.spec):
+            settings = dict(t.summary.get("settings") or {})
+            flat = {**t.summary, **{k.rpartition(".")[2]: v for k, v in settings.items()}}
+            cells = []
+            for key, _ in _HPARAMS:
+                value = flat.get(key)
+                text = ("–" if value is None else f"{value:,}" if key == "parameters"
+                        and isinstance(value, int) else str(value))
+                cells.append(Cell("ok", n_trials=1, mean_text=text))
+            rows.append(Row(model_label(t.spec), tuple(cells)))
+        if rows:
+            blocks.append(Block(role.upper(), tuple(rows)))
+    return Table(
+        "table6_hyperparameters", "Training settings of every checkpoint",
+        "Architecture, size, regime and training settings of each checkpoint the runs used.",
+        "module", "checkpoint", tuple(columns), tuple(blocks),
+        notes=(("From the training cards recorded in the run manifests (models.<role>."
+               "training); trials of one configuration share their settings except the seed "
+               "(the first trial's is shown)."), REGIME_NOTE,
+               ("batch = the objective's batch size (imitation or REINFORCE); samples = "
+               "REINFORCE samples per episode; – = not applicable.")),
+    )
+
+
+#: every layout in output order: (layout id, builder); the id names a layout that could not
+#: be built (a built table's id can say more, e.g. Table 5's regimes)
 LAYOUTS: tuple[tuple[str, Callable[..., Table | str]], ...] = (
     ("table1_env_blocks", table1),
     ("table2_apm_sum", table2),
     ("table3_exec_apm_sum", table3_matrix),
     ("table3_exec_sum_env", table3_envs),
+    ("table3_reinforce_sum_env", table3_reinforce_sum),
     ("table4_success_methods", table4_methods),
     ("table4_success_objectives", table4_objectives),
-    ("table5_zero_shot_exec", table5_exec),
-    ("table5_zero_shot_success", table5_success),
+    ("table5_regimes_exec", table5_exec),
+    ("table5_regimes_success", table5_success),
+    ("table5_regimes_2x2", table5_square),
+    ("table6_hyperparameters", table6_hyperparameters),
 )
 
 
-def build_tables(frame: pd.DataFrame, *, decimals: int = 2) -> TableSet:
-    """Every layout the frame can fill; the others listed with the reason."""
+def _numbers(tables: Sequence[Table]) -> list[Table]:
+    """Each table's printed number from its id: ``tableN`` plus a, b, ... when several
+    tables share N (so the PDF's "Table 3b" is the file ``table3_...``)."""
+    from dataclasses import replace
+
+    def n_of(t: Table) -> str:
+        m = re.match(r"table(\d+)", t.id)
+        return m.group(1) if m else t.id
+
+    shared: dict[str, int] = {}
+    for t in tables:
+        shared[n_of(t)] = shared.get(n_of(t), 0) + 1
+    seen: dict[str, int] = {}
+    out = []
+    for t in tables:
+        n = n_of(t)
+        seen[n] = seen.get(n, 0) + 1
+        out.append(replace(t, number=n if shared[n] == 1 else f"{n}{'abcdefgh'[seen[n] - 1]}"))
+    return out
+
+
+def build_tables(frame: pd.DataFrame, *, decimals: int = 2,
+                 facts: ReportFacts | None = None) -> TableSet:
+    """Every layout the frame can fill; the others listed with the reason. ``facts`` (from
+    :func:`vheval.report.facts.gather_facts`) adds collapse flags, floors, ceilings, training
+    notes and the hyper-parameter table; without it those are left out."""
     tables: list[Table] = []
     skipped: list[tuple[str, str]] = []
     for table_id, build in LAYOUTS:
-        result = build(frame, decimals=decimals)
+        result = build(frame, decimals=decimals, facts=facts)
         if isinstance(result, Table):
             tables.append(result)
         else:
             skipped.append((table_id, result))
-    return TableSet(tuple(tables), tuple(skipped))
+    return TableSet(tuple(_numbers(tables)), tuple(skipped))

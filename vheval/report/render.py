@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Sequence
+from dataclasses import replace
 from functools import cache
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from markupsafe import Markup, escape
 
 from vheval.report.frame import COLUMNS
 from vheval.report.shorten import short_labels
-from vheval.report.table import Cell, Table
+from vheval.report.table import Block, Cell, Table
 from vheval.report.visible import html_text, visible
 
 __all__ = [
@@ -30,6 +31,7 @@ __all__ = [
     "render_latex",
     "render_latex_document",
     "render_markdown",
+    "render_tabular",
     "tex_escape",
 ]
 
@@ -163,21 +165,89 @@ def _env(kind: str) -> jinja2.Environment:
     return env
 
 
+#: most body rows (block headers included) in one float: a longer table continues in the next
+#: float with the same number (caption's \ContinuedFloat), so no row runs off the page
+ROWS_PER_PART = 36
+
+
+def _has(table: Table, what: str) -> bool:
+    return any(getattr(c, what) for b in table.blocks for r in b.rows for c in r.cells)
+
+
+def marks_legend(table: Table, *, bold: str, top: str) -> str:
+    """What the marks present mean (empty when nothing is marked)."""
+    parts = []
+    if _has(table, "best"):
+        parts.append(f"{bold}: best in its column within a block (learned, non-collapsed "
+                     "rows only)")
+    if table.has_top:
+        parts.append(f"{top}: {table.top_legend}")
+    return ("; ".join(parts) + ".") if parts else ""
+
+
+def _parts(table: Table) -> list[tuple[Block, ...]]:
+    """The blocks split into runs of at most :data:`ROWS_PER_PART` rows (a block is never
+    split unless it alone is longer)."""
+    parts: list[list[Block]] = [[]]
+    size = 0
+    header = 2 if table.block_header is not None else 0
+    for block in table.blocks:
+        rows = list(block.rows)
+        while rows:
+            room = ROWS_PER_PART - size - header
+            if room < min(len(rows), 4) and parts[-1]:
+                parts.append([])
+                size, room = 0, ROWS_PER_PART - header
+            take, rows = rows[:room], rows[room:]
+            parts[-1].append(replace(block, rows=tuple(take)))
+            size += len(take) + header
+    return [tuple(p) for p in parts if p]
+
+
+def render_tabular(table: Table, blocks: Sequence[Block] | None = None) -> str:
+    r"""The bare ``tabular`` (booktabs, xcolor): what a paper ``\input``-s inside its own
+    ``table`` and ``\resizebox``; all rows unless ``blocks`` is given."""
+    return _env("latex").get_template("tabular.tex.j2").render(
+        table=table, blocks=table.blocks if blocks is None else blocks)
+
+
 def render_latex(table: Table) -> str:
-    """One ``table`` environment (booktabs, ``\\multirow``, xcolor's ``orange``)."""
-    return _env("latex").get_template("table.tex.j2").render(table=table)
+    """The table as floats (caption, label, tabular scaled to the text width, notes); a long
+    table continues over several floats with one number. Needs booktabs, xcolor, adjustbox
+    and caption."""
+    parts = [render_tabular(table, p) for p in _parts(table)]
+    marks = marks_legend(table, bold="Bold", top="orange bold")
+    return _env("latex").get_template("table.tex.j2").render(table=table, parts=parts,
+                                                              marks=marks)
 
 
 def render_latex_document(tables: Sequence[Table]) -> str:
-    """A standalone document holding every table, compilable with pdflatex."""
-    bodies = [render_latex(t) for t in tables]
+    """A standalone document holding every table, compilable with pdflatex; each table
+    printed with the number its file name carries (``table3_...`` -> Table 3a / 3b)."""
+    bodies = [(t.number or t.id, render_latex(t)) for t in tables]
     return _env("latex").get_template("document.tex.j2").render(bodies=bodies)
 
 
-def render_markdown(tables: Sequence[Table], *, title: str = "vheval report") -> str:
-    """GitHub-flavoured Markdown (for ``$GITHUB_STEP_SUMMARY``)."""
+#: the paragraph report.md opens with: how to put a table into a paper
+LATEX_USAGE = (
+    "Using the LaTeX tables: `tables/<id>.tex` is a ready float (caption, label `tab:<id>`, "
+    "the tabular scaled to the text width, notes; long tables continue over several floats "
+    "with one number) and needs `\\usepackage{booktabs,xcolor,adjustbox,caption}`. "
+    "`tables/<id>_tabular.tex` is the bare `tabular` only, for your own float: "
+    "`\\begin{table}\\caption{...}\\resizebox{\\linewidth}{!}{\\input{tables/<id>_tabular.tex}}"
+    "\\end{table}` (needs booktabs and xcolor). `tables.tex` compiles every table with "
+    "pdflatex; its table numbers are the file names' (Table 3b = the second `table3_` file).")
+
+
+def render_markdown(tables: Sequence[Table], *, title: str = "vheval report",
+                    usage: bool = False) -> str:
+    """GitHub-flavoured Markdown (for ``$GITHUB_STEP_SUMMARY``); ``usage`` adds how to use
+    the LaTeX files (report.md)."""
     template = _env("md").get_template("table.md.j2")
-    parts = [f"## {md_escape(title)}\n\n"] + [template.render(table=t) for t in tables]
+    parts = [f"## {md_escape(title)}\n\n"] + ([LATEX_USAGE + "\n\n"]
+                                               if usage else [])
+    parts += [template.render(table=t, marks=marks_legend(
+        t, bold="**bold**", top="***bold italic***")) for t in tables]
     return "".join(parts)
 
 

@@ -2,7 +2,9 @@
 
 Values are already ×100 and formatted here once, so the renderers only lay them out and escape
 names. Highlighting (bold = best per column within a block, top = best summary value across
-blocks, shown in orange bold in LaTeX) is decided on the *displayed* numbers so ties look tied.
+blocks, shown in orange bold in LaTeX) is decided on the *displayed* numbers so ties look tied,
+and only where there is a real comparison: at least two competing cells (learned, not collapsed,
+not a reference or baseline row or column) with different values, not all zero.
 """
 
 from __future__ import annotations
@@ -80,6 +82,8 @@ class Column:
     """Upper header spanning adjacent columns with the same group, or ``None``."""
     kind: Literal["item", "average"] = "item"
     """``average`` for an Average column (candidates for ``top`` in column-average tables)."""
+    role: Literal["reference", "baseline"] | None = None
+    """A context column (e.g. the oracle SUM in an APM × SUM matrix): never marked."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,9 +94,11 @@ class Row:
     cells: tuple[Cell, ...]
     kind: Literal["item", "average"] = "item"
     """``average`` for the Average row of a block."""
-    role: Literal["reference", "baseline"] | None = None
-    """A context row (``gold`` / ``oracle`` references, the ``retrieval`` baseline): shown,
-    never marked best or top."""
+    role: Literal["reference", "baseline", "collapsed", "untrained"] | None = None
+    """A context row (``gold`` / ``oracle`` references, the ``retrieval`` / ``noop``
+    baselines), a collapsed configuration (one program for (nearly) every episode) or an
+    untrained one (random init, no optimiser step: nothing learned to compare): shown, never
+    marked best or top."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -101,6 +107,15 @@ class Block:
 
     label: str | None
     rows: tuple[Row, ...]
+    mark: str = ""
+    """What a context or collapsed block is (``[collapsed: 1 distinct program over 12
+    episodes]``), printed beside the label (LaTeX: on its own line, so the label row stays
+    narrow)."""
+
+    @property
+    def full_label(self) -> str:
+        """The label with its mark."""
+        return " ".join(p for p in (self.label or "", self.mark) if p)
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,6 +133,13 @@ class Table:
     blocks: tuple[Block, ...]
     top_legend: str = ""
     """What the ``top`` mark means in this table (legend text), empty when unused."""
+    notes: tuple[str, ...] = ()
+    """Everything a reader needs that is not what the table shows (benchmark, budget, trials,
+    seeds, selection, metric definitions, ceilings): printed under the table, not in the
+    caption."""
+    number: str = ""
+    """The number the PDF prints (``1``, ``3a``): the file name's ``tableN`` plus a letter
+    when several files share N; set by :func:`vheval.report.layouts.build_tables`."""
 
     @property
     def footnotes(self) -> tuple[tuple[str, str], ...]:
@@ -197,16 +219,19 @@ def highlight(
         top_columns: whether every column gets a ``top`` mark or only Average columns.
 
     Higher is better for every table metric. Ties are all marked, but when every candidate
-    ties there is nothing to single out and nothing is marked; likewise a lone candidate.
-    Context rows (``Row.role``: references and baselines) never compete.
+    ties there is nothing to single out and nothing is marked; likewise a lone candidate or
+    an all-zero column. Context rows and columns (``role``: references, baselines, collapsed
+    configurations) never compete.
     """
     out = [list(b.rows) for b in blocks]
     for j, col in enumerate(columns):
+        if col.role is not None:
+            continue
         for rows in out:
             items = [i for i, r in enumerate(rows) if r.kind == "item" and r.role is None
                      and r.cells[j].status == "ok"]
             shown = {_display(rows[i].cells[j]) for i in items}
-            if len(shown) < 2:
+            if not _comparable(shown):
                 continue
             best = max(shown)
             for i in items:
@@ -218,13 +243,18 @@ def highlight(
                 if (top_rows == "all" or r.kind == "average") and r.role is None
                 and r.cells[j].status == "ok"]
         values = {_display(out[b][i].cells[j]) for b, i in cand}
-        if len(values) < 2:
+        if not _comparable(values):
             continue
         top = max(values)
         for b, i in cand:
             if _display(out[b][i].cells[j]) == top:
                 out[b][i] = _set(out[b][i], j, top=True)
-    return tuple(Block(b.label, tuple(rows)) for b, rows in zip(blocks, out, strict=True))
+    return tuple(replace(b, rows=tuple(rows)) for b, rows in zip(blocks, out, strict=True))
+
+
+def _comparable(shown: set[float]) -> bool:
+    """A real comparison: two or more different displayed values, not all zero."""
+    return len(shown) >= 2 and max(shown) > 0
 
 
 def _set(row: Row, j: int, *, best: bool | None = None, top: bool | None = None) -> Row:
