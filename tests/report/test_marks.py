@@ -76,8 +76,8 @@ def test_reference_columns_and_untrained_rows_never_marked(make_run) -> None:
     assert untrained.role == "untrained"
     assert not any(c.best for c in untrained.cells)
     # blip columns: bart (0.7) beats t5 (0.3) among learned rows
-    blip = [j for j, c in enumerate(t3.columns) if c.group == "blip" and c.key.endswith(
-        "exec_rate")][0]
+    blip = next(j for j, c in enumerate(t3.columns)
+                if c.group == "blip" and c.key.endswith("exec_rate"))
     assert next(r for r in rows if r.label.startswith("bart")).cells[blip].best
     # executable share beside the execution rate
     assert [c.label for c in t3.columns[:2]] == ["Execution Rate", "Executable"]
