@@ -204,7 +204,7 @@ def test_plot_values_are_the_table_cells(make_run, tmp_path: Path) -> None:
     frame = load_frame(runs)
     table1 = next(t for t in build_tables(frame).tables if t.id == "table1_env_blocks")
     col = [c.key for c in table1.columns].index("exec_rate")
-    cells = {(b.label, r.label.replace("Environment ", "Env ")): r.cells[col]
+    cells = {(b.full_label, r.label.replace("Environment ", "Env ")): r.cells[col]
              for b in table1.blocks for r in b.rows}
     facets = env_facets(frame, "exec_rate")
     assert [len(f.config.trials) for f in facets] == [3, 1]
