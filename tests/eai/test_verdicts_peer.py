@@ -23,9 +23,10 @@ from vheval.eai.tasks import iter_tasks, load_task_set
 
 pytestmark = [pytest.mark.peer, pytest.mark.slow]
 
-# two action goals (their order follows the hash seed), SLEEP with a relation goal, PUTIN into a
-# fridge, and a task with two relation goals (dropped by EAI's gold filter)
-TASKS = {"1003_2", "1027_2", "152_2", "27_2"}
+# two action goals (their order follows the hash seed), SLEEP with a relation goal, and a task
+# with two relation goals (dropped by EAI's gold filter): 42 plans; eai-eval takes 0.2-1 s a
+# plan on an idle core (FINDINGS.md). tests/eai/test_evaluate.py covers PUTIN, wrong order...
+TASKS = {"1003_2", "1027_2", "27_2"}
 SEED = "0"
 COMPARED = [k for k in KINDS if k != "lower_verb"]  # lower_verb aborts eai-eval's run
 
