@@ -440,7 +440,8 @@ def _notes(frame: pd.DataFrame, facts: ReportFacts | None, blocks: Sequence[Bloc
             f"{model_label(cfg['sum'])} + {model_label(cfg['apm'])} "
             f"({objective_label(cfg['objective'])}, {cfg['regime']}): {collapse.label}"
             for cfg in _configs(frame, CONFIG_FIELDS)
-            if (collapse := facts.collapse_of(cfg)) is not None)
+            if (collapse := facts.collapse_of(cfg)) is not None
+            and row_role(cfg) not in ("reference", "baseline"))
         if flagged:
             notes.append(f"Collapsed configurations, never highlighted ({COLLAPSE_RULE}): "
                          + "; ".join(flagged) + ".")
