@@ -58,7 +58,9 @@ def test_program_text_and_graph_round_trip(program_archive: Path,
 
 def test_shared_goal_specs(shared_vh: Path) -> None:
     specs = load_goal_specs(shared_vh / "eai" / "task_state_LTL_formula_accurate.json")
-    assert len(specs) == 342
+    # 342 entries, 4 of them with no conditions (not a goal: left out, vheval.env.goals)
+    assert len(specs) == 338
+    assert (1, "339_1") not in specs
     spec = specs[(1, "27_2")]
     assert spec.title == "Wash clothes" and spec.vh_goal["actions"] == []
     assert {"id": 1001, "class_name": "washing_machine", "state": "ON"} in spec.vh_goal["goal"]
@@ -75,7 +77,7 @@ def test_shared_resources(shared_vh: Path) -> None:
 def test_shared_episodes_attach_goals(shared_vh: Path) -> None:
     bench = benchmark_from_layout(find_layout(shared_vh), name="scene1")
     assert len(bench.episodes) == 518
-    assert sum(e.goal is not None for e in bench.episodes) == 342
+    assert sum(e.goal is not None for e in bench.episodes) == 338  # 342 less 4 empty goals
     assert list(bench.envs) == [f"env{k}" for k in range(1, 8)]
     e = next(x for x in bench.episodes if x.id == "env1/file628_2")
     assert e.task_title == "Drink" and e.graph.key == "init_graph"

@@ -33,7 +33,8 @@ class GoalSpec:
 
 
 def load_goal_specs(path: str | Path) -> dict[tuple[int, str], GoalSpec]:
-    """All goal specs, keyed by ``(scene number, "N_M")``.
+    """All goal specs, keyed by ``(scene number, "N_M")``; an entry with no conditions (empty
+    ``goal`` and ``actions``, 4 of the 342 in EAI's file) is left out: it is not a goal.
 
     Raises:
         DataError: missing file, malformed JSON, or an entry without ``vh_goal.goal``.
@@ -61,6 +62,8 @@ def load_goal_specs(path: str | Path) -> dict[tuple[int, str], GoalSpec]:
                         path=p,
                     )
                 vh.setdefault("actions", [])
+                if not vh["goal"] and not vh["actions"]:
+                    continue  # no conditions: not a goal (vheval.env.goals), the episode has none
                 out[(scene, str(pid))] = GoalSpec(scene, str(title), str(pid), vh,
                                                   str(spec.get("tl_goal") or ""))
     return out

@@ -189,6 +189,10 @@ def _read_request(line: int, raw: bytes, base_dir: Path | None
     if not isinstance(req, dict):
         return None, f"input line {line} must be a JSON object, got {type(req).__name__}"
     rid = req.get("id")
+    if rid is not None and (type(rid) is not str and type(rid) is not int):
+        # an object or list id would be echoed into the output line as data: refuse it
+        return None, (f"'id' must be a string or an integer, got {type(rid).__name__} "
+                      f"{orjson.dumps(rid).decode()[:60]}")
     unknown = sorted(k for k in req if k not in _REQUEST_KEYS)
     if unknown:
         return rid, (f"unknown key {unknown[0]!r} in input line {line}; expected "
@@ -256,9 +260,21 @@ class OutputIsInput(Exception):
     """A graph named in the input is the output file (raised in a worker, picklable)."""
 
 
+def _line(out: dict[str, Any]) -> tuple[bytes, int]:
+    """An output line and what the summary counts it as (1 executable, 2 input error, 0 other).
+
+    Counted from the record, not by searching the serialized bytes: an id or an error text
+    may contain any bytes."""
+    status = (1 if out["executable"] is True else
+              2 if out["error_category"] == "input_error" else 0)
+    return orjson.dumps(out), status
+
+
 def _run_window(args: tuple[list[tuple[int, bytes]], str, str, str | None,
-                            Equivalence | None, tuple[int, int] | None]) -> list[bytes]:
-    """Run one window of lines grouped by graph; returns output lines in input order.
+                            Equivalence | None, tuple[int, int] | None]
+                ) -> list[tuple[bytes, int]]:
+    """Run one window of lines grouped by graph; returns output lines (and their summary
+    status) in input order.
 
     Raises:
         OutputIsInput: a graph file is the output (``guard``: its device and inode).
@@ -266,14 +282,14 @@ def _run_window(args: tuple[list[tuple[int, bytes]], str, str, str | None,
     lines, semantics, id_mode, base, equivalence, guard = args
     cache = _worker_cache()
     base_dir = Path(base) if base else None
-    out: list[bytes] = [b""] * len(lines)
+    out: list[tuple[bytes, int]] = [(b"", 0)] * len(lines)
     groups: dict[str, list[tuple[int, _Request]]] = {}
     for pos, (lineno, raw) in enumerate(lines):
         got = _read_request(lineno, raw, base_dir)
         if isinstance(got, _Request):
             groups.setdefault(got.graph, []).append((pos, got))
         else:
-            out[pos] = orjson.dumps(_input_error(lineno, got[0], got[1], semantics, id_mode))
+            out[pos] = _line(_input_error(lineno, got[0], got[1], semantics, id_mode))
     for path, items in groups.items():  # each graph file is read and parsed once per window
         if guard is not None and file_identity(path) == guard:
             raise OutputIsInput(f"{path} (input line {items[0][1].line})")
@@ -281,11 +297,11 @@ def _run_window(args: tuple[list[tuple[int, bytes]], str, str, str | None,
             graph = cache.get(path)
         except VhevalError as exc:
             for pos, req in items:
-                out[pos] = orjson.dumps(_input_error(req.line, req.rid, exc.message, semantics,
-                                                     id_mode))
+                out[pos] = _line(_input_error(req.line, req.rid, exc.message, semantics,
+                                              id_mode))
             continue
         for pos, req in items:
-            out[pos] = orjson.dumps(_run(req, cache, semantics, id_mode, equivalence, graph))
+            out[pos] = _line(_run(req, cache, semantics, id_mode, equivalence, graph))
     return out
 
 
@@ -397,14 +413,10 @@ def execute_jsonl(input_path: Path, output_path: Path, *, semantics: str = "vh-d
                           "it would destroy the graph", hint="choose another --output path") from None
 
 
-def _write(results: Iterable[Sequence[bytes]], fout: Any) -> BatchSummary:
-    n = n_exec = n_err = 0
+def _write(results: Iterable[Sequence[tuple[bytes, int]]], fout: Any) -> BatchSummary:
+    counts = [0, 0, 0]
     for chunk in results:
-        for line in chunk:
+        for line, status in chunk:
             fout.write(line + b"\n")
-            n += 1
-            if b'"executable":true' in line:
-                n_exec += 1
-            elif b'"error_category":"input_error"' in line:
-                n_err += 1
-    return BatchSummary(n, n_exec, n_err)
+            counts[status] += 1
+    return BatchSummary(sum(counts), counts[1], counts[2])

@@ -1,6 +1,12 @@
 """Goals: conditions on the final state (node states, edges) and ordered action keywords.
 
 ``success``: every condition holds. ``gcr`` (goal-condition recall): the fraction that hold.
+
+A goal with no conditions is not a goal (it would hold in every state, so an empty program
+would "succeed"): :meth:`Goal.from_eai` and :meth:`Goal.from_graphs` refuse it with a
+:class:`DataError`, and every caller treats it as it treats any invalid goal: ``vheval execute``
+makes it an input error of its line, ``vheval run`` scores the episode without a goal
+(``success``/``gcr`` null, with a warning). It never counts as success.
 """
 
 from __future__ import annotations
@@ -104,7 +110,16 @@ class Goal:
                 raise DataError(f"goal action #{pos} {x!r:.60}: expected a verb such as "
                                 "'WATCH' or 'LOOKAT|WATCH'")
             actions.append(tuple(a.strip().upper() for a in x.split("|") if a.strip()))
-        return cls(tuple(states), tuple(edges), tuple(actions))
+        return cls._nonempty(tuple(states), tuple(edges), tuple(actions),
+                             "the goal has no conditions (empty 'goal' and 'actions')")
+
+    @classmethod
+    def _nonempty(cls, states: tuple[tuple[int, str], ...], edges: tuple[tuple[int, str, int], ...],
+                  actions: tuple[tuple[str, ...], ...], why: str) -> Goal:
+        if not (states or edges or actions):
+            raise DataError(f"{why}: a goal without conditions would count as success for any "
+                            "program, so it is refused; give at least one condition, or no goal")
+        return cls(states, edges, actions)
 
     @classmethod
     def from_graphs(cls, init: Mapping[str, Any] | EnvGraph, final: Mapping[str, Any] | EnvGraph
@@ -128,7 +143,8 @@ class Goal:
             if r == "INSIDE" and f not in chars and t in gf.nodes and gf.nodes[t].is_room:
                 continue
             edges.append((f, r, t))
-        return cls(tuple(states), tuple(edges), ())
+        return cls._nonempty(tuple(states), tuple(edges), (),
+                             "the final graph adds no goal condition to the initial graph")
 
     def evaluate(self, g: EnvGraph, actions: Sequence[str]
                  ) -> tuple[bool, float, tuple[tuple[str, bool], ...]]:
@@ -149,5 +165,8 @@ class Goal:
                     break
             detail.append(("then ".join(()) + "|".join(alts), hit))
         n = len(detail)
+        if not n:  # only a hand-built Goal() gets here: the constructors refuse it
+            raise DataError("a goal with no conditions cannot be evaluated (it would count as "
+                            "success for any program)")
         n_ok = sum(1 for _, ok in detail if ok)
-        return n_ok == n, (n_ok / n if n else 1.0), tuple(detail)
+        return n_ok == n, n_ok / n, tuple(detail)
