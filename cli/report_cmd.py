@@ -87,10 +87,13 @@ def tables(
 
 def compare(
     baseline: Annotated[str, typer.Argument(
-        help="Baseline run directory or scores.json; several trials of one configuration as a "
-             "comma list or a quoted glob ('runs/il-seed-*').")],
+        help="Baseline run directory or scores.json (always that path, whatever characters it "
+             "holds); with --trials, a quoted glob naming the trials of one configuration.")],
     current: Annotated[str, typer.Argument(
-        help="Current run directory or scores.json (or its trials, as for BASELINE).")],
+        help="Current run directory or scores.json (or, with --trials, its trials' glob).")],
+    trials: Annotated[bool, typer.Option(
+        "--trials", help="Read BASELINE and CURRENT as glob patterns ('runs/il-seed-*'), each "
+                         "naming the trials (training seeds) of one configuration.")] = False,
     metric: Annotated[list[str] | None, typer.Option(
         "--metric", help="Metric to gate on (repeatable; TARGET.METRIC to disambiguate).")] = None,
     tolerance: Annotated[float, typer.Option(
@@ -106,13 +109,18 @@ def compare(
     """Compare CURRENT with BASELINE; exit 1 when a metric is significantly worse.
 
     Episodes are paired; with several trials on a side its trials are resampled too (the
-    caption says which bootstrap ran)."""
+    caption says which bootstrap ran). The directories read are printed first."""
     from vheval.report import compare_runs, render_comparison_markdown
+    from vheval.report.compare import expand_side, expand_trials
 
+    sides = [expand_trials(s) if trials else expand_side(s) for s in (baseline, current)]
     if markdown is not None:
-        _check_markdown(markdown, (baseline, current))
-    result = compare_runs(baseline, current, metrics=metric, tolerance=tolerance, alpha=alpha,
+        _check_markdown(markdown, sides)
+    result = compare_runs(sides[0], sides[1], metrics=metric, tolerance=tolerance, alpha=alpha,
                           seed=seed)
+    for label, runs in (("baseline", result.baseline_runs), ("current", result.current_runs)):
+        console.print(f"{label} ({len(runs)} run{'s' if len(runs) != 1 else ''} read): "
+                      + ", ".join(runs), highlight=False, markup=False, soft_wrap=True)
     if markdown is not None:
         from vheval.fileio import append_text_atomic
 
@@ -126,17 +134,13 @@ def compare(
     console.print("no significant regression", highlight=False)
 
 
-def _check_markdown(markdown: Path, sides: tuple[str, ...]) -> None:
+def _check_markdown(markdown: Path, sides: list[list[Path]]) -> None:
     """``--markdown`` may not be a file the comparison reads (scores, records, manifest) of any
-    trial on either side (a side is a path, a comma list or a glob)."""
-    import glob
-
+    trial on either side."""
     from vheval.fileio import check_output_path
 
     inputs: list[Path] = []
-    runs = [Path(m) for side in sides for part in side.split(",") if part
-            for m in (sorted(glob.glob(part)) or [part])]
-    for run in runs:
+    for run in (run for side in sides for run in side):
         inputs.append(run)
         if run.is_dir():
             inputs += [run / "scores.json", run / "records.jsonl", run / "manifest.json"]

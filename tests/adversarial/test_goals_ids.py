@@ -8,10 +8,10 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from vheval.env.goals import Goal
-from vheval.errors import DataError
 
 from tests.adversarial.conftest import invoke
+from vheval.env.goals import Goal
+from vheval.errors import DataError
 
 
 @pytest.fixture()

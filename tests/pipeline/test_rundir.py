@@ -12,7 +12,7 @@ from vheval.pipeline.rundir import RunDir, read_records
 
 
 def _rec(i: int, seed: int = 0) -> dict[str, object]:
-    return {"schema_version": 1, "episode_id": f"ep{i}", "seed": seed, "summary": "ünï"}
+    return {"schema_version": 1, "episode_id": f"ep{i}", "env_id": "env1", "seed": seed, "summary": "ünï"}
 
 
 def test_append_and_read_back(tmp_path: Path) -> None:

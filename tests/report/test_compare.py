@@ -231,12 +231,16 @@ def test_trial_aware_compare_resamples_episodes_and_trials(make_run, tmp_path: P
 def test_trial_globs_on_the_cli(make_run, tmp_path: Path) -> None:
     base = _trials(make_run, "b", [0.7, 0.7], 10)
     cur = _trials(make_run, "c", [0.7, 0.7], 10)
-    res = runner.invoke(app, ["compare", str(base[0].parent / "b*"),
-                              f"{cur[0]},{cur[1]}", "--metric", "exec_rate"])
+    res = runner.invoke(app, ["compare", "--trials", str(base[0].parent / "b*"),
+                              str(cur[0].parent / "c[01]"), "--metric", "exec_rate"])
     assert res.exit_code == 0, res.output
     assert "trials (2 baseline, 2 current" in " ".join(res.output.split())
-    none = runner.invoke(app, ["compare", str(tmp_path / "nothing*"), str(cur[0])])
+    assert f"baseline (2 runs read): {base[0]}, {base[1]}" in res.output
+    none = runner.invoke(app, ["compare", "--trials", str(tmp_path / "nothing*"), str(cur[0])])
     assert none.exit_code == 2 and "matches no run directory" in none.output
+    # without --trials a pattern is a path like any other: there is no run called b*
+    literal = runner.invoke(app, ["compare", str(base[0].parent / "b*"), str(cur[0])])
+    assert literal.exit_code == 2 and "no such run directory" in literal.output
 
 
 def test_trials_on_different_episodes_refused(make_run) -> None:

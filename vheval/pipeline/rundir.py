@@ -19,7 +19,8 @@ from typing import IO, Any, Self
 from vheval.errors import ConfigError, DataError
 from vheval.fileio import atomic_output, open_append, open_lock
 
-__all__ = ["SCHEMA_VERSION", "RecordKey", "RunDir", "read_records", "write_json_atomic"]
+__all__ = ["SCHEMA_VERSION", "RecordKey", "RunDir", "read_numbered_records", "read_records",
+           "write_json_atomic"]
 
 SCHEMA_VERSION = 1
 RecordKey = tuple[str, int]
@@ -39,6 +40,11 @@ def read_records(path: Path, *, repair: bool = False) -> list[dict[str, Any]]:
     Raises:
         DataError: a line other than the last is not a JSON object (named with its number).
     """
+    return [rec for _, rec in read_numbered_records(path, repair=repair)]
+
+
+def read_numbered_records(path: Path, *, repair: bool = False) -> list[tuple[int, dict[str, Any]]]:
+    """:func:`read_records` with each record's 1-based line number (for the validator)."""
     if not path.exists():
         return []
     data = path.read_bytes()
@@ -46,7 +52,7 @@ def read_records(path: Path, *, repair: bool = False) -> list[dict[str, Any]]:
     body_end = data.rfind(b"\n") + 1
     lines = data[:body_end].split(b"\n")[:-1]
     keep_end = body_end
-    records: list[dict[str, Any]] = []
+    records: list[tuple[int, dict[str, Any]]] = []
     offset = 0
     for number, raw in enumerate(lines, start=1):
         obj = _parse_line(raw) if raw.strip() else {}
@@ -60,7 +66,7 @@ def read_records(path: Path, *, repair: bool = False) -> list[dict[str, Any]]:
                 hint="restore the file or start the run in a new --output directory",
             )
         if obj:
-            records.append(obj)
+            records.append((number, obj))
         offset += len(raw) + 1
     if keep_end < len(data):
         _log.warning("%s: dropping a torn last record (%d bytes)", path, len(data) - keep_end)
@@ -200,15 +206,17 @@ class RunDir:
         return obj
 
     def finished(self) -> dict[RecordKey, dict[str, Any]]:
-        """Records already written, by ``(episode_id, seed)`` (first one wins); repairs the tail."""
-        out: dict[RecordKey, dict[str, Any]] = {}
-        for rec in read_records(self.records_path, repair=True):
-            key = (str(rec.get("episode_id")), int(rec.get("seed", 0)))
-            if key in out:
-                _log.warning("duplicate record for %s in %s ignored", key, self.records_path)
-                continue
-            out[key] = rec
-        return out
+        """Records already written, by ``(episode_id, seed)``; repairs a torn tail.
+
+        Raises:
+            DataError: a record fails the run-directory validator (``vheval.pipeline.records``:
+                a duplicate pair, a value out of range), naming the line.
+        """
+        from vheval.pipeline.records import check_records
+
+        lines = read_numbered_records(self.records_path, repair=True)
+        return {(str(rec["episode_id"]), rec["seed"]): rec
+                for rec in check_records(lines, self.records_path)}
 
     def append(self, record: dict[str, Any]) -> None:
         """Append one record as one line and fsync it (durable before the next episode)."""

@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from vheval.data.episode import Episode
-from vheval.errors import ConfigError, RunStopped
+from vheval.errors import ConfigError, DataError, RunStopped
 from vheval.pipeline.cache import OutputCache, stable_hash
 from vheval.pipeline.config import RunConfig
 from vheval.pipeline.labels import run_labels
@@ -35,6 +35,7 @@ from vheval.pipeline.observe import (
     RenderedObservations,
 )
 from vheval.pipeline.progress import RunProgress, phase
+from vheval.pipeline.records import check_records, episode_set_digest
 from vheval.pipeline.rollout import (
     EpisodeInput,
     Models,
@@ -42,7 +43,7 @@ from vheval.pipeline.rollout import (
     rollout_closed,
     rollout_open,
 )
-from vheval.pipeline.rundir import SCHEMA_VERSION, RunDir, read_records
+from vheval.pipeline.rundir import SCHEMA_VERSION, RunDir, read_numbered_records
 from vheval.pipeline.scoring import score_records
 from vheval.pipeline.selection import Selection, episode_inputs, select
 
@@ -374,7 +375,9 @@ def _execute(plan: Plan, started: float, show: bool) -> RunResult:
         stats = plan.models.cache
         warnings = [*plan.warnings, *record_warnings(records)]
         manifest.update(ended_at=now_iso(), status="complete", n_records=len(records),
-                        records_digest=digest, warnings=warnings)
+                        records_digest=digest, warnings=warnings,
+                        episodes_digest=episode_set_digest(
+                            (str(r["episode_id"]), r["seed"]) for r in records))
         session.update(ended_at=manifest["ended_at"], status="complete", new_records=len(new),
                        cache_hits=stats.hits, cache_misses=stats.misses,
                        rollout_s=round(rollout_s, 3))
@@ -432,8 +435,11 @@ def _completed(config: RunConfig, selection: Selection, started: float) -> RunRe
     if not same or scores.get("text_scored") is False:
         return None
     wanted = [(ep.id, seed) for seed in config.seeds for ep in selection.episodes]
-    by_key = {(str(r.get("episode_id")), int(r.get("seed", 0))): r
-              for r in read_records(run_dir / "records.jsonl")}
+    try:
+        by_key = {(str(r["episode_id"]), r["seed"]): r for r in check_records(
+            read_numbered_records(run_dir / "records.jsonl"), run_dir / "records.jsonl")}
+    except DataError:
+        return None  # not reusable; the resume path reports it (RunDir.finished)
     if any(k not in by_key for k in wanted):
         return None
     order = {ep.id: i for i, ep in enumerate(selection.episodes)}

@@ -27,6 +27,7 @@ from vheval.report.frame import (
     RunSource,
     iter_records,
     read_items,
+    read_run_info,
     read_scores,
     resolve_source,
 )
@@ -36,6 +37,8 @@ __all__ = [
     "Comparison",
     "MetricDelta",
     "compare_runs",
+    "expand_side",
+    "expand_trials",
     "render_comparison_markdown",
 ]
 
@@ -86,6 +89,10 @@ class Comparison:
     note: str
     trials: tuple[int, int] = (1, 1)
     """Trials (runs) on the baseline and the current side."""
+    baseline_runs: tuple[str, ...] = ()
+    """The run directories (or scores.json files) read for the baseline, in order."""
+    current_runs: tuple[str, ...] = ()
+    """The same for the current side."""
 
     @property
     def regressions(self) -> tuple[MetricDelta, ...]:
@@ -131,34 +138,77 @@ class _Group:
 
 
 def expand_side(spec: str | Path | Sequence[str | Path]) -> list[Path]:
-    """A side of a comparison: a run dir / scores.json, a comma list of them, or a glob
-    pattern (``'runs/il-seed-*'``, quoted so the shell leaves it) for several trials.
+    """A side of a comparison: one run dir / scores.json, or a list of them (the trials of one
+    configuration). A path is always that path: ``exp[1]`` and ``v1,2`` are directory names,
+    never a pattern or a list (:func:`expand_trials` reads patterns, on request).
 
     Raises:
-        ConfigError: a pattern matches nothing.
+        ConfigError: an empty side, or the same run twice (it would count as two trials).
+    """
+    items = [spec] if isinstance(spec, str | Path) else list(spec)
+    out = [Path(item) for item in items if str(item)]
+    if not out:
+        raise ConfigError("expected a run directory or scores.json on each side")
+    seen: dict[Path, Path] = {}
+    for path in out:
+        real = path.resolve()
+        if real in seen:
+            raise ConfigError(f"{path} is given twice on one side (as {seen[real]}); each run is "
+                              "one trial", hint="name each trial once")
+        seen[real] = path
+    return out
+
+
+def expand_trials(pattern: str) -> list[Path]:
+    """The trials named by a glob ``pattern`` (``vheval compare --trials 'runs/il-seed-*'``),
+    sorted; only run directories and ``scores.json`` files match.
+
+    Raises:
+        ConfigError: the pattern matches nothing, or it is itself an existing path while it
+            matches other paths too (``exp[1]`` when both ``exp[1]`` and ``exp1`` exist): say
+            which with ``glob.escape`` or without ``--trials``.
     """
     import glob
 
-    items: list[str | Path] = ([spec] if isinstance(spec, str | Path) else list(spec))
-    out: list[Path] = []
-    for item in items:
-        for part in (str(item).split(",") if "," in str(item) else [str(item)]):
-            if any(ch in part for ch in "*?["):
-                hits = sorted(glob.glob(part))
-                if not hits:
-                    raise ConfigError(f"{part!r} matches no run directory")
-                out += [Path(h) for h in hits]
-            elif part:
-                out.append(Path(part))
-    if not out:
-        raise ConfigError("expected a run directory or scores.json on each side")
-    return out
+    hits = [Path(h) for h in sorted(glob.glob(pattern))
+            if Path(h).is_dir() or Path(h).suffix == ".json"]
+    if not hits:
+        raise ConfigError(f"--trials pattern {pattern!r} matches no run directory",
+                          hint="check the pattern (quote it so the shell leaves it to vheval)")
+    literal = Path(pattern)
+    if literal.exists() and [h for h in hits if h.resolve() != literal.resolve()]:
+        raise ConfigError(
+            f"--trials pattern {pattern!r} is also the name of an existing path, and it matches "
+            f"{len(hits)} path(s) ({', '.join(map(str, hits[:3]))}); which is meant is ambiguous",
+            hint=f"for that one path drop --trials; for the pattern escape the name "
+                 f"({glob.escape(pattern)!r} matches only itself)")
+    return hits
+
+
+def _config_of(side: _Side) -> tuple[str, str, str, str]:
+    """(sum, apm, objective, regime) configuration of a run, its trial id removed."""
+    first = side.scores.iloc[0] if len(side.scores) else None
+    if first is None:
+        return ("", "", "", "")
+    return (str(first["sum"]), str(first["apm"]), str(first["objective"]), str(first["regime"]))
 
 
 def _load(spec: str | Path | Sequence[str | Path]) -> _Group:
     trials = tuple(_load_one(p) for p in expand_side(spec))
     first = trials[0]
     for other in trials[1:]:
+        if _config_of(first) != _config_of(other):
+            names = ("sum", "apm", "objective", "regime")
+            diff = "; ".join(f"{n} {a!r} vs {b!r}" for n, a, b in
+                             zip(names, _config_of(first), _config_of(other), strict=True) if a != b)
+            raise ConfigError(
+                f"{first.source.run_dir or first.source.scores} and "
+                f"{other.source.run_dir or other.source.scores} are runs of different "
+                f"configurations ({diff}), not trials of one: pooling them would average "
+                "different systems",
+                hint="trials of a configuration differ only in the training seed "
+                     "(checkpoints DIR/seed-N, as `vheval train --seeds` writes); compare the "
+                     "configurations one against the other instead")
         if (first.records is None) != (other.records is None):
             raise ConfigError(f"{first.source.scores} and {other.source.scores}: trials of one "
                               "side must all be run directories or all be scores.json files")
@@ -168,6 +218,50 @@ def _load(spec: str | Path | Sequence[str | Path]) -> _Group:
                               "different (episode, seed) pairs",
                               hint="trials of a configuration are evaluated on the same episodes")
     return _Group(trials)
+
+
+def _mode(source: RunSource) -> str:
+    """``open`` / ``closed`` loop of a run (scores.json config, else the manifest)."""
+    import json
+
+    for path in (source.scores, None if source.run_dir is None
+                 else source.run_dir / "manifest.json"):
+        if path is None or not path.is_file():
+            continue
+        try:
+            config = json.loads(path.read_text(encoding="utf-8-sig")).get("config") or {}
+        except (OSError, ValueError, AttributeError):
+            continue
+        if isinstance(config, dict) and isinstance(config.get("mode"), str):
+            return str(config["mode"])
+    return "unknown"
+
+
+def _check_comparable(base: _Group, cur: _Group) -> None:
+    """What ``vheval report`` refuses to pool, ``compare`` refuses to compare: runs on other
+    benchmarks or semantics profiles, and open- against closed-loop runs (a setting a bare
+    scores.json does not record is not held against it). Episode sets: _check_same_episodes."""
+    runs = [(t.source, read_run_info(t.source.run_dir or t.source.scores))
+            for t in (*base.trials, *cur.trials)]
+    (src0, info0), mode0 = runs[0], _mode(runs[0][0])
+
+    def differ(a: str, b: str) -> bool:
+        return a != b and "unknown" not in (a, b)
+
+    for src, info in runs[1:]:
+        mode = _mode(src)
+        what = [name for name, a, b in (("benchmark", info0.benchmark, info.benchmark),
+                                        ("semantics profile", info0.semantics, info.semantics),
+                                        ("loop", mode0, mode))
+                if differ(a, b)]
+        if what:
+            raise ConfigError(
+                f"{src0.run_dir or src0.scores} ({info0.benchmark}, {info0.semantics}, "
+                f"{mode0} loop) and {src.run_dir or src.scores} ({info.benchmark}, "
+                f"{info.semantics}, {mode} loop) differ in {' and '.join(what)}: their numbers "
+                "are not comparable",
+                hint="compare runs of the same benchmark, semantics profile, loop and episodes "
+                     "(`vheval report` refuses to pool these too)")
 
 
 _FRACTIONS = ("error:", "failure_stage:")
@@ -292,7 +386,8 @@ def compare_runs(
     n_resamples: int = 10_000,
 ) -> Comparison:
     """Compare ``current`` against ``baseline`` (each a run dir or ``scores.json``, or the
-    trials of one configuration: a list, a comma list or a glob pattern of them).
+    trials of one configuration as a list of them; a path is always that path, see
+    :func:`expand_side` and, for patterns, :func:`expand_trials`).
 
     Args:
         metrics: metric names (``exec_rate``, ``Bleu_4``, ``caption.Bleu_4``); default every
@@ -303,15 +398,19 @@ def compare_runs(
         seed: bootstrap seed (the same seed gives the same intervals).
 
     Raises:
-        ConfigError: the runs cover different episodes or seeds, a requested metric is missing,
-            or a bad tolerance/alpha (usage errors, exit code 2).
-        DataError: a file is malformed.
+        ConfigError: the runs cover different benchmarks, semantics profiles, loops, episodes
+            or seeds, a side pools runs of different configurations, a requested metric is
+            missing, or a bad tolerance/alpha (usage errors, exit code 2).
+        DataError: a file is malformed, or its records fail the run-directory validator
+            (``vheval.pipeline.records``: duplicates, values out of range, not the manifest's
+            episodes).
     """
     if tolerance < 0:
         raise ConfigError(f"tolerance must be >= 0, got {tolerance}")
     if not 0.0 < alpha < 1.0:
         raise ConfigError(f"alpha must be in (0, 1), got {alpha}")
     base, cur = _load(baseline), _load(current)
+    _check_comparable(base, cur)
     _check_same_episodes(base, cur)
     paired = base.records is not None and cur.records is not None
     wanted = _select(base.scores, metrics) & _select(cur.scores, metrics)
@@ -348,14 +447,17 @@ def compare_runs(
             "mean of their sentence scores, at env all); other corpus-level text metrics: "
             "delta only" if paired else
             "delta only: at least one side has no records.jsonl, so no per-episode pairing")
-    return Comparison(_name(baseline, base), _name(current, cur), tuple(rows), tolerance,
-                      alpha, seed, n_resamples, paired, note, (nb, nc))
+    return Comparison(_name(base), _name(cur), tuple(rows), tolerance,
+                      alpha, seed, n_resamples, paired, note, (nb, nc), _runs(base), _runs(cur))
 
 
-def _name(spec: str | Path | Sequence[str | Path], group: _Group) -> str:
-    if len(group.trials) == 1:
-        return str(group.trials[0].source.run_dir or group.trials[0].source.scores)
-    return str(spec) if isinstance(spec, str | Path) else ",".join(map(str, spec))
+def _runs(group: _Group) -> tuple[str, ...]:
+    return tuple(str(t.source.run_dir or t.source.scores) for t in group.trials)
+
+
+def _name(group: _Group) -> str:
+    runs = _runs(group)
+    return runs[0] if len(runs) == 1 else f"{len(runs)} trials ({', '.join(runs)})"
 
 
 def _order(key: tuple[str, str, str]) -> tuple[str, str, int, str]:

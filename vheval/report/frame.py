@@ -281,25 +281,28 @@ def read_items(path: str | Path) -> dict[tuple[str, str], dict[tuple[str, int], 
 
 
 def iter_records(path: str | Path) -> Iterator[dict[str, Any]]:
-    """Stream ``records.jsonl`` objects, checking each line's ``schema_version``.
+    """Stream ``records.jsonl`` objects, checking each line's ``schema_version`` and the record
+    itself with the one run-directory validator (``vheval.pipeline.records``): unique
+    ``(episode, seed)``, finite in-range values, and, next to a complete run's manifest, exactly
+    the episodes it scored.
 
     Raises:
-        DataError: a line is not JSON or has another schema version (names file and line).
+        DataError: a line is not JSON, has another schema version or fails the validator
+            (names file and line).
     """
+    from vheval.pipeline.records import check_records
+
     path = Path(path)
-    for lineno, obj in iter_jsonl(path, what="records"):
-        _check_version(obj, path, lineno)
-        for key in ("episode_id", "env_id", "seed"):
-            if key not in obj:
-                raise DataError(f"record is missing {key!r}", path=path, line=lineno)
-        if (not isinstance(obj["seed"], int) or isinstance(obj["seed"], bool)
-                or not 0 <= obj["seed"] < SEED_LIMIT):
-            raise DataError(f"record seed must be an integer with 0 <= seed < 2**32, got "
-                            f"{obj['seed']!r}", path=path, line=lineno)
-        if not isinstance(obj["env_id"], str) or not isinstance(obj["episode_id"], str | int):
-            raise DataError("record env_id must be a string and episode_id a string or "
-                            "integer", path=path, line=lineno)
-        yield obj
+    manifest_path = path.parent / "manifest.json"
+    manifest = _load_json(manifest_path) if manifest_path.is_file() else None
+
+    def versioned() -> Iterator[tuple[int, dict[str, Any]]]:
+        for lineno, obj in iter_jsonl(path, what="records"):
+            _check_version(obj, path, lineno)
+            yield lineno, obj
+
+    yield from check_records(versioned(), path,
+                             manifest if isinstance(manifest, dict) else None)
 
 
 def read_run_info(path: str | Path) -> RunInfo:
