@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from vheval.errors import DataError
+from vheval.jsonstrict import check_unique_keys
 
 __all__ = ["iter_jsonl"]
 
@@ -25,7 +26,7 @@ def iter_jsonl(path: str | Path, *, what: str) -> Iterator[tuple[int, dict[str, 
 
     Raises:
         DataError: the file is missing or unreadable, is not UTF-8, or a line is not a JSON
-            object (the line is named).
+            object or repeats a key in one object (the line is named).
 
     Example:
         >>> import tempfile, os
@@ -61,4 +62,5 @@ def iter_jsonl(path: str | Path, *, what: str) -> Iterator[tuple[int, dict[str, 
             if not isinstance(obj, dict):
                 raise DataError(f"expected a JSON object per line in the {what}", path=path,
                                 line=lineno)
+            check_unique_keys(line, obj, path=path, line=lineno, what=what)
             yield lineno, obj

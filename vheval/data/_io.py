@@ -7,6 +7,7 @@ import json
 from typing import Any
 
 from vheval.errors import DataError
+from vheval.jsonstrict import check_unique_keys
 
 __all__ = ["decode_text", "parse_json"]
 
@@ -27,10 +28,11 @@ def decode_text(data: bytes, where: str) -> str:
 
 
 def parse_json(data: bytes | str, where: str) -> Any:
-    """Parse JSON; :class:`DataError` naming the file, line and column on malformed input."""
+    """Parse JSON; :class:`DataError` naming the file, line and column on malformed input or a
+    key repeated in one object."""
     text = decode_text(data, where) if isinstance(data, bytes) else data
     try:
-        return json.loads(text)
+        obj = json.loads(text)
     except json.JSONDecodeError as exc:
         raise DataError(
             f"malformed JSON: {exc.msg} (column {exc.colno})",
@@ -39,3 +41,5 @@ def parse_json(data: bytes | str, where: str) -> Any:
             hint="the file is truncated or was edited by hand; restore it from the release "
             "(`vheval data fetch`)",
         ) from None
+    check_unique_keys(text, obj, path=where)
+    return obj

@@ -33,6 +33,7 @@ from vheval.env.grounding import Equivalence
 from vheval.env.semantics import check_id_mode, get_semantics
 from vheval.errors import ConfigError, DataError, VhevalError
 from vheval.fileio import atomic_output, check_output_path, file_identity, is_stdout
+from vheval.jsonstrict import check_unique_keys
 
 __all__ = ["WINDOW", "BatchSummary", "execute_jsonl", "execute_request", "load_equivalence",
            "load_graph_file", "parse_graph_bytes", "read_program_file"]
@@ -188,6 +189,10 @@ def _read_request(line: int, raw: bytes, base_dir: Path | None
         return None, f"input line {line} is not JSON: {exc.msg} at column {exc.colno}"
     if not isinstance(req, dict):
         return None, f"input line {line} must be a JSON object, got {type(req).__name__}"
+    try:
+        check_unique_keys(raw, req, path="input", line=line, what="request")
+    except DataError as exc:
+        return None, exc.message.removeprefix(f"input:{line}: ")
     rid = req.get("id")
     if rid is not None and (type(rid) is not str and type(rid) is not int):
         # an object or list id would be echoed into the output line as data: refuse it
@@ -339,6 +344,7 @@ def load_equivalence(path: Path) -> dict[str, list[str]]:
         raise DataError(f"cannot read equivalence file: {exc.strerror}", path=path) from None
     except orjson.JSONDecodeError as exc:
         raise DataError(f"equivalence file is not JSON: {exc}", path=path) from None
+    check_unique_keys(path.read_bytes(), data, path=path, what="equivalence file")
     if not isinstance(data, dict) or not all(isinstance(v, list) for v in data.values()):
         raise DataError("expected a JSON object {name: [class, ...]}", path=path)
     return {str(k): [str(x) for x in v] for k, v in data.items()}

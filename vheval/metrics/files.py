@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from vheval.errors import DataError
+from vheval.jsonstrict import check_unique_keys
 
 __all__ = ["load_hyps", "load_refs"]
 
@@ -55,7 +56,9 @@ def _records(path: Path) -> tuple[Any, list[tuple[int, Any]] | None]:
     if not text.strip():
         raise DataError("file is empty", path=path)
     try:
-        return json.loads(text), None
+        whole_doc = json.loads(text)
+        check_unique_keys(text, whole_doc, path=path)
+        return whole_doc, None
     except RecursionError:
         raise DataError(_TOO_DEEP, path=path) from None
     except json.JSONDecodeError as whole:
@@ -68,12 +71,14 @@ def _records(path: Path) -> tuple[Any, list[tuple[int, Any]] | None]:
     out: list[tuple[int, Any]] = []
     for i, ln in lines:
         try:
-            out.append((i, json.loads(ln)))
+            value = json.loads(ln)
         except json.JSONDecodeError as exc:
             raise DataError(f"invalid JSON line: {exc.msg} (column {exc.colno})", path=path,
                             line=i) from None
         except RecursionError:
             raise DataError(_TOO_DEEP, path=path, line=i) from None
+        check_unique_keys(ln, value, path=path, line=i)
+        out.append((i, value))
     return None, out
 
 

@@ -150,14 +150,18 @@ def _refuse_remote_code(folder: Path, source: str) -> None:
     back to a built-in class without a word, or run that code with ``trust_remote_code``."""
     import json
 
+    from vheval.jsonstrict import check_unique_keys
+
     for name in _CODE_DECLARING:
         path = folder / name
         if not path.is_file():
             continue
         try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
+            text = path.read_text(encoding="utf-8")
+            doc = json.loads(text)
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise AdapterError(f"checkpoint {source!r}: {name} is not valid JSON: {exc}") from None
+        check_unique_keys(text, doc, path=path, what="checkpoint config")
         if isinstance(doc, dict) and doc.get("auto_map"):
             classes = doc["auto_map"]
             shown = ", ".join(sorted(map(str, classes))) if isinstance(classes, dict) \

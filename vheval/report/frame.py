@@ -21,6 +21,7 @@ import pandas as pd
 
 from vheval.errors import ConfigError, DataError
 from vheval.jsonl import iter_jsonl
+from vheval.jsonstrict import check_unique_keys
 from vheval.seeds import SEED_LIMIT
 
 __all__ = [
@@ -148,7 +149,9 @@ def _load_json(path: Path) -> Any:
     except UnicodeDecodeError as exc:
         raise DataError(f"not UTF-8 text ({exc.reason} at byte {exc.start})", path=path) from None
     try:
-        return json.loads(text)
+        obj = json.loads(text)
+        check_unique_keys(text, obj, path=path)
+        return obj
     except RecursionError:
         raise DataError("JSON nested too deeply to read", path=path) from None
     except json.JSONDecodeError as exc:

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from vheval.errors import AdapterError
+from vheval.jsonstrict import check_unique_keys
 
 __all__ = ["CARD_FILE", "CARD_SCHEMA", "read_card", "versions", "write_card"]
 
@@ -62,9 +63,11 @@ def read_card(folder: str | Path) -> dict[str, Any] | None:
     if not path.is_file():
         return None
     try:
-        data = json.loads(path.read_text())
+        text = path.read_text()
+        data = json.loads(text)
     except ValueError as exc:
         raise AdapterError(f"{path} is not valid JSON: {exc}") from exc
+    check_unique_keys(text, data, path=path, what="training card")
     if not isinstance(data, dict):
         raise AdapterError(f"{path} must hold a JSON object")
     return data
