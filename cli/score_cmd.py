@@ -26,7 +26,8 @@ def score(
     from vheval.metrics import score_grid_detailed
     from vheval.metrics.files import load_hyps, load_refs
 
-    result = score_grid_detailed({"all": (load_refs(refs), load_hyps(hyps))}, metrics=metrics)["all"]
+    result = score_grid_detailed({"all": (load_refs(refs), load_hyps(hyps))}, metrics=metrics,
+                                 strict=True)["all"]
     if as_json:
         typer.echo(json.dumps({**result.corpus, "n": result.n, "cider_scope": "all items scored",
                                "unavailable": result.unavailable}, indent=2))

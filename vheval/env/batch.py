@@ -34,6 +34,7 @@ from vheval.env.semantics import check_id_mode, get_semantics
 from vheval.errors import ConfigError, DataError, VhevalError
 from vheval.fileio import atomic_output, check_output_path, file_identity, is_stdout
 from vheval.jsonstrict import check_unique_keys
+from vheval.limits import LINE_BYTES, PROGRAM_STEPS
 
 __all__ = ["WINDOW", "BatchSummary", "execute_jsonl", "execute_request", "load_equivalence",
            "load_graph_file", "parse_graph_bytes", "read_program_file"]
@@ -183,6 +184,9 @@ def _read_request(line: int, raw: bytes, base_dir: Path | None
     """The request of one input line, or (id, reason) when it cannot be run."""
     if not raw.strip():
         return None, "blank line: no request (output lines stay aligned with input lines)"
+    too_big = LINE_BYTES.exceeded(len(raw), f"input line {line}")
+    if too_big:
+        return None, too_big
     try:
         req = orjson.loads(raw)
     except orjson.JSONDecodeError as exc:
@@ -208,6 +212,9 @@ def _read_request(line: int, raw: bytes, base_dir: Path | None
         return rid, "'program_text' must be a string"
     if not isinstance(graph, str) or not graph:
         return rid, "'graph' must be the path of a graph JSON file"
+    too_long = PROGRAM_STEPS.exceeded(text.count("\n") + 1, "'program_text'")
+    if too_long:
+        return rid, too_long
     goal = None
     if req.get("goal") is not None:
         try:
@@ -321,13 +328,17 @@ def _worker_cache() -> _GraphCache:
 
 
 def read_program_file(path: Path) -> str:
-    """A program text file (UTF-8, BOM dropped); DataError for a missing file or a folder."""
+    """A program text file (UTF-8, BOM dropped); DataError for a missing file, a folder, or
+    more lines than the cap of steps per program (``vheval.limits.PROGRAM_STEPS``)."""
     if path.is_dir():
         raise DataError("program path is a directory, not a text file", path=path)
     try:
         raw = path.read_bytes()
     except OSError as exc:
         raise DataError(f"cannot read program file: {exc.strerror}", path=path) from None
+    too_long = PROGRAM_STEPS.exceeded(raw.count(b"\n") + 1, "the program file")
+    if too_long:
+        raise DataError(too_long, path=path)
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from typing import TypeVar
 
 from vheval.errors import ConfigError, JavaError, MetricInputError
+from vheval.limits import TEXT_CHARS
 from vheval.metrics import java as _java
 from vheval.metrics import spice as _spice
 
@@ -143,6 +144,9 @@ def _check_cell(cell: object, refs: Refs, hyps: Hyps) -> tuple[list[str], dict[s
                                        f"(or a one-element list), got {h!r:.80}")
         for text in (*r, h):
             _check_encodable(text, k, where)
+            too_long = TEXT_CHARS.exceeded(len(text), f"a text of id {k!r}{where}")
+            if too_long:  # ROUGE-L's LCS table grows with the product of the lengths
+                raise MetricInputError(too_long)
         one_hyp[k] = h
     return list(refs), one_hyp
 
@@ -234,6 +238,7 @@ def score_grid_detailed(
     *,
     metrics: Sequence[str] | str | None = None,
     meteor: _java.MeteorProcess | None = None,
+    strict: bool = False,
 ) -> dict[K, TextScores]:
     """Score many cells with one tokenizer pass, one METEOR JVM and (if available) one SPICE run.
 
@@ -242,14 +247,19 @@ def score_grid_detailed(
             ``hyps: {id: hyp}`` (a one-element list is accepted too).
         metrics: names or keys to compute (default all, see :func:`resolve_metrics`).
         meteor: the METEOR process to use (default: the shared :func:`~.java.meteor_session`).
+        strict: a metric that fails at run time (METEOR's JVM dies, runs out of memory or
+            times out) raises instead of coming back ``None`` (``vheval score``: a failed metric
+            is never an ``n/a`` with exit 0).
 
     Returns:
         cell key -> :class:`TextScores` (corpus and per-item scores; ``None`` + reason for a
         metric that is unavailable, e.g. SPICE without CoreNLP).
 
     Raises:
-        MetricInputError: ids on one side only (named), empty or malformed inputs.
-        JavaError: no ``java`` (the tokenizer needs it), or the tokenizer failed.
+        MetricInputError: ids on one side only (named), empty or malformed inputs, or a text
+            over the cap of characters (``vheval.limits.TEXT_CHARS``).
+        JavaError: no ``java`` (the tokenizer needs it), the tokenizer failed, or (``strict``)
+            METEOR failed.
     """
     keys = resolve_metrics(metrics)
     if not cells:
@@ -275,6 +285,10 @@ def score_grid_detailed(
             try:
                 total, scores = proc.score([(cell.res[k][0], cell.gts[k]) for k in cell.ids])
             except JavaError as exc:  # timed out / died twice: report it, keep the other metrics
+                if strict:
+                    raise JavaError(f"METEOR failed, so no METEOR score can be given: "
+                                    f"{exc.message}", hint="rerun without METEOR (--metrics "
+                                    "Bleu,ROUGE_L,CIDEr,SPICE) or on smaller inputs") from None
                 log.warning("METEOR unavailable for a cell: %s", exc.message)
                 corpus["METEOR"], why["METEOR"] = None, exc.message
                 continue
