@@ -6,7 +6,7 @@ and reads it without unpacking to disk. Compressed tars have no random access, s
 - :meth:`DataSource.iter_members` streams members in archive order (one decompression pass);
 - :meth:`DataSource.names` on a compressed tar needs one pass the first time; the member list and
   each member's offset in the uncompressed stream are then cached as JSON in
-  ``vheval.paths.cache_dir()/archive-index`` (keyed by path, size and mtime), so later listings
+  ``vheval.paths.cache_dir()/archive-index`` (keyed by path and content digest), so later listings
   are instant;
 - :meth:`DataSource.read_bytes` on a compressed tar decompresses forward to the member's offset
   (seconds at worst for the shared archive; see docs/design/data.md for measured costs).
@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 from typing import IO, Protocol, cast, runtime_checkable
 
+from vheval.digest import file_sha256
 from vheval.errors import DataError
 from vheval.paths import cache_dir
 
@@ -270,8 +271,9 @@ class TarSource:
 
     # -- member index ---------------------------------------------------------------------
     def _index_file(self) -> Path:
-        st = self.path.stat()
-        key = f"{self.path.resolve()}|{st.st_size}|{st.st_mtime_ns}|{_INDEX_VERSION}"
+        # keyed by content: an archive rewritten with its size and mtime kept must not reuse
+        # the old member offsets (vheval.digest)
+        key = f"{self.path.resolve()}|sha256:{file_sha256(self.path)}|{_INDEX_VERSION}"
         digest = hashlib.sha256(key.encode()).hexdigest()[:24]
         return cache_dir() / "archive-index" / f"{digest}.json"
 

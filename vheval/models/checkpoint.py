@@ -12,6 +12,7 @@ import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 
+from vheval.digest import file_sha256
 from vheval.errors import AdapterError
 
 __all__ = ["BUNDLED_PREFIX", "DEFAULT_CHECKPOINTS", "Checkpoint", "assets_digest",
@@ -210,26 +211,16 @@ def _from_hf_cache(adapter: str, repo_id: str, role: str, cache_dir: str | Path 
         ) from exc
 
 
-_DIGESTS: dict[tuple[str, int, int], str] = {}
-
-
 def _file_sha(path: Path) -> str:
-    stat = path.stat()
-    key = (str(path), stat.st_size, stat.st_mtime_ns)
-    if key not in _DIGESTS:
-        sha = hashlib.sha256()
-        with path.open("rb") as fh:
-            for chunk in iter(lambda: fh.read(1 << 20), b""):
-                sha.update(chunk)
-        _DIGESTS[key] = sha.hexdigest()
-    return _DIGESTS[key]
+    return file_sha256(path)
 
 
 def checkpoint_digest(folder: Path, weights: list[Path] | None = None) -> str:
     """``sha256:<hex>`` over config.json, generation_config.json and the weight files.
 
     Two folders with the same config and weights digest equal whatever their paths; a file's
-    hash is memoised per (path, size, mtime) so repeated builds do not rehash gigabytes.
+    hash is memoised per stat identity, ctime included (``vheval.digest``), so repeated builds
+    do not rehash gigabytes and a rewritten file is never taken for the old one.
     """
     if weights is None:
         weights, _ = _weight_files(folder)

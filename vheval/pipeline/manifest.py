@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import json
 import platform
 import subprocess
@@ -15,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from vheval.data.episode import Episode
+from vheval.digest import file_sha256
 from vheval.pipeline.cache import CACHE_VERSION, stable_hash
 
 __all__ = ["data_hash", "git_commit", "now_iso", "package_versions"]
@@ -60,24 +60,14 @@ def git_commit(start: Path | None = None) -> str | None:
     return head.stdout.strip() + ("-dirty" if dirty.stdout.strip() else "")
 
 
-_FILE_HASHES: dict[tuple[str, int, int], str] = {}
-
-
 def _file_digest(path: Path) -> str:
+    """Content digest (``vheval.digest``: never keyed by size and mtime alone)."""
     try:
-        st = path.stat()
+        if path.is_dir():
+            return "dir"
+        return file_sha256(path)
     except OSError:
         return "missing"
-    if path.is_dir():
-        return "dir"
-    key = (str(path), st.st_size, st.st_mtime_ns)
-    if key not in _FILE_HASHES:
-        h = hashlib.sha256()
-        with open(path, "rb") as fh:
-            for chunk in iter(lambda: fh.read(1 << 20), b""):
-                h.update(chunk)
-        _FILE_HASHES[key] = h.hexdigest()
-    return _FILE_HASHES[key]
 
 
 def data_hash(episodes: Sequence[Episode], extra_files: Iterable[str] = ()) -> str:

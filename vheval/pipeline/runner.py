@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from vheval.data.episode import Episode
+from vheval.digest import file_sha256
 from vheval.errors import ConfigError, DataError, RunStopped
 from vheval.pipeline.cache import OutputCache, stable_hash
 from vheval.pipeline.config import RunConfig
@@ -410,7 +411,7 @@ def _completed(config: RunConfig, selection: Selection, started: float) -> RunRe
     """The stored result when the run directory already holds this exact run, complete.
 
     "Exact": same settings hash, data and training-split hashes, package versions and git
-    commit, the same checkpoint files (size and mtime of every file under a ``NAME=PATH``
+    commit, the same checkpoint files (content digest of every file under a ``NAME=PATH``
     argument), every selected (episode, seed) recorded and the records' digest unchanged. Then
     nothing is loaded, run or scored: a rerun of the same command returns in about a second.
     """
@@ -454,8 +455,10 @@ def _completed(config: RunConfig, selection: Selection, started: float) -> RunRe
 
 
 def spec_fingerprints(config: RunConfig) -> dict[str, Any]:
-    """What the ``--sum``/``--apm`` arguments point at, cheaply: for an existing file or folder,
-    the relative path, size and mtime of each file (no hashing, no model import)."""
+    """What the ``--sum``/``--apm`` arguments point at: for an existing file or folder, the
+    relative path and content digest of each file (``vheval.digest``; no model import). Size
+    and mtime are not enough: a file rewritten at the same size with its mtime restored
+    (``touch -r``) once returned the old run's results."""
     out: dict[str, Any] = {}
     for role, spec in (("sum", config.sum), ("apm", config.apm)):
         _, _, arg = spec.partition("=")
@@ -466,7 +469,7 @@ def spec_fingerprints(config: RunConfig) -> dict[str, Any]:
         files = [path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file())
         out[role] = {"spec": spec, "files": [
             [str(p.relative_to(path)) if p != path else p.name, p.stat().st_size,
-             p.stat().st_mtime_ns] for p in files]}
+             "sha256:" + file_sha256(p)] for p in files]}
     return out
 
 
