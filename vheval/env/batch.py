@@ -348,14 +348,15 @@ def read_program_file(path: Path) -> str:
 def load_equivalence(path: Path) -> dict[str, list[str]]:
     """Read ``class_name_equivalence.json`` (script name -> equivalent graph class names)."""
     try:
-        data = orjson.loads(path.read_bytes())
+        raw = path.read_bytes()
+        data = orjson.loads(raw)
     except IsADirectoryError:
         raise DataError("equivalence path is a directory, not a JSON file", path=path) from None
     except OSError as exc:
         raise DataError(f"cannot read equivalence file: {exc.strerror}", path=path) from None
     except orjson.JSONDecodeError as exc:
         raise DataError(f"equivalence file is not JSON: {exc}", path=path) from None
-    check_unique_keys(path.read_bytes(), data, path=path, what="equivalence file")
+    check_unique_keys(raw, data, path=path, what="equivalence file")
     if not isinstance(data, dict) or not all(isinstance(v, list) for v in data.values()):
         raise DataError("expected a JSON object {name: [class, ...]}", path=path)
     return {str(k): [str(x) for x in v] for k, v in data.items()}
