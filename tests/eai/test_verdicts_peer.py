@@ -65,7 +65,7 @@ def test_a_plan_eai_eval_aborts_on_is_reported_not_scored(shared_vh: Path,
     from vheval.eai.runner import evaluate_models, load_inputs
 
     ts = load_task_set(shared_vh)
-    recs = suite(iter_tasks(ts, {"27_2"}), ["lower_verb"])["lower_verb"]
+    recs = suite(iter_tasks(ts, {"152_2"}), ["lower_verb"])["lower_verb"]  # a counted task
     ev = evaluate_models(ts, load_inputs([write_outputs(tmp_path, "lower_verb", recs)], ts))
     compat = ev.results["compat"]["lower_verb"]
     assert compat.summary is None and compat.crash is not None and "KeyError" in compat.crash
