@@ -139,6 +139,33 @@ def fail_unexpected(exc: BaseException) -> None:
         traceback.print_exception(exc, file=sys.stderr)
 
 
+#: the shell's code for a command stopped by SIGINT (128 + 2)
+EXIT_INTERRUPTED = 130
+
+
+def interrupted() -> None:
+    """The one paragraph after Ctrl-C: what was kept and how to go on."""
+    err_console.print(
+        styled(("interrupted:", "bold yellow"), " stopped by Ctrl-C (exit 130). Nothing "
+               "half-written was left: outputs are complete or absent, and the records of "
+               "every finished episode are kept in the run directory."), soft_wrap=True)
+    err_console.print(styled(("fix:", "bold"), " rerun the same command to resume where it "
+                             "stopped"), soft_wrap=True)
+
+
+def machine_failure(exc: BaseException) -> VhevalError | None:
+    """A full disk (or quota, read-only file system, I/O error) as a clean error, else None."""
+    import sqlite3
+
+    from vheval.fileio import DISK_ERRNOS, disk_error
+
+    if isinstance(exc, OSError) and exc.errno in DISK_ERRNOS:
+        return disk_error(exc.filename or "an output file", exc)
+    if isinstance(exc, sqlite3.OperationalError) and "disk is full" in str(exc):
+        return disk_error("the model-output cache", OSError(28, str(exc)))
+    return None
+
+
 def _is_click_control_flow(exc: BaseException) -> bool:
     """Click/Typer's own exceptions (usage errors, Exit, Abort) keep their meaning and codes."""
     mod = type(exc).__module__
@@ -158,8 +185,15 @@ class VhevalGroup(TyperGroup):
             # stdout's reader went away (`vheval ... | head`): not a vheval failure; Click's
             # main() ends such a run quietly (exit 1), as it does outside a command
             raise
+        except KeyboardInterrupt:
+            interrupted()
+            raise typer.Exit(EXIT_INTERRUPTED) from None
         except Exception as exc:
             if _is_click_control_flow(exc):
                 raise
+            disk = machine_failure(exc)
+            if disk is not None:  # a full disk is the machine's, not a vheval bug
+                fail(disk)
+                raise typer.Exit(disk.exit_code) from None
             fail_unexpected(exc)
             raise typer.Exit(EXIT_RUNTIME) from None

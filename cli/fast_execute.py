@@ -101,12 +101,18 @@ def run_if_plain(argv: Sequence[str]) -> int | None:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 1
-    except KeyboardInterrupt:  # Click's main: "Aborted!", exit 1
-        print("\nAborted!", file=sys.stderr)
-        return 1
-    except Exception as exc:  # noqa: BLE001 - the error boundary, as VhevalGroup.invoke's
-        from vheval_cli._common import fail_unexpected
+    except KeyboardInterrupt:  # as VhevalGroup.invoke: one paragraph, exit 130
+        from vheval_cli._common import EXIT_INTERRUPTED, interrupted
 
+        interrupted()
+        return int(EXIT_INTERRUPTED)
+    except Exception as exc:  # noqa: BLE001 - the error boundary, as VhevalGroup.invoke's
+        from vheval_cli._common import fail, fail_unexpected, machine_failure
+
+        disk = machine_failure(exc)
+        if disk is not None:
+            fail(disk)
+            return int(disk.exit_code)
         fail_unexpected(exc)
         return EXIT_RUNTIME
     return 0

@@ -90,7 +90,8 @@ AllowPickleOpt = Annotated[
     bool, typer.Option("--allow-pickle", help="Accept pickle (.bin) checkpoints.")
 ]
 TrustRemoteCodeOpt = Annotated[
-    bool, typer.Option("--trust-remote-code", help="Allow code shipped in checkpoints.")
+    bool, typer.Option("--trust-remote-code", help="Load a checkpoint that declares code of its "
+                       "own (auto_map) into vheval's built-in class; the shipped code never runs.")
 ]
 CouplingOpt = Annotated[
     str | None, typer.Option(help="How the APM reads the SUM: text (caption) | latent (hidden states).")

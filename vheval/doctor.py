@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import os
 import re
 import shutil
 import subprocess
@@ -116,8 +117,11 @@ def _data(explicit: str | Path | None) -> list[Check]:
                     "" if demo.is_dir() else "reinstall vheval from a source checkout")]
     if root.exists():
         checks.append(Check("data root", "ok", str(root)))
-    elif explicit is not None:  # the user named it: a wrong path is a failed check, not optional
-        checks.append(Check("data root", "missing", f"--data {root} does not exist",
+    elif explicit is not None or os.environ.get("VHEVAL_DATA"):
+        # the user named it (--data or $VHEVAL_DATA): a wrong path is a failed check, as every
+        # other command refuses it (exit 2), never an optional one
+        named = "--data" if explicit is not None else "$VHEVAL_DATA"
+        checks.append(Check("data root", "missing", f"{named} {root} does not exist",
                             "check the path, or fetch the data there: vheval data fetch "
                             f"--data {root}"))
     else:

@@ -7,6 +7,8 @@ from pathlib import Path
 
 from platformdirs import user_cache_dir, user_data_dir
 
+from vheval.errors import ConfigError
+
 __all__ = ["BUNDLED_CHECKPOINTS", "REPO_FIXTURES", "SHARED_DATA", "benchmarks_dir", "cache_dir",
            "data_root", "demo_root", "download_root"]
 
@@ -101,9 +103,21 @@ def cache_dir(explicit: str | Path | None = None) -> Path:
     """vheval's own cache (model outputs, Java temp files): ``$VHEVAL_CACHE`` or the user cache dir.
 
     Created on first use.
+
+    Raises:
+        ConfigError: the folder is a file, lies under a file, or cannot be created.
     """
-    path = Path(explicit or os.environ.get("VHEVAL_CACHE") or user_cache_dir("vheval")).expanduser()
-    path.mkdir(parents=True, exist_ok=True)
+    given = explicit or os.environ.get("VHEVAL_CACHE")
+    path = Path(given or user_cache_dir("vheval")).expanduser()
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        what = ("a file, not a folder" if path.exists() and not path.is_dir()
+                else f"not creatable ({exc.strerror or exc})")
+        source = "$VHEVAL_CACHE" if given and not explicit else "the cache folder"
+        raise ConfigError(f"{source} {path} is {what}",
+                          hint="set VHEVAL_CACHE to a folder you can write (it is created if "
+                               "missing), or unset it for the user cache dir") from None
     return path
 
 

@@ -10,6 +10,7 @@ import dataclasses
 import hashlib
 import pickle
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 from vheval.errors import AdapterError
@@ -77,7 +78,7 @@ def load_pretrained(
     try:
         model = cls.from_pretrained(
             str(ckpt.path), local_files_only=True, use_safetensors=ckpt.safetensors,
-            trust_remote_code=trust_remote_code, weights_only=True, **kwargs,
+            trust_remote_code=False, weights_only=True, **kwargs,  # shipped code never runs
         )
     except pickle.UnpicklingError as exc:
         raise refused_pickle(ckpt, exc) from None
@@ -86,7 +87,26 @@ def load_pretrained(
             f"cannot load {ckpt.source!r} as {cls_name}: {exc}",
             hint="check that the folder was written by save_pretrained for this architecture",
         ) from exc
+    except Exception as exc:
+        if is_safetensors_error(exc):
+            raise bad_weights(sorted(Path(ckpt.path).glob("*.safetensors")) or [ckpt.path],
+                              exc) from None
+        raise
     return model.to(device).eval()
+
+
+def is_safetensors_error(exc: BaseException) -> bool:
+    """An error of the safetensors reader (an empty, truncated or foreign weights file)."""
+    return type(exc).__module__.startswith("safetensors") or type(exc).__name__ in (
+        "SafetensorError", "HeaderTooLarge")
+
+
+def bad_weights(files: Sequence[str | Path], exc: BaseException) -> AdapterError:
+    """The input error for weights the safetensors reader refused, naming the file(s)."""
+    return AdapterError(
+        f"{', '.join(str(f) for f in files)}: not a valid safetensors file ({exc})",
+        hint="the weights are empty, truncated or not safetensors (a pickle renamed?): copy the "
+             "checkpoint again, or rewrite it with save_pretrained(..., safe_serialization=True)")
 
 
 def cast_model(model: Any, dtype: str) -> str:
@@ -128,7 +148,7 @@ def load_tokenizer(ckpt: Checkpoint, *, trust_remote_code: bool) -> Any:
 
     try:
         return AutoTokenizer.from_pretrained(
-            str(ckpt.path), local_files_only=True, trust_remote_code=trust_remote_code
+            str(ckpt.path), local_files_only=True, trust_remote_code=False  # (README, Models)
         )
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise AdapterError(f"checkpoint {ckpt.source!r} has no usable tokenizer: {exc}") from exc

@@ -170,8 +170,10 @@ def _refuse_remote_code(folder: Path, source: str) -> None:
             raise AdapterError(
                 f"checkpoint {source!r} declares its own code (auto_map in {name}: {shown}); "
                 "vheval runs no code shipped in checkpoints unless told to",
-                hint="pass --trust-remote-code if you trust its origin (the code then runs "
-                "when it loads), or use a checkpoint without auto_map",
+                hint="pass --trust-remote-code to load it anyway: vheval then loads the weights "
+                "into its own built-in class for the architecture and still never imports or "
+                "runs the shipped code (a model that needs that code fails to load); or use a "
+                "checkpoint without auto_map",
             )
 
 

@@ -139,7 +139,7 @@ def _build(
     try:
         processor = AutoImageProcessor.from_pretrained(
             str(ckpt.path), local_files_only=True, backend="pil",
-            trust_remote_code=trust_remote_code,
+            trust_remote_code=False,  # shipped code never runs (README, Models)
         )
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise AdapterError(f"checkpoint {ckpt.source!r} has no usable image processor: {exc}",

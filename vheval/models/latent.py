@@ -169,6 +169,12 @@ def load_projection(folder: Path) -> Any:
             proj.load_state_dict(load_file(str(weights)))
         except (RuntimeError, OSError) as exc:
             raise AdapterError(f"{weights} does not hold a {d_sum}->{d_apm} projection: {exc}") from exc
+        except Exception as exc:
+            from vheval.models._hf import bad_weights, is_safetensors_error
+
+            if is_safetensors_error(exc):
+                raise bad_weights([weights], exc) from None
+            raise
     if card.get("digest") not in (None, projection_digest(proj)):
         raise AdapterError(f"{folder}: the projection weights do not match the digest in {path}",
                            hint="the files were modified; rebuild the checkpoint")

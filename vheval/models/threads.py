@@ -31,7 +31,7 @@ def requested_threads() -> int:
     env = os.environ.get("VHEVAL_THREADS", "").strip()
     if not env:
         return DEFAULT_THREADS
-    if not env.isdigit():
+    if not (env.isascii() and env.isdigit()):
         raise ConfigError(f"VHEVAL_THREADS must be a non-negative integer, got {env!r}")
     return int(env)
 

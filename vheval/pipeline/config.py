@@ -11,7 +11,6 @@ import hashlib
 import json
 import math
 import re
-import tomllib
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
@@ -20,6 +19,7 @@ from typing import Any, Literal
 from vheval.errors import ConfigError
 from vheval.models.llm.settings import LLMSettings
 from vheval.seeds import check_seeds
+from vheval.tomlfile import read_toml
 
 __all__ = ["DEFAULT_METRICS", "VIEWS", "Mode", "RunConfig", "SplitChoice"]
 
@@ -231,8 +231,11 @@ class RunConfig:
         values: dict[str, Any] = {}
         for key, value in raw.items():
             name = key.replace("-", "_")
-            if name == "no_cache":
-                name, value = "cache", not value
+            if name == "no_cache":  # checked as a boolean first: not "false" is False
+                try:
+                    name, value = "cache", not _bool(value)
+                except TypeError as exc:
+                    raise ConfigError(f"bad value for no_cache in {source}: {exc}") from None
             if name not in known:
                 raise ConfigError(
                     f"unknown setting {key!r} in {source}",
@@ -262,14 +265,7 @@ class RunConfig:
             ConfigError: the file is missing or not TOML, or holds an unknown key or bad value.
         """
         file = Path(path).expanduser()
-        try:
-            doc = tomllib.loads(file.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ConfigError(f"config file {file} does not exist") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"config file {file} cannot be read: {exc}") from None
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"config file {file} is not valid TOML: {exc}") from None
+        doc = read_toml(file, what="config file")
         table = doc.get("run", doc) if set(doc) <= {"run"} else doc
         if not isinstance(table, dict):
             raise ConfigError(f"config file {file}: [run] must be a table")
@@ -344,7 +340,7 @@ def _split_list(value: Any) -> list[Any]:
 
 def _env_id(value: Any) -> str:
     text = str(value).strip()
-    if re.fullmatch(r"\d+", text):
+    if re.fullmatch(r"[0-9]+", text):  # ASCII digits only: int() also reads "١" and "１"
         return f"env{int(text)}"
     return text
 
@@ -354,7 +350,7 @@ def _int(value: Any, what: str) -> int:
         raise TypeError(f"expected {what}, got {value!r}")
     if isinstance(value, int):
         return value
-    if isinstance(value, str) and re.fullmatch(r"\s*-?\d+\s*", value):
+    if isinstance(value, str) and re.fullmatch(r"\s*-?[0-9]+\s*", value):  # ASCII digits only
         return int(value)
     raise TypeError(f"expected {what}, got {value!r}")
 

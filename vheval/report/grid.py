@@ -19,7 +19,6 @@ from __future__ import annotations
 import hashlib
 import itertools
 import json
-import tomllib
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -30,6 +29,7 @@ from vheval.errors import ConfigError
 from vheval.fileio import claim_output_dir, mark_output_dir, write_text_atomic
 from vheval.report.build import FORMATS, ReportFiles, parse_formats, write_report
 from vheval.report.frame import trial_name
+from vheval.tomlfile import parse_toml
 
 if TYPE_CHECKING:
     from vheval.pipeline import RunConfig
@@ -109,11 +109,11 @@ def load_grid(path: str | Path) -> GridSpec:
     path = Path(path)
     try:
         raw = path.read_bytes()
-        doc = tomllib.loads(raw.decode("utf-8"))
     except FileNotFoundError:
         raise ConfigError(f"grid file {path} does not exist") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+    except OSError as exc:
         raise ConfigError(f"grid file {path} cannot be read: {exc}") from None
+    doc = parse_toml(raw, path, what="grid file")  # (names a BOM, which TOML forbids)
     unknown = sorted(set(doc) - _TOP)
     if unknown:
         raise ConfigError(f"{path}: unknown top-level key(s) {', '.join(unknown)}",
@@ -193,7 +193,7 @@ def expand_trials(spec: str, where: str) -> tuple[str, ...]:
     found: list[tuple[int, Path]] = []
     for folder in root.parent.glob(_TRIAL_GLOB):
         tail = folder.name[len("seed-"):]
-        if folder.is_dir() and tail.isdigit():
+        if folder.is_dir() and tail.isascii() and tail.isdigit():
             found.append((int(tail), folder))
     if not found:
         raise ConfigError(f"{where}: {spec!r} matches no trial folder {root.parent}/seed-N",

@@ -72,6 +72,8 @@ def parse_seeds(text: str) -> tuple[int, ...]:
     """
     items = [t.strip() for t in text.split(",") if t.strip()]
     try:
+        if not all(t.isascii() for t in items):  # int() also reads "１" and "٣"
+            raise ValueError(text)
         seeds = tuple(int(t) for t in items)
     except ValueError:
         raise ConfigError(f"--seeds must be a comma list of integers, got {text!r}") from None
