@@ -26,6 +26,12 @@ GRAPH = {"nodes": [{"id": 1, "class_name": "kitchen", "category": "Rooms"},
          "edges": [{"from_id": 2, "relation_type": "INSIDE", "to_id": 1}]}
 
 
+def _flat(text: str) -> str:
+    """Text with all white space removed: Rich wraps long paths at any character, and a
+    needle without white space is then still found."""
+    return "".join(text.split())
+
+
 def _run_args(out: Path, *extra: object) -> list[object]:
     return ["run", "--sum", "oracle", "--apm", "gold", "--limit", "1", "--metrics", "Bleu",
             "--no-progress", "--output", out, *extra]
@@ -37,7 +43,7 @@ def _run_args(out: Path, *extra: object) -> list[object]:
                                   "b[bold"])
 def test_run_output_with_markup_in_its_name(tmp_path: Path, name: str) -> None:
     res = invoke(_run_args(tmp_path / name), code=0)
-    assert f"run directory: {tmp_path / name}" in " ".join(res.stdout.split())
+    assert _flat(f"run directory: {tmp_path / name}") in _flat(res.stdout)
 
 
 def test_precomputed_summaries_with_markup_in_their_name(tmp_path: Path) -> None:
@@ -46,7 +52,7 @@ def test_precomputed_summaries_with_markup_in_their_name(tmp_path: Path) -> None
     summaries.write_text("", encoding="utf-8")
     res = invoke(["run", "--sum", f"precomputed={summaries}", "--apm", "gold", "--limit", "1",
                   "--metrics", "Bleu", "--no-progress", "--output", tmp_path / "r"], code=0)
-    assert "a[/]x[bold].jsonl" in res.stdout.replace("\n", "")
+    assert "a[/]x[bold].jsonl" in _flat(res.stdout)
 
 
 def test_render_out_with_markup_in_its_name(tmp_path: Path) -> None:
@@ -55,7 +61,7 @@ def test_render_out_with_markup_in_its_name(tmp_path: Path) -> None:
     (tmp_path / "r[").mkdir()
     out = tmp_path / "r[/]obs.png"
     res = invoke(["render", "--graph", graph, "--out", out], code=0, inputs=[graph])
-    assert out.is_file() and "r[/]obs.png" in res.stdout
+    assert out.is_file() and "r[/]obs.png" in _flat(res.stdout)
 
 
 def _renamed_env(tmp_path: Path, env: str) -> Path:
@@ -83,12 +89,12 @@ def test_compare_with_markup_or_escapes_in_an_environment_name(tmp_path: Path, e
     assert "internal error" not in res.stderr
     assert not RAW.search(res.stdout + res.stderr)
     if "[" in env:
-        assert env in res.stdout.replace("\n", "")
+        assert _flat(env) in _flat(res.stdout)
 
 
 def test_an_error_message_with_markup_is_printed_as_is(tmp_path: Path) -> None:
     res = invoke(["check", tmp_path / "p[/]x[red].txt", "--graph", tmp_path / "g.json"], code=2)
-    assert "p[/]x[red].txt" in " ".join(res.stderr.split())
+    assert "p[/]x[red].txt" in _flat(res.stderr)
 
 
 # ------------------------------------------------------------------ 12. escapes made visible

@@ -51,7 +51,7 @@ def test_info_on_the_shared_data(shared_vh: Path) -> None:
     doc = json.loads(res.stdout)
     assert doc["scenes"] == [1, 2, 3, 4, 5, 6, 7]
     assert doc["programs"] == 518 and doc["graph_files"] == 518
-    assert doc["goal_specs"] == doc["goal_specs_matched"] == 342 and doc["goal_titles"] == 26
+    assert doc["goal_specs"] == doc["goal_specs_matched"] == 338  # 342 less EAI's 4 empty goals and doc["goal_titles"] == 26
     assert doc["problems"] == []
     assert doc["scene_details"][0]["nodes"] == 275 and doc["scene_details"][0]["edges"] == 5672
 

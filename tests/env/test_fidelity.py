@@ -73,5 +73,5 @@ def test_error_messages_match_except_reference_crashes(fidelity: FidelityReport,
 
 
 def test_every_gold_program_with_a_goal_spec_succeeds(fidelity: FidelityReport) -> None:
-    assert fidelity.goals_checked == 342
+    assert fidelity.goals_checked == 338  # 342 less EAI's 4 goals with no condition (no goal)
     assert fidelity.goal_failures == []

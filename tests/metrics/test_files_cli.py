@@ -67,7 +67,7 @@ def test_missing_and_empty_files(tmp_path: Path) -> None:
 def _fake_scores(monkeypatch: pytest.MonkeyPatch) -> list[Any]:
     seen: list[Any] = []
 
-    def fake(cells: Any, *, metrics: Any = None) -> dict[str, TextScores]:
+    def fake(cells: Any, *, metrics: Any = None, strict: bool = False) -> dict[str, TextScores]:
         seen.append((cells, metrics))
         corpus: dict[str, float | None] = {"Bleu_4": 0.25, "SPICE": None}
         return {"all": TextScores(corpus, {"Bleu_4": (0.25,)}, ("1",),

@@ -130,7 +130,8 @@ def test_punctuation_only_refs_do_not_crash_cider() -> None:
 @pytest.mark.java
 def test_long_hypothesis_does_not_hang() -> None:
     refs = {"a": ["walk to the kitchen"], "b": ["grab the cup"]}
-    hyps = {"a": " ".join(["walk", "to", "the", "kitchen", "now"] * 1000), "b": "grab the cup"}
+    # just under the default cap on characters per text (vheval.limits: 20,000)
+    hyps = {"a": " ".join(["walk", "to", "the", "kitchen", "now"] * 800), "b": "grab the cup"}
     start = time.monotonic()
     got = score_text(refs, hyps, metrics="Bleu,METEOR,ROUGE_L,CIDEr")
     assert time.monotonic() - start < 60

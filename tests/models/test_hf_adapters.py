@@ -233,8 +233,9 @@ def test_every_builtin_describes_itself_in_one_json_shape(tiny_dirs: dict[str, P
     apm_args = {"hf": str(tiny_dirs["bart"])}
     built = [build_summarizer(f"{n}={sum_args.get(n, tiny_dirs.get(n, ''))}".rstrip("="))
              for n in SUMMARIZERS.names()]
+    # openai needs a live endpoint (a model name and --base-url): tests/llm builds it
     built += [build_predictor(f"{n}={apm_args.get(n, tiny_dirs.get(n, ''))}".rstrip("="))
-              for n in PREDICTORS.names()]
+              for n in PREDICTORS.names() if n != "openai"]
     for model in built:
         d = model.describe()
         # image captioners also record their image processor (what the files made it do)

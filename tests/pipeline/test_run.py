@@ -80,7 +80,8 @@ def test_default_job_on_the_demo(tmp_path: Path) -> None:
     assert manifest["models"]["sum"]["name"] == "blip"
     assert manifest["models"]["apm"]["args"]["checkpoint"] == "bundled:apm-bart-reinforce"
     # labels come from the bundled checkpoint's training card
-    assert (scores["config"]["objective"], scores["config"]["regime"]) == ("reinforce", "fine-tuned")
+    assert (scores["config"]["objective"], scores["config"]["regime"]) == (
+        "reinforce", "trained from scratch")  # the bundled APM: tiny random init, then trained
     assert manifest["versions"]["pycocoevalcap"]
     envs = {r["env_id"] for r in records}
     rows = {(r["env"], r["split"], r["target"], r["metric"]): r for r in scores["rows"]}

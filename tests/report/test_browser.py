@@ -280,11 +280,16 @@ def test_demo_page_layout_at_1280(demo_page: tuple[Path, str], tmp_path: Path) -
     bad = [c for c in got["charts"] if c["overlaps"] or c["outside"]]
     assert not bad, bad
     # bars = Table 1's Execution Rate cells (same configuration, same environment / Average)
-    cells = {(c["block"], c["row"].replace("Environment ", "Env ")): c["text"]
+    # (a block's mark, e.g. "[untrained]", is printed beside its label in the table and
+    # appended to it in the plots: the configuration is the label without it)
+    def config(label: str) -> str:
+        return re.sub(r"\s*\[[^\]]*\]$", "", label.strip())
+
+    cells = {(config(c["block"]), c["row"].replace("Environment ", "Env ")): c["text"]
              for c in got["cells"]}
     assert got["bars"]
     for bar in got["bars"]:
-        text = cells[(bar["config"], bar["group"])]
+        text = cells[(config(bar["config"]), bar["group"])]
         assert text.split(" ± ")[0] == bar["mean"], (bar, text)
         assert (text.split(" ± ")[1] if " ± " in text else "") == bar["std"], (bar, text)
         assert f"n = {bar['n']} trial" in bar["tip"]

@@ -217,7 +217,7 @@ def evaluate_fidelity(root: Path, *, goals: Mapping[str, Any] | None = None,
             EAI's ``(node_id)`` form by the peer and by vheval (``id_mode="node"``), and the two
             verdicts are kept in :attr:`FidelityReport.peer_outcomes`.
     """
-    from vheval.env.goals import Goal
+    from vheval.env.goals import Goal, has_conditions
 
     eai: dict[str, Any] = {}
     if goals is not None:
@@ -233,7 +233,8 @@ def evaluate_fidelity(root: Path, *, goals: Mapping[str, Any] | None = None,
             for idx, rec in recs:
                 goal = None
                 key = Path(rec["program_file"]).stem.removeprefix("file")
-                if prof == "vh-dataset" and rec["mutation"] is None and key in eai:
+                if (prof == "vh-dataset" and rec["mutation"] is None and key in eai
+                        and has_conditions(eai[key])):
                     goal = Goal.from_eai(eai[key])
                 res = execute(rec["program_text"], init, semantics=prof, goal=goal)
                 final_matches: bool | None = None

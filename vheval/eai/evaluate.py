@@ -250,11 +250,13 @@ def _score(p: PreparedTask, policy: Policy, g: EnvGraph, executed: Sequence[str]
         action = _eai_action_score(p.action_goals_eai, " ".join(executed))
         n_action = len(p.action_goals_eai)
     else:
-        goal = Goal(actions=tuple(tuple(a.upper() for a in x.split("|"))
-                                  for x in p.action_goals))
-        verbs = [line[1:line.index("]")] for line in executed]
-        action = sum(1 for _, ok in goal.evaluate(g, verbs)[2] if ok)
         n_action = len(p.action_goals)
+        action = 0
+        if n_action:  # a Goal with no condition cannot be evaluated: no action goal, no match
+            goal = Goal(actions=tuple(tuple(a.upper() for a in x.split("|"))
+                                      for x in p.action_goals))
+            verbs = [line[1:line.index("]")] for line in executed]
+            action = sum(1 for _, ok in goal.evaluate(g, verbs)[2] if ok)
     ok = node == len(p.node_goals) and edge == len(p.edge_goals) and action == n_action
     return node, edge, action, ok
 

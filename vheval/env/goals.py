@@ -18,7 +18,7 @@ from typing import Any
 from vheval.env.graph import RELATIONS, STATES, EnvGraph
 from vheval.errors import DataError
 
-__all__ = ["Goal"]
+__all__ = ["Goal", "has_conditions"]
 
 _IGNORED_DIFF_RELATIONS = frozenset({"CLOSE", "FACING", "BETWEEN"})
 _PARENT_KEYS = frozenset({"vh_goal", "tl_goal"})
@@ -48,6 +48,16 @@ def _name(item: Mapping[str, Any], key: str, allowed: frozenset[str], where: str
         raise DataError(f"{where}: {key!r} must be one of {', '.join(sorted(allowed))}, "
                         f"got {value!r:.40}")
     return name
+
+
+def has_conditions(vh_goal: Mapping[str, Any]) -> bool:
+    """Whether an EAI ``vh_goal`` (or its parent entry) names any condition: one that names none
+    is no goal (:meth:`Goal.from_eai` refuses it), so a caller that may meet EAI's 4 empty
+    entries asks first instead of catching every validation error."""
+    inner = vh_goal.get("vh_goal", vh_goal)
+    if not isinstance(inner, Mapping):
+        return True  # malformed: let from_eai say what is wrong
+    return bool(inner.get("goal") or inner.get("actions"))
 
 
 @dataclass(frozen=True, slots=True)

@@ -346,7 +346,8 @@ class RayBackend:
         for cell in cells:
             digest = stable_hash(cell.records)
             new = sum(r.n_new for r in cell.reports)
-            previous = _previous_scores(cell.dir, cell.old, digest) if not new else None
+            previous = (_previous_scores(cell.dir, cell.old, digest, cell.reports[0].labels)
+                        if not new else None)
             if previous is not None:
                 scores[id(cell)] = previous
             else:
