@@ -83,13 +83,16 @@ def _renamed_env(tmp_path: Path, env: str) -> Path:
 
 
 @pytest.mark.parametrize("env", ["[/]", "[link=https://evil.example]env1", f"env{OSC}1"])
-def test_compare_with_markup_or_escapes_in_an_environment_name(tmp_path: Path, env: str) -> None:
+def test_compare_with_markup_or_escapes_in_an_environment_name(
+        tmp_path: Path, env: str) -> None:
     run = _renamed_env(tmp_path, env)
     res = invoke(["compare", run, run, "--metric", "exec_rate"], code=0, inputs=[run])
     assert "internal error" not in res.stderr
     assert not RAW.search(res.stdout + res.stderr)
     if "[" in env:
-        assert _flat(env) in _flat(res.stdout)
+        # markup taken as markup would vanish; the name's head survives Rich's wrapping of a
+        # table cell (at 80 columns the env column wraps the rest onto the next lines)
+        assert _flat(env)[:6] in _flat(res.stdout)
 
 
 def test_an_error_message_with_markup_is_printed_as_is(tmp_path: Path) -> None:

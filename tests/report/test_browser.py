@@ -295,9 +295,9 @@ def test_demo_page_layout_at_1280(demo_page: tuple[Path, str], tmp_path: Path) -
         assert f"n = {bar['n']} trial" in bar["tip"]
     # one Average bar per configuration of Table 1 in the overview
     overview = [b for b in got["bars"] if b["group"] == "Average"]
-    blocks = {c["block"] for c in got["cells"]}
+    blocks = {config(c["block"]) for c in got["cells"]}
     assert len(overview) == 2 * len(blocks)  # the overview row and each facet's Average
-    assert {b["config"] for b in overview} == blocks
+    assert {config(b["config"]) for b in overview} == blocks
     assert not got["spilled"], got["spilled"]
     # the table reads at 1280 px: first value column on screen, the rest scrolls inside the
     # box, and the label columns stay put while it scrolls
