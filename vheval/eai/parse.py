@@ -103,6 +103,17 @@ def _odd(steps: tuple[PlanStep, ...]) -> bool:
     return any(len(s.args) % 2 != 0 for s in steps)
 
 
+def _verdict(steps: list[PlanStep]) -> ParsedPlan:
+    """The verdict both readings share once their steps are read: none is EAI's empty plan, an
+    odd name/id list its format error."""
+    if not steps:
+        return ParsedPlan(None, "empty", 1)
+    got = tuple(steps)
+    if _odd(got):
+        return ParsedPlan(got, "name_id_format", 1)
+    return ParsedPlan(got, None, 0)
+
+
 def parse_eai(text: str) -> ParsedPlan:
     """eai-eval 1.0.5's reading of one reply (see the module docstring)."""
     steps: list[PlanStep] = []
@@ -112,12 +123,7 @@ def parse_eai(text: str) -> ParsedPlan:
         except (ValueError, RecursionError):  # EAI counts the exception, then the missing plan: twice
             return ParsedPlan(None, "json", 2)
         steps.append(PlanStep(key, tuple(decoded)))
-    if not steps:
-        return ParsedPlan(None, "empty", 1)
-    got = tuple(steps)
-    if _odd(got):
-        return ParsedPlan(got, "name_id_format", 1)
-    return ParsedPlan(got, None, 0)
+    return _verdict(steps)
 
 
 def parse_strict(text: str) -> ParsedPlan:
@@ -139,12 +145,7 @@ def parse_strict(text: str) -> ParsedPlan:
         if not isinstance(value, list):
             return ParsedPlan(None, "name_id_format", 1)
         steps.append(PlanStep(key, tuple(value)))
-    if not steps:
-        return ParsedPlan(None, "empty", 1)
-    got = tuple(steps)
-    if _odd(got):
-        return ParsedPlan(got, "name_id_format", 1)
-    return ParsedPlan(got, None, 0)
+    return _verdict(steps)
 
 
 def step_line(verb: str, refs: list[tuple[str, int]] | tuple[tuple[str, int], ...]) -> str:
